@@ -16,7 +16,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 from functools import cached_property
 
 import numpy as np
@@ -28,7 +28,7 @@ Array = NDArray[np.float64]
 Index = tuple[int, ...]
 
 
-class Strategy(str, Enum):
+class Strategy(StrEnum):
     """The control strategies of section 4.2 (Table 4.1)."""
 
     A = "A"    # only active joints controlled, every passive joint locked (4.2)

@@ -17,7 +17,7 @@ def arm_to_urdf(arm: Arm, effort: float = 1000.0, velocity: float = 100.0) -> st
     Pinocchio model: they never enter planar motion). Gravity is not part of URDF.
     ``effort`` and ``velocity`` are the URDF limit attributes URDF requires.
     """
-    lines = [f'<?xml version="1.0"?>', f'<robot name="{escape(arm.name)}">',
+    lines = ['<?xml version="1.0"?>', f'<robot name="{escape(arm.name)}">',
              '  <link name="base_link"/>']
     for i, link in enumerate(arm.links, start=1):
         I = link.inertia
