@@ -114,6 +114,7 @@ class Arm:
     friction: Friction | None = None
     name: str = "arm"
     _pin: Any = field(default=None, init=False, repr=False, compare=False)
+    _has_friction: bool = field(default=False, init=False, repr=False, compare=False)
 
     # ----------------------------------------------------------------- build
     def __post_init__(self) -> None:
@@ -139,6 +140,7 @@ class Arm:
                 f"friction: {len(friction.viscous)} entries for {n} joints; give one per joint"
             )
         object.__setattr__(self, "friction", friction)
+        object.__setattr__(self, "_has_friction", not friction.is_zero)
         model = self._build_pin_model()
         object.__setattr__(self, "_pin", (model, model.createData()))
 
@@ -210,8 +212,8 @@ class Arm:
         model, data = self._pin
         qd_ = _as_vector(qd, self.n, "qd")
         b = pin.nonLinearEffects(model, data, _as_vector(q, self.n, "q"), qd_).copy()
-        assert self.friction is not None
-        if not self.friction.is_zero:
+        if self._has_friction:
+            assert self.friction is not None
             b += self.friction.torque(qd_)
         return b
 
