@@ -1,0 +1,53 @@
+"""Control of underactuated arms (chapter 4): strategies A/P/AP with feedback
+linearisation, run-time control objects (VSC, PID, torque limiter), gains files,
+trajectories, the optimal control sequence of the passive joints and Cartesian control.
+
+Pure Python: no ROS. SI units and radians inside; joints 0-based inside, 1-based in
+every message and result a user reads.
+"""
+
+from uarm_ros.control.controller import ControlOutput, JointController
+from uarm_ros.control.errors import (
+    ControlError,
+    GainsError,
+    NotInvertibleError,
+    SequenceError,
+    TorqueLimitError,
+    TrajectoryError,
+)
+from uarm_ros.control.gains import GainSet, PIDGains, VSCGains, gains_from_dict, load_gains
+from uarm_ros.control.laws import (
+    ControlLaw,
+    PIDController,
+    TorqueLimiter,
+    VariableStructureController,
+    sat,
+)
+from uarm_ros.control.strategies import (
+    DEFAULT_MAX_CONDITION,
+    OpenLoop,
+    StrategyPlan,
+    check_motion,
+    feedback_linearisation,
+    joint_torques,
+    open_loop,
+)
+from uarm_ros.control.trajectories import (
+    CubicSplineTrajectory,
+    LinearInterpolation,
+    QuinticTrajectory,
+    Reference,
+    SetPoint,
+    Sinusoid,
+    Trajectory,
+)
+
+__all__ = [
+    "DEFAULT_MAX_CONDITION", "ControlError", "ControlLaw", "ControlOutput",
+    "CubicSplineTrajectory", "GainSet", "GainsError", "JointController", "LinearInterpolation",
+    "NotInvertibleError", "OpenLoop", "PIDController", "PIDGains", "QuinticTrajectory",
+    "Reference", "SequenceError", "SetPoint", "Sinusoid", "StrategyPlan", "TorqueLimitError",
+    "TorqueLimiter", "Trajectory", "TrajectoryError", "VSCGains", "VariableStructureController",
+    "check_motion", "feedback_linearisation", "gains_from_dict", "joint_torques", "load_gains",
+    "open_loop", "sat",
+]
