@@ -1,0 +1,83 @@
+"""uarm_msgs_py: the one place that defines the graph's public interfaces.
+
+- :mod:`uarm_msgs_py.names`: topic names, message types, QoS kinds and the meaning of
+  every field and unit (``TOPICS``; ``topic_table_markdown()`` for the README).
+- :mod:`uarm_msgs_py.status`: the sequencer's status JSON (``StatusEvent``,
+  ``build_status``, ``parse_status``).
+- :mod:`uarm_msgs_py.mode`: the controller's mode JSON and the vocabularies of
+  controllers, strategies and trajectory profiles.
+- :mod:`uarm_msgs_py.qos`: the rclpy QoS profiles (imports rclpy).
+- :mod:`uarm_msgs_py.convert`: numpy <-> message converters (imports the ROS messages).
+
+``names``, ``status`` and ``mode`` are pure Python, so the core may use them; importing
+this package imports no ROS module until a QoS profile or a converter is asked for.
+Messages come from common_interfaces only (no rosidl build here).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from uarm_msgs_py.errors import MessageError
+from uarm_msgs_py.mode import CONTROLLERS, PROFILES, STRATEGIES, Mode, parse_mode
+from uarm_msgs_py.names import (
+    ACTUATOR_ACTUATION,
+    CLOCK,
+    CONTROLLER_ACTUATION,
+    COUPLING,
+    ENCODER_COUNTS,
+    JOINT_STATES,
+    MODE,
+    MODE_REQUEST,
+    REFERENCE,
+    ROBOT_DESCRIPTION,
+    SEQUENCER_COMMAND,
+    SEQUENCER_STATUS,
+    TOPICS,
+    TRUE_STATE,
+    TopicSpec,
+    joint_name,
+    joint_names,
+    topic,
+    topic_table_markdown,
+)
+from uarm_msgs_py.status import (
+    TERMINAL_STATES,
+    State,
+    StatusEvent,
+    build_status,
+    parse_status,
+)
+
+_LAZY = {
+    "qos": ("STATE_QOS", "STATE_LOG_QOS", "COMMAND_QOS", "STATUS_QOS", "LATCHED_QOS",
+            "CLOCK_QOS", "qos_for"),
+    "convert": ("JointStateArrays", "CountsArrays", "ActuationArrays", "ReferenceArrays",
+                "CouplingValue", "joint_state_to_msg", "msg_to_joint_state", "counts_to_msg",
+                "msg_to_counts", "actuation_to_msg", "msg_to_actuation", "reference_to_msg",
+                "msg_to_reference", "controlled_names", "names_to_joints", "coupling_to_msg",
+                "msg_to_coupling", "command_to_msg", "status_to_msg", "msg_to_status",
+                "mode_to_msg", "msg_to_mode", "description_to_msg", "clock_to_msg",
+                "stamp_from_seconds", "stamp_from_ns", "stamp_to_seconds", "stamp_to_ns"),
+}
+_WHERE = {name: module for module, names in _LAZY.items() for name in names}
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'uarm_msgs_py' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"uarm_msgs_py.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+__all__ = [
+    "ACTUATOR_ACTUATION", "CLOCK", "CONTROLLERS", "CONTROLLER_ACTUATION", "COUPLING",
+    "ENCODER_COUNTS", "JOINT_STATES", "MODE", "MODE_REQUEST", "MessageError", "Mode",
+    "PROFILES", "REFERENCE", "ROBOT_DESCRIPTION", "SEQUENCER_COMMAND", "SEQUENCER_STATUS",
+    "STRATEGIES", "TERMINAL_STATES", "TOPICS", "TRUE_STATE", "State", "StatusEvent",
+    "TopicSpec", "build_status", "joint_name", "joint_names", "parse_mode", "parse_status",
+    "topic", "topic_table_markdown", *_WHERE,
+]

@@ -1,0 +1,141 @@
+"""Topic names, message types and the meaning of every field: the graph's public interfaces.
+
+Pure Python (no ROS import): the core, the nodes, the tools and users' scripts read the
+same table. Units are SI and radians on every topic; joints are named ``joint1..jointN``
+(1-based, base to tip) and array index ``i`` of a per-joint array is joint ``i + 1``.
+
+QoS kinds (profiles in :mod:`uarm_msgs_py.qos`):
+
+- ``state``: a state variable of Chimera's table (section 4.8.2): the latest value wins.
+  Reliable, keep-last 1, volatile.
+- ``command``: every message counts, none lost, never replayed to a late joiner.
+  Reliable, keep-last 100, volatile.
+- ``status``: every event counts; a late monitor sees the recent ones.
+  Reliable, keep-last 100, transient-local.
+- ``latched``: a slowly changing state a late joiner needs at once.
+  Reliable, keep-last 1, transient-local.
+- ``clock``: ``/clock`` in simulated time, matching rclpy's own time source.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+
+# ---------------------------------------------------------------- fixed (issue 4)
+JOINT_STATES = "/uarm/joint_states"
+SEQUENCER_COMMAND = "/uarm/sequencer/command"
+SEQUENCER_STATUS = "/uarm/sequencer/status"
+# ---------------------------------------------------------------- internal
+ENCODER_COUNTS = "/uarm/plant/encoder_counts"
+TRUE_STATE = "/uarm/plant/true_state"
+CONTROLLER_ACTUATION = "/uarm/controller/actuation"
+ACTUATOR_ACTUATION = "/uarm/actuator/actuation"
+REFERENCE = "/uarm/trajectory/reference"
+COUPLING = "/uarm/controller/coupling"
+MODE_REQUEST = "/uarm/controller/mode_request"
+MODE = "/uarm/controller/mode"
+ROBOT_DESCRIPTION = "/uarm/robot_description"
+CLOCK = "/clock"
+
+NAMESPACE = "/uarm"
+COUPLING_NAME = "rho_tau"
+CARTESIAN_NAMES = ("x", "y")
+
+
+@cache
+def joint_names(n: int) -> tuple[str, ...]:
+    """``("joint1", ..., "jointN")``: the names on every per-joint message."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"n: {n!r}; the number of joints must be an integer >= 1")
+    return tuple(f"joint{i}" for i in range(1, n + 1))
+
+
+def joint_name(index: int) -> str:
+    """The name of the 0-based joint ``index`` (``0 -> "joint1"``)."""
+    return f"joint{index + 1}"
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One topic of the graph: its name, type, QoS kind, who talks, and what each field means."""
+
+    name: str
+    msgtype: str
+    qos: str
+    publisher: str
+    subscribers: str
+    layout: str
+
+    def row(self) -> str:
+        """One row of the Markdown topic table."""
+        return (f"| `{self.name}` | `{self.msgtype}` | {self.qos} | {self.publisher} "
+                f"| {self.subscribers} | {self.layout} |")
+
+
+TOPICS: tuple[TopicSpec, ...] = (
+    TopicSpec(JOINT_STATES, "sensor_msgs/msg/JointState", "state", "encoder",
+              "controller, trajectory, sequencer, users",
+              "name `joint1..jointN`; position[i] rad; velocity[i] rad/s (differentiated and "
+              "low-pass filtered, section 4.8.1); effort[i] N m, the torque applied (0 for "
+              "passive joints); header.stamp = sample time of the counts"),
+    TopicSpec(SEQUENCER_COMMAND, "std_msgs/msg/String", "command", "users, `send`",
+              "sequencer", "data = one command text of the command language"),
+    TopicSpec(SEQUENCER_STATUS, "std_msgs/msg/String", "status", "sequencer",
+              "users, `send`",
+              'data = one JSON object `{"id", "command", "state", "message", "task"?}` '
+              "(uarm_msgs_py.status)"),
+    TopicSpec(ENCODER_COUNTS, "sensor_msgs/msg/JointState", "state", "plant", "encoder",
+              "name `joint1..jointN`; position[i] = encoder count of joint i+1 (an integer "
+              "stored as float64; 4096 counts/rev, 0 at q = 0); velocity, effort empty; "
+              "header.stamp = sample time"),
+    TopicSpec(TRUE_STATE, "sensor_msgs/msg/JointState", "state", "plant",
+              "diagnostics and bags only (never control)",
+              "name `joint1..jointN`; position[i] rad; velocity[i] rad/s; effort[i] N m, the "
+              "torque the plant applied (after saturation and power cut)"),
+    TopicSpec(CONTROLLER_ACTUATION, "sensor_msgs/msg/JointState", "state", "controller",
+              "actuator",
+              "name `joint1..jointN`; effort[i] = motor torque command N m (0 for passive "
+              "joints); position[i] = brake command, 1.0 engage / 0.0 release (0.0 for joints "
+              "without a brake) -- NOT an angle; velocity empty; header.stamp = stamp of the "
+              "joint state it was computed from (sense-to-actuate latency)"),
+    TopicSpec(ACTUATOR_ACTUATION, "sensor_msgs/msg/JointState", "state", "actuator", "plant",
+              "as `/uarm/controller/actuation`, after the torque limiter and the watchdog"),
+    TopicSpec(REFERENCE, "trajectory_msgs/msg/JointTrajectory", "state", "trajectory",
+              "controller",
+              "joint_names = the controlled coordinates, `jointK` or `x`/`y` (tip, Cartesian "
+              "control); one point: positions (rad or m), velocities (rad/s or m/s), "
+              "accelerations (rad/s^2 or m/s^2), time_from_start 0; header.stamp = the time "
+              "the reference is for"),
+    TopicSpec(COUPLING, "sensor_msgs/msg/JointState", "state", "controller", "bags, users",
+              "name [`rho_tau`]; position[0] = torque coupling index (3.37) of the current "
+              "motion, dimensionless (NaN in an A motion) -- a stamped scalar, NOT an angle"),
+    TopicSpec(MODE_REQUEST, "std_msgs/msg/String", "command", "sequencer",
+              "controller, trajectory",
+              "data = JSON mode (uarm_msgs_py.mode.Mode): the motion to run next"),
+    TopicSpec(MODE, "std_msgs/msg/String", "latched", "controller",
+              "sequencer, trajectory, bags",
+              'data = JSON mode `{"controller", "strategy", "controlled", "locked", '
+              '"trajectory"}` (1-based joints): the motion running now'),
+    TopicSpec(ROBOT_DESCRIPTION, "std_msgs/msg/String", "latched", "plant (or bringup)",
+              "`bag plot`, users", "data = the arm as URDF (Arm.to_urdf())"),
+    TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "plant (--lockstep)",
+              "every node (use_sim_time)", "clock = simulated time"),
+)
+
+_BY_NAME = {t.name: t for t in TOPICS}
+
+
+def topic(name: str) -> TopicSpec:
+    """The spec of a topic of the graph, by name."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise KeyError(f"{name!r} is not a topic of the graph; known: {sorted(_BY_NAME)}") from None
+
+
+def topic_table_markdown() -> str:
+    """The topic table for the README."""
+    head = ("| topic | type | QoS | publisher | subscribers | fields and units |\n"
+            "|---|---|---|---|---|---|")
+    return "\n".join([head, *(t.row() for t in TOPICS)])

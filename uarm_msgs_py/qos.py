@@ -1,0 +1,76 @@
+"""QoS profiles of the graph (rclpy). Which topic uses which: :data:`uarm_msgs_py.names.TOPICS`.
+
+Reasoning, once:
+
+- State variables (joint states, actuation, references, coupling) are Chimera's state
+  variable table: the latest value wins, so the history is keep-last 1 and volatile.
+  They are RELIABLE rather than best-effort because (a) a reliable publisher is matched by
+  both reliable and best-effort subscribers, so a user's plain
+  ``create_subscription(JointState, "/uarm/joint_states", cb, 10)`` receives them, while a
+  best-effort publisher silently matches no reliable subscriber; (b) in ``--lockstep`` the
+  plant waits for each step's actuation, which a best-effort sample lost on the way would
+  stall. With keep-last 1 a reliable writer never blocks: a newer sample replaces an
+  unacknowledged older one, which is exactly "latest value wins".
+- Subscribers that want every sample of a state topic (recorders, loggers) use
+  :data:`STATE_LOG_QOS`: same contract, a deep reader-side queue.
+- Commands are reliable with a deep history and volatile: none is lost, and a restarted
+  sequencer never replays commands sent before it started. Publishers wait for a matched
+  subscriber before publishing (``uarm_ros.send`` does).
+- Statuses are reliable, deep and transient-local: none is lost, and a monitor that joins
+  late still sees the recent events. Transient-local publishers also match volatile
+  subscribers, so a default subscription works.
+- Latched topics (mode, robot description): reliable, keep-last 1, transient-local.
+- ``/clock``: rclpy's time source subscribes best-effort, keep-last 1; the plant publishes
+  reliable keep-last 1, which that subscription (and any other) matches.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+from uarm_msgs_py.names import topic
+
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""State variables: the latest value wins."""
+
+STATE_LOG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.VOLATILE)
+"""Subscribing to a state topic when every sample matters (recorders)."""
+
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+"""Commands: none lost, none replayed."""
+
+STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Statuses: none lost; late joiners see the last 100."""
+
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""A slowly changing state a late joiner needs at once."""
+
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""``/clock`` publisher (matched by rclpy's best-effort time source)."""
+
+PROFILES: dict[str, QoSProfile] = {
+    "state": STATE_QOS, "command": COMMAND_QOS, "status": STATUS_QOS,
+    "latched": LATCHED_QOS, "clock": CLOCK_QOS,
+}
+
+
+def qos_for(name: str) -> QoSProfile:
+    """The QoS profile of a topic of the graph (publishers and ordinary subscribers)."""
+    return PROFILES[topic(name).qos]
