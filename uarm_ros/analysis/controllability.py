@@ -102,7 +102,8 @@ def check_controllable(arm: Arm, q: ArrayLike, motion: Motion,
     rank = required if strategy is Strategy.A else int(np.count_nonzero(sigma > tol))
 
     pos = {j: k for k, j in enumerate(S)}
-    W_ca = submatrix(np.linalg.inv(M_S), [pos[j] for j in c], [pos[j] for j in a])
+    M_S_inv = np.asarray(np.linalg.inv(M_S), dtype=np.float64)
+    W_ca = submatrix(M_S_inv, [pos[j] for j in c], [pos[j] for j in a])   # tau_a -> qdd_c
     rho = float(np.prod(np.linalg.svd(W_ca, compute_uv=False)))
 
     what = (f"{strategy.value} motion controlling joints {_joints(c)}"

@@ -14,7 +14,9 @@ Joint sets are 0-based index tuples inside (1-based only in messages):
 - every other joint is held (a locked passive joint, or an active joint left out of
   the subset): its row is dropped and its column multiplies a zero acceleration,
   so the matrices below are those of the *active-and-unlocked sub-system*
-  ``S = active + unlocked``, with ``M_S = M[S, S]``.
+  ``S = active + unlocked``, with ``M_S = M[S, S]``. For G_ua, a subset of the
+  active joints is exactly the text's "keep only their columns"; to look at some of
+  the unlocked joints while the others stay unlocked, take rows of ``G_ua(M, a, u)``.
 
 ``G_ua`` and ``W_ua`` accept one inertia matrix ``(n, n)`` or a stack ``(..., n, n)``
 and return ``(..., n_u, n_a)``: the grid statistics run them on whole grids at once.
@@ -105,20 +107,25 @@ def _blocks(M: ArrayLike, active: Sequence[int], unlocked: Sequence[int]
             Ma[..., iu[:, None], ia[None, :]], Ma[..., iu[:, None], iu[None, :]])
 
 
-def _t(X: Array) -> Array:
-    return np.swapaxes(X, -1, -2)
+def _t(X: ArrayLike) -> Array:
+    return np.swapaxes(_f64(X), -1, -2)
+
+
+def _f64(X: ArrayLike) -> Array:
+    """As float64 (a no-op for the float64 arrays of numpy.linalg; keeps the types exact)."""
+    return np.asarray(X, dtype=np.float64)
 
 
 def G_ua(M: ArrayLike, active: Sequence[int], unlocked: Sequence[int]) -> Array:
     """Acceleration gain matrix G_ua = -M_uu^-1 M_ua (3.21), shape (..., n_u, n_a)."""
     _, _, M_ua, M_uu = _blocks(M, active, unlocked)
-    return -np.linalg.solve(M_uu, M_ua)
+    return -_f64(np.linalg.solve(M_uu, M_ua))
 
 
 def W_uu(M: ArrayLike, active: Sequence[int], unlocked: Sequence[int]) -> Array:
     """W_uu = (M_uu - M_ua M_aa^-1 M_au)^-1 (3.34), of the active-and-unlocked sub-system."""
     M_aa, M_au, M_ua, M_uu = _blocks(M, active, unlocked)
-    return np.linalg.inv(M_uu - M_ua @ np.linalg.solve(M_aa, M_au))
+    return _f64(np.linalg.inv(M_uu - M_ua @ _f64(np.linalg.solve(M_aa, M_au))))
 
 
 def W_ua(M: ArrayLike, active: Sequence[int], unlocked: Sequence[int]) -> Array:
@@ -128,8 +135,8 @@ def W_ua(M: ArrayLike, active: Sequence[int], unlocked: Sequence[int]) -> Array:
     so it equals the (u, a) block of M_S^-1.
     """
     M_aa, M_au, M_ua, M_uu = _blocks(M, active, unlocked)
-    X = np.linalg.solve(M_aa, M_au)            # M_aa^-1 M_au; M symmetric: X^T = M_ua M_aa^-1
-    return -np.linalg.solve(M_uu - M_ua @ X, _t(X))
+    X = _f64(np.linalg.solve(M_aa, M_au))      # M_aa^-1 M_au; M symmetric: X^T = M_ua M_aa^-1
+    return -_f64(np.linalg.solve(M_uu - M_ua @ X, _t(X)))
 
 
 def singular_value_product(X: ArrayLike) -> Array:

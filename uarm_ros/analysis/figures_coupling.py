@@ -1,10 +1,11 @@
-"""Figures 3.3 and 3.4 of the dissertation (matplotlib, written to a file; Agg-safe)."""
+"""Figures 3.3 and 3.4 of the dissertation, and a plot of any CouplingStats (matplotlib;
+written to a file through a pyplot-free Figure, so no display is needed)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -39,6 +40,34 @@ def _sets(idx: Sequence[int]) -> str:
     return "{" + ",".join(str(i + 1) for i in idx) + "}"
 
 
+_SYMBOL = {"acceleration": r"\rho_\alpha", "torque": r"\rho_\tau"}
+_EQUATION = {"acceleration": "(3.27)", "torque": "(3.37)"}
+
+
+def _image_panel(ax: Any, s: CouplingStats, vmin: float, vmax: float, title: str,
+                 fixed: str = "") -> Any:
+    """The index over (q2, q3) in degrees; for n > 3 the slice through s.q_max."""
+    from matplotlib.ticker import MultipleLocator
+
+    values = s.values
+    if values.ndim > 2:
+        rest = tuple(int(np.argmin(np.abs(ax_ - s.q_max[k + 3])))
+                     for k, ax_ in enumerate(s.axes[2:]))
+        values = values[(slice(None), slice(None), *rest)]  # type: ignore[arg-type]
+    q2, q3 = (rad_to_deg(x) for x in s.axes[:2])
+    image = ax.pcolormesh(q3, q2, values, shading="nearest", cmap="viridis",
+                          vmin=vmin, vmax=vmax)
+    if np.ptp(values) > 0:
+        ax.contour(q3, q2, values, levels=8, colors="white", linewidths=0.5, alpha=0.6)
+    ax.set_title(f"{title}\nmax {s.max:.4f}, min {s.min:.4f}, avg {s.avg:.4f}{fixed}",
+                 fontsize=10)
+    ax.set_xlabel("$q_3$ (deg)")
+    ax.set_aspect("equal")
+    ax.xaxis.set_major_locator(MultipleLocator(90))
+    ax.yaxis.set_major_locator(MultipleLocator(90))
+    return image
+
+
 def figure_3_3(arm: Arm, path: str | Path, grid: int = 181,
                placements: Sequence[tuple[Sequence[int], Sequence[int]]] = PLACEMENTS_3_2
                ) -> list[CouplingStats]:
@@ -57,23 +86,44 @@ def figure_3_3(arm: Arm, path: str | Path, grid: int = 181,
     axes = np.atleast_1d(fig.subplots(1, len(stats), sharey=True))
     image = None
     for i, (ax, s) in enumerate(zip(axes, stats, strict=True), start=1):
-        q2, q3 = (rad_to_deg(x) for x in s.axes)
-        image = ax.pcolormesh(q3, q2, s.values, shading="nearest", cmap="viridis",
-                              vmin=vmin, vmax=vmax)
-        ax.contour(q3, q2, s.values, levels=8, colors="white", linewidths=0.5, alpha=0.6)
-        ax.set_title(f"$\\rho_{{\\alpha,{i}}}$: $I_a$={_sets(s.active)}, $I_p$={_sets(s.unlocked)}"
-                     f"\nmax {s.max:.4f}, min {s.min:.4f}, avg {s.avg:.4f}", fontsize=10)
-        ax.set_xlabel("$q_3$ (deg)")
-        ax.set_aspect("equal")
-        ax.set_xticks(np.arange(-180, 181, 90))
-        ax.set_yticks(np.arange(-180, 181, 90))
+        title = (f"$\\rho_{{\\alpha,{i}}}$: $I_a$={_sets(s.active)},"
+                 f" $I_p$={_sets(s.unlocked)}")
+        image = _image_panel(ax, s, vmin, vmax, title)
     axes[0].set_ylabel("$q_2$ (deg)")
+    assert image is not None
     fig.colorbar(image, ax=list(axes), label=r"acceleration coupling index $\rho_\alpha$ (3.27)",
                  shrink=0.9)
     fig.suptitle(f"Figure 3.3: acceleration coupling index, {arm.name}, grid {grid} per joint")
+    fig.savefig(Path(path), dpi=120)
+    return stats
+
+
+def plot_stats(stats: CouplingStats, path: str | Path) -> Path:
+    """Draw one CouplingStats over the joint space: a curve over q2 (2 links), an image
+    over (q2, q3) (3 links; for more links the slice through the maximum). Degrees."""
+    fig = _figure(figsize=(6.4, 4.8), layout="constrained")
+    ax = fig.subplots()
+    sym, eq = _SYMBOL[stats.kind], _EQUATION[stats.kind]
+    title = f"${sym}$: $I_a$={_sets(stats.active)}, $I_u$={_sets(stats.unlocked)}"
+    if stats.values.ndim == 1:
+        ax.plot(rad_to_deg(stats.axes[0]), stats.values)
+        ax.set_xlabel("$q_2$ (deg)")
+        ax.set_ylabel(f"${sym}$ {eq}")
+        ax.set_title(f"{title}\nmax {stats.max:.4f}, min {stats.min:.4f}, avg {stats.avg:.4f}",
+                     fontsize=10)
+        ax.grid(True, alpha=0.3)
+    else:
+        fixed = ""
+        if stats.values.ndim > 2:
+            fixed = "\nslice at " + ", ".join(
+                f"q{k + 1} = {v:.0f} deg" for k, v in enumerate(rad_to_deg(stats.q_max))
+                if k >= 3)
+        image = _image_panel(ax, stats, stats.min, stats.max, title, fixed)
+        ax.set_ylabel("$q_2$ (deg)")
+        fig.colorbar(image, ax=ax, label=f"${sym}$ {eq}", shrink=0.9)
     out = Path(path)
     fig.savefig(out, dpi=120)
-    return stats
+    return out
 
 
 def figure_3_4(path: str | Path, lc2: ArrayLike | None = None, grid: int = 72,
