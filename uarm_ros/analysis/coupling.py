@@ -276,7 +276,7 @@ def coupling_stats(arm: Arm, active: Sequence[int], unlocked: Sequence[int],
     trigonometric polynomials of degree < grid); a limited joint gets
     ``linspace(lo, hi, grid)`` with trapezoid weights. avg, std (population) and
     global (weighted mean of rho^2) use these weights; max/min are over the samples.
-    With the default 360 points (1 deg) this gives the integrals to ~1e-10.
+    With the default 360 points (1 deg) this gives the integrals to ~1e-9 for Table 3.1.
 
     ``rule="dissertation"`` reproduces how the printed tables were evidently computed:
     ``linspace(lo, hi, grid)`` with both ends, plain mean, sample std (N - 1), and the
