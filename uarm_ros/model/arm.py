@@ -236,7 +236,8 @@ class Arm:
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> Array:
         """qdd = M^-1 (tau - b), the fully actuated dynamics of (3.2)."""
-        return np.linalg.solve(self.inertia(q), _as_vector(tau, self.n, "tau") - self.bias(q, qd))
+        rhs = _as_vector(tau, self.n, "tau") - self.bias(q, qd)
+        return np.asarray(np.linalg.solve(self.inertia(q), rhs), dtype=np.float64)
 
     def inertia_many(self, Q: ArrayLike) -> Array:
         """M at each row of Q (N x n): an (N, n, n) array, through the same Pinocchio model."""
