@@ -2,8 +2,13 @@
 
 Built from the arm's description only (links, masses, inertias, lengths, gravity), never
 from the Pinocchio model, so that the two engines check each other (tests/plant). Same
-conventions as the model: body i hangs at the tip of link i-1 on a hinge about +z, q = 0
+conventions as the model: joint i sits at the tip of link i-1, a hinge about +z, q = 0
 stretches the arm along +x, gravity along -y, SI units, radians.
+
+Each body's frame is placed at its link's centre of mass, with the joint ``pos`` at
+``-com`` along the link. (With the frame at the joint and ``<inertial pos="com">``, MuJoCo's
+compiler treats a centre of mass closer than ~1e-6 m to the joint as coincident with it
+(``body_sameframe``) and M differs from the model's by m l com, 1e-8 in the tests.)
 
 Per joint (see :class:`~uarm_ros.plant.config.PlantConfig`):
 
@@ -87,9 +92,11 @@ def arm_to_mjcf(arm: Arm, roles: JointRoles, config: PlantConfig) -> str:
     stops = set(stop_joints(arm, roles, config))
     bodies = []
     for j, link in enumerate(arm.links):
-        offset = arm.links[j - 1].length if j > 0 else 0.0
+        # body frame at the link's centre of mass (see the module docstring), joint behind it
+        parent_to_joint = arm.links[j - 1].length - arm.links[j - 1].com if j > 0 else 0.0
         inertia = max(link.inertia, MIN_INERTIA)
-        joint = (f'<joint name="joint{j + 1}" type="hinge" axis="0 0 1" pos="0 0 0"'
+        joint = (f'<joint name="joint{j + 1}" type="hinge" axis="0 0 1"'
+                 f' pos="{_f(-link.com)} 0 0"'
                  f' damping="{_f(viscous[j])}" frictionloss="{_f(coulomb[j])}"'
                  f' solreffriction="{_vec(config.friction_solref)}"'
                  f' solimpfriction="{_vec(config.friction_solimp)}"')
@@ -105,13 +112,13 @@ def arm_to_mjcf(arm: Arm, roles: JointRoles, config: PlantConfig) -> str:
             joint += ' limited="false"'
         joint += "/>"
         bodies.append(
-            f'<body name="link{j + 1}" pos="{_f(offset)} 0 0">'
+            f'<body name="link{j + 1}" pos="{_f(parent_to_joint + link.com)} 0 0">'
             f"{joint}"
-            f'<inertial pos="{_f(link.com)} 0 0" mass="{_f(link.mass)}"'
+            f'<inertial pos="0 0 0" mass="{_f(link.mass)}"'
             f' diaginertia="{_f(inertia)} {_f(inertia)} {_f(inertia)}"/>'
             # drawing only: no mass (the inertial above rules), no contacts
-            f'<geom type="capsule" fromto="0 0 0 {_f(link.length)} 0 0" size="0.01"'
-            f' contype="0" conaffinity="0" mass="0"/>'
+            f'<geom type="capsule" fromto="{_f(-link.com)} 0 0 {_f(link.length - link.com)} 0 0"'
+            f' size="0.01" contype="0" conaffinity="0" mass="0"/>'
         )
     chain = "".join(bodies) + "</body>" * arm.n
     motors = "".join(

@@ -51,6 +51,7 @@ from uarm_ros.plant.mjcf import arm_to_mjcf, base_friction, power_cut_joints, st
 from uarm_ros.sensing.encoder import rad_to_counts
 
 Array = NDArray[np.float64]
+_MAX_TORQUE = 1e10  # mjMAXVAL: MuJoCo replaces larger controls by 0 with a mere warning
 BoolArray = NDArray[np.bool_]
 
 
@@ -184,7 +185,8 @@ class Plant:
     def reset(self, q0: ArrayLike, qd0: ArrayLike | float = 0.0,
               brakes: ArrayLike | None = None) -> PlantState:
         """Start again at t = 0 from (q0, qd0) with the given brakes (default: all released).
-        Clears the event log; the encoder rng carries on."""
+        Clears the event log (the state returned holds the events of the start: a joint
+        starting outside its power range or on a limiter); the encoder rng carries on."""
         q = np.asarray(q0, dtype=float)
         qd = np.asarray(qd0, dtype=float)
         if qd.ndim == 0:
@@ -217,13 +219,13 @@ class Plant:
         self._tau_cmd = _ro(np.zeros(self.n_a))
         self._tau = _ro(np.zeros(self.n_a))
         self._new_events: list[PlantEvent] = []
+        self.events = []
         mujoco.mj_forward(m, d)
         if brakes is not None:
             self._set_brakes(brakes)
         self._check_power()
-        self._check_limits()
-        self._new_events = []
-        self.events = []
+        if self._stops:
+            self._check_limits()
         return self.state
 
     # ------------------------------------------------------------------ stepping
@@ -260,8 +262,9 @@ class Plant:
                     f"torque: expected {self.n_a} value(s), one per active joint "
                     f"{list(self.roles.active_joints)}, got shape {tau.shape}")
         values = tau.tolist()
-        if not all(map(math.isfinite, values)):
-            raise PlantError(f"torque: {values} is not finite")
+        if not all(abs(v) < _MAX_TORQUE for v in values):  # also catches nan
+            raise PlantError(f"torque: {values} is not finite or beyond {_MAX_TORQUE:g} N m"
+                             " (MuJoCo would zero it silently)")
         self._tau_cmd = _ro(tau)
         if not self._limited:
             return tau
