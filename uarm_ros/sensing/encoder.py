@@ -55,8 +55,8 @@ class EncoderConfig:
     ``cutoff_hz`` is the -3 dB frequency of the first-order low-pass filter on the
     differentiated angle. The dissertation does not give it; 20 Hz is our choice:
     at 1 kHz one count per sample is 1.53 rad/s of raw differentiated velocity,
-    which a 20 Hz filter (tau = 8 ms) attenuates about 8x, at a phase lag of
-    atan(2 pi f tau) (7 deg at 1 Hz).
+    which a 20 Hz filter (tau = 8 ms) turns into steps of 0.18 rad/s (8.5x less), at a
+    phase lag of atan(2 pi f tau) (2.9 deg at 1 Hz).
     """
 
     counts_per_rev: int = COUNTS_PER_REV
@@ -83,8 +83,11 @@ class VelocityEstimator:
                                                          held input, any dt)
 
     For a sinusoid of frequency w well below the sample rate the estimate has the
-    gain w / sqrt(1 + (w tau)^2) and lags by atan(w tau) + w dt / 2 (the half-step
-    of the backward difference). The first sample gives qd = 0 (no history).
+    gain w / sqrt(1 + (w tau)^2) and lags the true velocity by atan(w tau): the half-step
+    lag of the backward difference is cancelled, to first order in w dt, by the filter's
+    use of the current sample (exactly: atan(w (tau - dt/2)) + w dt / 2 + O((w dt)^2)).
+    Quantised input (resolution r) adds at most (1 - exp(-dt/tau)) r / dt of error.
+    The first sample gives qd = 0 (no history).
     Sample times must increase strictly.
     """
 
