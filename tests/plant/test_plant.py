@@ -382,6 +382,12 @@ def test_roles_must_fit_the_arm() -> None:
         Plant(uarm3(), JointRoles.parse("2AP"))
 
 
+def test_the_plant_refuses_an_estimated_arm() -> None:
+    """(B.1): the manipulator is always simulated with the nominal parameters."""
+    with pytest.raises(PlantError, match=r"is a controller's estimate \(Arm.scaled\)"):
+        Plant(uarm3().scaled((1.2, 1.0, 0.9, 1.1)), "3APP")
+
+
 def test_a_diverging_simulation_is_an_error_not_a_silent_reset() -> None:
     """MuJoCo resets its data when accelerations blow up; the plant must say so."""
     plant = Plant(uarm3(), "3APP", PlantConfig.ideal())

@@ -95,8 +95,8 @@ class PlantState(NamedTuple):
     released); ``slipped`` (n_p,): it exceeded ``slip_threshold`` during this engagement;
     ``at_limit`` (n,): pressed against a mechanical limiter;
     ``events``: what happened during the last ``step``/``steps`` call.
-    ``q``, ``qd``, ``slip`` and ``tau`` are the caller's own copies; the other arrays are
-    read-only.
+    ``q``, ``qd`` and ``slip`` are the caller's own copies; the other arrays are read-only
+    (the plant replaces them, never changes them in place).
     """
 
     t: float
@@ -143,6 +143,10 @@ class Plant:
             roles = JointRoles.parse(roles, n=arm.n)
         if roles.n != arm.n:
             raise PlantError(f"roles are for {roles.n} joints, the arm {arm.name!r} has {arm.n}")
+        if "(du=" in arm.name:  # the name Arm.scaled gives its estimates
+            raise PlantError(
+                f"arm {arm.name!r} is a controller's estimate (Arm.scaled); the plant always"
+                " runs the nominal arm (B.1): give it the arm itself")
         self.arm = arm
         self.roles = roles
         self.config = cfg = config if config is not None else PlantConfig.uarm()
@@ -403,14 +407,13 @@ class Plant:
     def state(self) -> PlantState:
         """The current state (its events are those of the last step/steps call)."""
         if self._any_engaged:
-            qpos, hold = self._qpos, self._q_hold
-            slip = np.array([qpos[j] - hold[k] if e else 0.0 for k, (j, e) in
-                             enumerate(zip(self._passive_list, self._engaged_l, strict=True))])
+            slip = self._qpos[self._passive] - self._q_hold
+            slip *= self._engaged
         else:
             slip = np.zeros(self.n_p)
         return PlantState(
             float(self.mj_data.time), self._qpos.copy(), self._qvel.copy(),
-            self._tau_cmd, self._tau.copy(), self._saturated, self._power_cut,
+            self._tau_cmd, self._tau, self._saturated, self._power_cut,
             self._engaged, slip, self._slipped, self._at_limit, tuple(self._new_events),
         )
 
