@@ -393,3 +393,17 @@ def test_a_diverging_simulation_is_an_error_not_a_silent_reset() -> None:
     plant = Plant(uarm3(), "3APP", PlantConfig.ideal())
     with pytest.raises(PlantError, match="diverged"):
         plant.steps(10, [1e9], [False, False])
+
+
+def test_other_configurations_map_torque_and_brakes_to_their_joints() -> None:
+    """Appendix B's 3PAP: joint 2 has the motor, joints 1 and 3 the brakes."""
+    plant = Plant(uarm3(), "3PAP", PlantConfig.uarm())
+    plant.reset(np.zeros(3), brakes=[True, False])
+    s = plant.step([20.0], [True, False])
+    np.testing.assert_allclose(plant.mj_data.qfrc_actuator, [0.0, 15.0, 0.0])
+    assert s.events[0].joint == 2 and s.events[0].kind is EventKind.SATURATION
+    assert plant.mj_model.dof_frictionloss[0] == pytest.approx(FB22_RATED_TORQUE)
+    np.testing.assert_array_equal(plant.mj_model.jnt_limited, [1, 0, 1])
+    # a fully actuated arm has no brakes at all
+    full = Plant(uarm3(), "3AAA", PlantConfig.ideal())
+    assert full.step([0.0, 0.0, 1.0], []).brakes.shape == (0,)

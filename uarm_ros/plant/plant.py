@@ -73,7 +73,10 @@ class EventKind(StrEnum):
 class PlantEvent:
     """One event: ``joint`` 1-based, ``t`` in s, ``value`` its magnitude in SI units
     (SATURATION: the commanded torque, N m; POWER_CUT/POWER_RESTORED/LIMIT: the joint
-    angle, rad; SLIP: the displacement from where the brake engaged, rad)."""
+    angle, rad; SLIP: the displacement from where the brake engaged, rad).
+    SATURATION and POWER_* are stamped at the start of the step they affect, LIMIT and
+    SLIP at the end of the step in which they were seen. Each is logged once per onset
+    (a saturation lasting 100 steps is one event; the state's flags say it goes on)."""
 
     kind: EventKind
     joint: int
@@ -237,8 +240,10 @@ class Plant:
         """One RK4 step of ``dt``: ``torque`` (n_a,) N m at the active joints (after the gear),
         ``brakes`` (n_p,) engaged flags of the passive joints, both in ``roles`` order."""
         self._new_events = []
+        flags = self._parse_brakes(brakes)  # validate both before changing anything
         tau_sat = self._command(torque)
-        self._set_brakes(brakes)
+        if flags is not None:
+            self._apply_brakes(flags)
         self._advance(tau_sat)
         return self.state
 
@@ -248,8 +253,10 @@ class Plant:
         if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
             raise PlantError(f"steps: count {count!r}; must be an integer >= 1")
         self._new_events = []
+        flags = self._parse_brakes(brakes)
         tau_sat = self._command(torque)
-        self._set_brakes(brakes)
+        if flags is not None:
+            self._apply_brakes(flags)
         advance = self._advance
         for _ in range(int(count)):
             advance(tau_sat)
@@ -286,6 +293,12 @@ class Plant:
         return tau
 
     def _set_brakes(self, brakes: ArrayLike) -> None:
+        flags = self._parse_brakes(brakes)
+        if flags is not None:
+            self._apply_brakes(flags)
+
+    def _parse_brakes(self, brakes: ArrayLike) -> list[bool] | None:
+        """The flags as a list of bools, or None when they equal the current ones."""
         if isinstance(brakes, np.ndarray):
             if brakes.shape != (self.n_p,):
                 raise self._brakes_error(brakes)
@@ -298,10 +311,12 @@ class Plant:
             if len(flags) != self.n_p:
                 raise self._brakes_error(brakes)
         if flags == self._engaged_l:  # the usual case: nothing changed (1 == True too)
-            return
+            return None
         if not all(isinstance(f, bool | int | float | np.bool_) and f in (0, 1) for f in flags):
             raise PlantError(f"brakes: {flags}; each flag must be True/False (or 1/0)")
-        flags = [bool(f) for f in flags]
+        return [bool(f) for f in flags]
+
+    def _apply_brakes(self, flags: list[bool]) -> None:
         for k, (now, was) in enumerate(zip(flags, self._engaged_l, strict=True)):
             if now != was:
                 j = self._passive_list[k]
