@@ -6,6 +6,7 @@ Pure Python: no ROS. SI units and radians inside; joints 0-based inside, 1-based
 every message and result a user reads.
 """
 
+from uarm_ros.control.cartesian import CartesianController, CartesianMotion, CartesianOutput
 from uarm_ros.control.controller import ControlOutput, JointController
 from uarm_ros.control.errors import (
     ControlError,
@@ -22,6 +23,17 @@ from uarm_ros.control.laws import (
     TorqueLimiter,
     VariableStructureController,
     sat,
+)
+from uarm_ros.control.optimal_sequence import (
+    ControlSequence,
+    OptimalSequence,
+    TransitionTree,
+    TreeCounts,
+    optimal_sequence,
+    parse_sequence,
+    phase_motions,
+    transition_tree,
+    tree_counts,
 )
 from uarm_ros.control.strategies import (
     DEFAULT_MAX_CONDITION,
@@ -43,6 +55,9 @@ from uarm_ros.control.trajectories import (
 )
 
 __all__ = [
+    "CartesianController", "CartesianMotion", "CartesianOutput", "ControlSequence",
+    "OptimalSequence", "TransitionTree", "TreeCounts", "optimal_sequence", "parse_sequence",
+    "phase_motions", "transition_tree", "tree_counts",
     "DEFAULT_MAX_CONDITION", "ControlError", "ControlLaw", "ControlOutput",
     "CubicSplineTrajectory", "GainSet", "GainsError", "JointController", "LinearInterpolation",
     "NotInvertibleError", "OpenLoop", "PIDController", "PIDGains", "QuinticTrajectory",

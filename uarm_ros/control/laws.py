@@ -159,8 +159,10 @@ class TorqueLimiter:
             raise ValueError(f"limits: {self.limits.size} given for {n_a} active joints; "
                              "give one per active joint or one for all")
 
-    def apply(self, tau_a: Array, joints: Sequence[int] | None = None) -> tuple[Array, Array | None]:
-        """(limited tau_a, mask of limited joints or None); ``joints`` (1-based) name them."""
+    def apply(self, tau_a: Array, joints: Sequence[int] | None = None
+              ) -> tuple[Array, NDArray[np.bool_] | None]:
+        """(limited tau_a, boolean mask of the limited joints or None); ``joints`` (1-based)
+        name them in messages."""
         over = np.abs(tau_a) > self.limits
         if not over.any():
             return tau_a, None

@@ -78,7 +78,7 @@ def _inverse(X: Array) -> Array | None:
             return None
         return np.array([[d / det, -b / det], [-c / det, a / det]])
     try:
-        return np.linalg.inv(X)
+        return np.asarray(np.linalg.inv(X), dtype=np.float64)
     except np.linalg.LinAlgError:
         return None
 
