@@ -30,15 +30,17 @@ Conventions that the text leaves open, chosen here:
   depend on q1, so an active joint 1 is not averaged over (exact, and a factor N cheaper).
 - a measure that does not depend on the locking angles (workspace or manipulability with
   joint 1 passive) gives ``indifferent=True``; ties are broken towards the angle closest
-  to 0 (the extended joint).
+  to 0 (the extended joint), then towards the larger angle: an arm with symmetric limits
+  has mirror-image optima +-q* (e.g. the UARM's workspace with joint 2 passive), and the
+  positive one is reported.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -181,7 +183,7 @@ def _points(points: ArrayLike | None) -> Array:
     return pts
 
 
-def _describe(pts: Array, which: Sequence[int]) -> str:
+def _describe(pts: Array, which: Iterable[Any]) -> str:
     return ", ".join(f"{i + 1} ({pts[i, 0]:.6g}, {pts[i, 1]:.6g})" for i in which)
 
 
@@ -274,8 +276,12 @@ def _full_reachability(arm: Arm, pts: Array, raster: tuple[int, int]) -> float:
     out = np.nonzero(s < -tol)[0]
     if out.size:
         inner, outer = annulus_radii(arm.lengths)
-        where = (f"the annulus {inner:.6g} m <= |x| <= {outer:.6g} m" if ws.kind == "annulus"
-                 else f"reach {outer:.6g} m, with the joint limits")
+        if ws.kind != "annulus":
+            where = f"reach {outer:.6g} m, with the joint limits"
+        elif inner > 0:
+            where = f"the annulus {inner:.6g} m <= |x| <= {outer:.6g} m around the base"
+        else:
+            where = f"the disk |x| <= {outer:.6g} m around the base"
         raise DexterityError(
             f"point(s) {_describe(pts, out)} m outside the full arm's workspace ({where}); "
             "no arm with passive joints can reach them"
@@ -428,8 +434,9 @@ def relative_manipulability_loss(arm: Arm, q: ArrayLike, passive: Sequence[int])
     p = _passive(arm, passive)
     w = manipulability(arm, q)
     if w <= _SINGULAR * float(arm.lengths.sum()) ** 2:
+        q_deg = np.round(rad_to_deg(np.asarray(q, dtype=float)), 6).tolist()
         raise DexterityError(
-            f"q = {np.round(rad_to_deg(q), 6).tolist()} deg is a singular configuration of the "
+            f"q = {q_deg} deg is a singular configuration of the "
             "full arm (w(q) = 0); (2.14) is undefined there (the average (2.3) leaves such "
             "configurations out)"
         )
@@ -572,11 +579,15 @@ class _Objective:
 
 
 def _tie_break(loss: Array, points: Array, mask: NDArray[np.bool_] | None = None) -> int:
-    """Index of the minimum; ties (to 1e-9) go to the point nearest the zero angle."""
+    """Index of the minimum; ties (to 1e-9) go to the point nearest the zero angle, then
+    (mirror images such as +-q*) to the larger angles."""
     vals = np.where(mask, loss, np.inf) if mask is not None else loss
     best = float(np.min(vals))
     tied = np.nonzero(vals <= best + _FLAT * max(1.0, abs(best)))[0]
-    return int(tied[np.argmin(np.linalg.norm(points[tied], axis=1))])
+    norm = np.linalg.norm(points[tied], axis=1)
+    tied = tied[norm <= norm.min() + 1e-9]
+    last = int(np.lexsort(points[tied].T[::-1])[-1])
+    return int(tied[last])
 
 
 def _mesh(axes: Sequence[Array]) -> Array:
@@ -622,7 +633,7 @@ def optimal_lock(arm: Arm, passive: Sequence[int], measure: str,
         mesh = _mesh(axes)
         flat, s = obj.evaluate(mesh)
         mask = None if s is None else np.all(s >= -obj.tol, axis=1)
-        if mask is None or mask.any() or note:
+        if s is None or mask is None or mask.any() or note:
             break
         x = _narrow_window(obj, mesh, s, lim, n_grid)
         if x is None:
@@ -634,7 +645,8 @@ def optimal_lock(arm: Arm, passive: Sequence[int], measure: str,
         if not mask.any():
             _raise_not_fault_tolerant(arm, p, obj.points, s, lim)
         if n_p == 1:
-            reachable = _intervals(axes[0], obj.margin, s.min(axis=1) + obj.tol)
+            reachable = _intervals(axes[0], lambda x: obj.margin(np.array([x])),
+                                   s.min(axis=1) + obj.tol)
     indifferent = bool(np.ptp(flat[mask] if mask is not None else flat) <= _FLAT)
     k = _tie_break(flat, mesh, mask)
     x_best, f_best = mesh[k].copy(), float(flat[k])
@@ -684,7 +696,7 @@ def _multistart(obj: _Objective, arm: Arm, p: tuple[int, ...], measure: str, lim
 def _refine(obj: _Objective, k: int, axes: tuple[Array, ...], x_best: Array,
             f_best: float) -> tuple[Array, float]:
     """Bounded local refinement inside the grid cells around grid point k."""
-    idx = np.unravel_index(k, tuple(a.size for a in axes))
+    idx = [int(i) for i in np.unravel_index(k, tuple(a.size for a in axes))]
     box = [(float(a[max(i - 1, 0)]), float(a[min(i + 1, a.size - 1)]))
            for a, i in zip(axes, idx, strict=True)]
     if len(axes) == 1:
@@ -713,18 +725,27 @@ def _narrow_window(obj: _Objective, mesh: Array, s: Array, lim: Array,
 
 def _raise_not_fault_tolerant(arm: Arm, p: tuple[int, ...], pts: Array | None, s: Array,
                               lim: Array) -> None:
+    """No scanned locking vector reaches every point: name the points never reached or,
+    when each is reached alone (the usual case: a point the full arm reaches at q is
+    reached with the passive joints locked at q_p), a pair that is never reached together."""
     assert pts is not None
-    tol = _reach_tol(arm)
-    never = np.nonzero(np.all(s < -tol, axis=0))[0]
+    ok = s >= -_reach_tol(arm)
     ranges = "; ".join(f"joint {j + 1} in [{float(rad_to_deg(lo)):.6g}, "
                        f"{float(rad_to_deg(hi)):.6g}] deg" for j, (lo, hi) in zip(p, lim,
                                                                                  strict=True))
+    tail = (f": with passive joints {_one_based(p)} the arm is not fault tolerant for this "
+            "task (section 2.3)")
+    never = np.nonzero(~ok.any(axis=0))[0]
     if never.size:
         raise NotFaultTolerantError(
             f"point(s) {_describe(pts, never)} m cannot be reached for any locking angle "
-            f"({ranges}): with passive joints {_one_based(p)} the arm is not fault tolerant "
-            "for this task (section 2.3)", never.tolist())
+            f"({ranges}){tail}", never.tolist())
+    for i in range(pts.shape[0]):
+        for j in range(i + 1, pts.shape[0]):
+            if not np.any(ok[:, i] & ok[:, j]):
+                raise NotFaultTolerantError(
+                    f"points {_describe(pts, (i, j))} m are each reachable, but no locking "
+                    f"angle ({ranges}) reaches both together{tail}", [i, j])
     raise NotFaultTolerantError(
-        f"no locking angle ({ranges}) reaches all the points together, although each one "
-        f"alone is reachable: with passive joints {_one_based(p)} the arm is not fault "
-        "tolerant for this task (section 2.3)", list(range(pts.shape[0])))
+        f"no locking angle ({ranges}) reaches all the points together, although each pair "
+        f"is reachable{tail}", list(range(pts.shape[0])))

@@ -329,7 +329,7 @@ class Workspace:
         c = self.chain
         rows, cols = self.raster
         d_rho, d_alpha = c.reach / rows, TWO_PI / cols
-        rho = (np.arange(rows) + 0.5) * d_rho
+        rho = np.asarray((np.arange(rows) + 0.5) * d_rho, dtype=np.float64)
         alpha = -np.pi + (np.arange(cols) + 0.5) * d_alpha
         pts = np.stack([np.outer(rho, np.cos(alpha)), np.outer(rho, np.sin(alpha))], axis=-1)
         tail = Workspace(c.tail(), self.raster)
@@ -346,7 +346,7 @@ class Workspace:
         ext = np.concatenate([shifted[:, cols - (span - 1):], shifted], axis=1)
         csum = np.concatenate([np.zeros((rows, 1), np.int32), np.cumsum(ext, axis=1)], axis=1)
         window = csum[:, span:span + cols] - csum[:, :cols]
-        return rho, window > 0
+        return rho, np.asarray(window > 0, dtype=bool)
 
     # ------------------------------------------------------------ distance
     def signed_distance(self, points: ArrayLike) -> Array:
@@ -386,7 +386,7 @@ class Workspace:
         ang = (np.arange(_RING) + 0.5) * TWO_PI / _RING
         ring = pts[:, None, :] + eps * np.stack([np.cos(ang), np.sin(ang)], axis=1)[None]
         inside = self.contains(ring.reshape(-1, 2)).reshape(-1, _RING)
-        return inside.any(axis=1) & ~inside.all(axis=1)
+        return np.asarray(inside.any(axis=1) & ~inside.all(axis=1), dtype=bool)
 
     @cached_property
     def _arcs(self) -> tuple[list[_Arc], Array]:
