@@ -280,8 +280,9 @@ def test_example_2_3_joint_1_loss_does_not_depend_on_q1(arm21):
 
 
 def test_singular_configurations_are_left_out_of_the_average():
-    """A grid holding q2 = 0 (w = 0 for the 2-link arm... here 3 links stretched) must
-    not produce nan: singular configurations are excluded from (2.3)."""
+    """Joint 2 locked at 0 and a grid over q3 in [-90, 90] deg whose middle point is
+    q3 = 0: the stretched arm, w = 0. That configuration is left out of (2.3): the result
+    is the mean of the closed forms (2.17), (2.22) over the other 180 points (1e-12)."""
     arm = arm_of([0.3, 0.3, 0.3], limits=((-PI, PI), (-PI, PI), (-PI / 2, PI / 2)))
     # midpoints of [-pi/2, pi/2] with an odd count hold q3 = 0; q2 locked at 0: w = 0 there
     loss = D.averaged_manipulability_loss(arm, (1,), [0.0], points_per_joint=181)
@@ -374,6 +375,27 @@ def test_two_segment_distance_against_a_fine_membership_grid():
     ref = np.where(occupied[cells[:, 0], cells[:, 1]], d_in[cells[:, 0], cells[:, 1]],
                    -d_out[cells[:, 0], cells[:, 1]])
     assert ws.signed_distance(pts) == pytest.approx(ref, abs=2e-3)
+
+
+def test_raster_distance_against_tip_occupancy(uarm3):
+    """The 3-link UARM's boundary distances from the polar raster (3 limited joints)
+    against a distance transform of the pixels (3 mm) its tip covers over a 150^3 joint
+    grid; within 6 mm (one pixel plus one raster cell, 1.8 x 3.2 mm at the rim)."""
+    from scipy.ndimage import binary_closing, distance_transform_edt
+
+    g = np.linspace(-120 * DEG, 120 * DEG, 150)
+    Q = np.stack([x.ravel() for x in np.meshgrid(g, g, g, indexing="ij")], 1)
+    h, half = 0.003, 0.75
+    ij = np.floor((_tips(uarm3, Q) + half) / h).astype(int)
+    occupied = np.zeros((int(2 * half / h) + 1,) * 2, dtype=bool)
+    occupied[ij[:, 0], ij[:, 1]] = True
+    occupied = binary_closing(occupied, iterations=3)
+    d_in, d_out = distance_transform_edt(occupied) * h, distance_transform_edt(~occupied) * h
+    cells = np.random.default_rng(7).integers(40, occupied.shape[0] - 40, (300, 2))
+    pts = (cells + 0.5) * h - half
+    ref = np.where(occupied[cells[:, 0], cells[:, 1]], d_in[cells[:, 0], cells[:, 1]],
+                   -d_out[cells[:, 0], cells[:, 1]])
+    assert D.full_workspace(uarm3).signed_distance(pts) == pytest.approx(ref, abs=6e-3)
 
 
 def test_uarm_reachability_search_stays_inside_the_joint_limits(uarm3):
