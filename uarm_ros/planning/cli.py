@@ -1,0 +1,129 @@
+"""``python -m uarm_ros.plan``: a collision-free sequence of A/P/AP motions (chapter 5).
+
+Joint numbers are 1-based and angles in degrees here (the user edge). Exit status:
+0 with a plan, 1 when no path exists (the reason on stderr, one line), 2 for bad
+arguments or files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+
+from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
+from uarm_ros.planning.errors import NoPathError, PlanningError
+from uarm_ros.planning.obstacles import Obstacles, load_obstacles
+from uarm_ros.planning.planner import Plan, plan_path
+from uarm_ros.units import deg_to_rad, parse_degrees, rad_to_deg
+
+
+class UsageError(ValueError):
+    """A bad command-line argument or input file; the message is the line the user sees."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m uarm_ros.plan",
+        description="Plan a collision-free path of A, P and AP motions with the fewest switches "
+                    "(Bergerman 1996, chapter 5). Angles in degrees, joints numbered from 1.")
+    p.add_argument("--arm", required=True, help="arm file (config/arms/*.yaml); gravity must be 0")
+    p.add_argument("--active", required=True,
+                   help="active joints, e.g. '1' or '1,3', or a configuration such as '2AP'")
+    p.add_argument("--from", dest="start", required=True, metavar="DEG,...",
+                   help="start configuration (deg)")
+    p.add_argument("--to", dest="goal", required=True, metavar="DEG,...",
+                   help="goal configuration (deg)")
+    p.add_argument("--obstacles", metavar="FILE", help="obstacle file (config/obstacles/*.yaml)")
+    p.add_argument("--resolution", type=float, metavar="DEG",
+                   help="cell size of the configuration-space map (default 1 deg for 2 joints, "
+                        "5 deg for more)")
+    p.add_argument("--margin", type=float, default=0.0, metavar="M",
+                   help="extra clearance added to the links' half-width (m, default 0)")
+    p.add_argument("--max-segments", type=int, default=20, help="longest plan searched (default 20)")
+    p.add_argument("--json", action="store_true", help="print the plan as JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="draw Figures 5.5-5.6 of the plan")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar on stderr (default: when stderr is a terminal and the "
+                        "search is large)")
+    return p
+
+
+def _inputs(args: argparse.Namespace) -> tuple[Arm, JointRoles, Obstacles, float]:
+    try:
+        arm = Arm.from_yaml(args.arm)
+    except ArmConfigError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        roles = JointRoles.parse(args.active, n=arm.n)
+    except JointRolesError as exc:
+        raise UsageError(f"--active {args.active!r}: {exc}") from None
+    if roles.n_p == 0:
+        raise UsageError(f"--active {args.active!r}: every joint is active; an underactuated arm "
+                         "needs at least one passive joint")
+    obstacles = Obstacles()
+    if args.obstacles:
+        try:
+            obstacles = load_obstacles(args.obstacles)
+        except PlanningError as exc:
+            raise UsageError(str(exc)) from None
+    res = args.resolution if args.resolution is not None else (1.0 if arm.n == 2 else 5.0)
+    if not (math.isfinite(res) and 0 < res <= 45):
+        raise UsageError(f"--resolution {res}: expected a cell size in (0, 45] deg")
+    if not (math.isfinite(args.margin) and args.margin >= 0):
+        raise UsageError(f"--margin {args.margin}: expected a clearance >= 0 m")
+    if args.max_segments < 1:
+        raise UsageError(f"--max-segments {args.max_segments}: expected at least 1")
+    return arm, roles, obstacles, float(deg_to_rad(res))
+
+
+def _text(plan: Plan) -> str:
+    st = plan.stats
+    head = (f"{len(plan.segments)} motions, {plan.switches} switches, length "
+            f"{float(rad_to_deg(plan.length)):.1f} deg (resolution "
+            f"{float(rad_to_deg(plan.resolution)):g} deg"
+            + (f", {st.seconds:.2f} s" if st else "") + ")")
+    lines = [head, f"  from {[round(float(v), 3) for v in rad_to_deg(plan.start)]} deg"]
+    for k, s in enumerate(plan.segments, start=1):
+        lines.append(f"  {k}. {s.strategy.value:<2} controlled {[j + 1 for j in s.controlled]} "
+                     f"-> {[round(float(v), 3) for v in rad_to_deg(s.to_q)]} deg")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        arm, roles, obstacles, res = _inputs(args)
+        try:
+            q0 = parse_degrees(args.start, arm.n, what="--from")
+            qg = parse_degrees(args.goal, arm.n, what="--to")
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        try:
+            plan = plan_path(arm, roles, q0, qg, obstacles, resolution=res,
+                             max_segments=args.max_segments, margin=args.margin,
+                             progress=args.progress)
+        except NoPathError as exc:
+            print(f"plan: no path: {exc.reason}", file=sys.stderr)
+            return 1
+        except PlanningError as exc:       # gravity, singular gains, ...
+            raise UsageError(str(exc)) from None
+    except UsageError as exc:
+        print(f"plan: error: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(plan.to_json()))
+    else:
+        print(_text(plan))
+    if args.plot:
+        from uarm_ros.planning.plot import plot_plan
+
+        try:
+            plot_plan(plan, args.plot)
+        except OSError as exc:
+            print(f"plan: error: --plot {args.plot}: {exc.strerror}", file=sys.stderr)
+            return 2
+    return 0
