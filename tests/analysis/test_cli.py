@@ -71,3 +71,39 @@ def test_the_module_runs_as_a_program():
                           "--active", "1,2", "--grid", "20", "--json"],
                          capture_output=True, text=True, check=True)
     assert json.loads(out.stdout)["grid"] == 20
+
+
+def test_dexterity_workspace_of_example_2_1(capsys):
+    """Example 2.1: joint 2 passive is locked at 0 for the largest workspace (loss 1/9)."""
+    out = run_json(capsys, "dexterity", "--arm", TABLE31, "--passive", "2", "--measure", "workspace")
+    assert out["optimal_lock_deg"] == pytest.approx([0.0], abs=1e-6)
+    assert out["loss_at_optimum"] == pytest.approx(1 / 9, abs=1e-9)
+
+
+def test_dexterity_reachability_of_example_2_2(capsys):
+    """Example 2.2: (0.3, 0.3) is reachable for q1 in [-65, 155] deg, best at 45 deg."""
+    out = run_json(capsys, "dexterity", "--arm", TABLE31, "--passive", "1",
+                   "--measure", "reachability", "--points", "0.3,0.3")
+    assert out["optimal_lock_deg"] == pytest.approx([45.0], abs=1e-3)
+    [(lo, hi)] = out["reachable_deg"]
+    assert (lo, hi) == pytest.approx((-65.0, 155.0), abs=1.0)
+
+
+def test_dexterity_reachability_with_two_passive_joints_has_no_ranges(capsys):
+    out = run_json(capsys, "dexterity", "--arm", TABLE31, "--passive", "2,3",
+                   "--measure", "reachability", "--points", "0.3,0.3")
+    assert len(out["optimal_lock_deg"]) == 2 and "reachable_deg" not in out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--passive", "1,2,3", "--measure", "workspace"], "every joint is passive"),
+    (["--passive", "0", "--measure", "workspace"], "joint 0 does not exist"),
+    (["--passive", "1", "--measure", "reachability"], "needs --points"),
+    (["--passive", "1", "--measure", "reachability", "--points", "5,5"], "5"),
+    (["--passive", "1", "--measure", "reachability", "--points", "0.3;0.2"], "expected 'x,y;x,y;...'"),
+    (["--passive", "1", "--measure", "workspace", "--points", "0.3,0.2"], "--points is for --measure reachability"),
+])
+def test_bad_dexterity_arguments_exit_2_with_one_line(capsys, argv, message):
+    assert main(["dexterity", "--arm", TABLE31, *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err

@@ -110,14 +110,16 @@ def run_dexterity(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError(f"--points is for --measure reachability, not {args.measure}")
     try:
         result = dexterity.optimal_lock(arm, passive, args.measure, points=points)
-    except dexterity.DexterityError as exc:
+    except (dexterity.DexterityError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     out: dict[str, Any] = {
         "optimal_lock_deg": rad_to_deg(result.optimal_lock).tolist(),
         "loss_at_optimum": float(result.loss_at_optimum),
         "measure": args.measure, "passive": _one_based(passive),
     }
-    if args.measure == "reachability":
+    if args.measure == "reachability" and result.reachable is not None:
+        # ranges of one passive joint's locking angle; with several passive joints the
+        # reachable set is a region of the n_p-dimensional lock space, not a list of ranges
         out["reachable_deg"] = [rad_to_deg(r).tolist() for r in result.reachable]
     if args.plot:
         from uarm_ros.analysis import figures_dexterity
