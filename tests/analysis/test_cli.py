@@ -99,9 +99,10 @@ def test_dexterity_reachability_with_two_passive_joints_has_no_ranges(capsys):
     (["--passive", "1,2,3", "--measure", "workspace"], "every joint is passive"),
     (["--passive", "0", "--measure", "workspace"], "joint 0 does not exist"),
     (["--passive", "1", "--measure", "reachability"], "needs --points"),
-    (["--passive", "1", "--measure", "reachability", "--points", "5,5"], "5"),
+    (["--passive", "1", "--measure", "reachability", "--points", "5,5"], "outside the full arm"),
     (["--passive", "1", "--measure", "reachability", "--points", "0.3;0.2"], "expected 'x,y;x,y;...'"),
-    (["--passive", "1", "--measure", "workspace", "--points", "0.3,0.2"], "--points is for --measure reachability"),
+    (["--passive", "1", "--measure", "workspace", "--points", "0.3,0.2"],
+     "--points is for --measure reachability"),
 ])
 def test_bad_dexterity_arguments_exit_2_with_one_line(capsys, argv, message):
     assert main(["dexterity", "--arm", TABLE31, *argv]) == 2
