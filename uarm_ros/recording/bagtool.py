@@ -1,0 +1,71 @@
+"""``bag``: look into recorded runs (there is no ``ros2`` CLI here).
+
+``python -m uarm_ros.bag info DIR [--json]``
+``python -m uarm_ros.bag export DIR --csv [--out DIR]``
+``python -m uarm_ros.bag plot DIR --out FILE.png [--arm FILE]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from uarm_ros.recording.bagfile import BagError
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m uarm_ros.bag",
+                                description="Inspect, export and plot rosbag2 bags.")
+    sub = p.add_subparsers(dest="action", required=True)
+    info = sub.add_parser("info", help="what ros2 bag info prints")
+    info.add_argument("dir")
+    info.add_argument("--json", action="store_true", help="print the fields as JSON")
+    export = sub.add_parser("export", help="one CSV file per topic")
+    export.add_argument("dir")
+    export.add_argument("--csv", action="store_true", default=True,
+                        help="CSV files (the only format, the default)")
+    export.add_argument("--out", default=None, help="output directory (default: DIR_csv)")
+    plot = sub.add_parser("plot", help="Appendix B's four axes: motion, angles, coupling, torques")
+    plot.add_argument("dir")
+    plot.add_argument("--out", required=True, help="the PNG file to write")
+    plot.add_argument("--arm", default=None,
+                      help="arm YAML for the stick figures (default: the bag's robot_description)")
+    plot.add_argument("--snapshots", type=int, default=12, help="stick figures drawn (default 12)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.action == "info":
+            from uarm_ros.recording.info import bag_info, format_info
+
+            info = bag_info(args.dir)
+            print(json.dumps(info.to_dict(), indent=2) if args.json else format_info(info))
+        elif args.action == "export":
+            from uarm_ros.recording.export import export_csv
+
+            for path in export_csv(args.dir, args.out):
+                print(path)
+        else:
+            from uarm_ros.model import Arm, ArmConfigError
+            from uarm_ros.recording.plot import plot_bag
+
+            if args.snapshots < 2:
+                print(f"bag: --snapshots {args.snapshots}: must be >= 2", file=sys.stderr)
+                return 2
+            try:
+                arm = Arm.from_yaml(args.arm) if args.arm else None
+            except ArmConfigError as exc:
+                print(f"bag: --arm: {exc}", file=sys.stderr)
+                return 2
+            result = plot_bag(args.dir, args.out, arm, args.snapshots)
+            print(result.path)
+            for note in result.notes:
+                print(f"note: {note}", file=sys.stderr)
+    except BagError as exc:
+        print(f"bag: {exc}", file=sys.stderr)
+        return 2
+    return 0
