@@ -108,3 +108,10 @@ def test_bad_dexterity_arguments_exit_2_with_one_line(capsys, argv, message):
     assert main(["dexterity", "--arm", TABLE31, *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err
+
+
+def test_figures_subcommand_draws_the_six_figures(capsys, tmp_path):
+    out = run_json(capsys, "figures", "--out", str(tmp_path))
+    assert sorted(out["figures"]) == ["2.2", "2.4", "2.5", "2.8", "3.3", "3.4"]
+    for path in out["figures"].values():
+        assert (tmp_path / path.split("/")[-1]).stat().st_size > 20_000

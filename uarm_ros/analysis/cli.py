@@ -128,6 +128,33 @@ def run_dexterity(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+# ----------------------------------------------------------------- figures
+def run_figures(args: argparse.Namespace) -> dict[str, Any]:
+    """The dissertation's figures of chapters 2 and 3, on the arms the text uses."""
+    from pathlib import Path
+
+    from uarm_ros.analysis import figures_coupling, figures_dexterity
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    arm = _load_arm(args.arm)   # Table 3.1 / Example 2.1: 0.3 m links
+    drawn = {
+        "2.2": (figures_dexterity.figure_2_2, (arm,)),
+        "2.4": (figures_dexterity.figure_2_4, (arm,)),
+        "2.5": (figures_dexterity.figure_2_5, (arm,)),
+        "2.8": (figures_dexterity.figure_2_8, (arm,)),
+        "3.3": (figures_coupling.figure_3_3, (arm,)),
+        "3.4": (figures_coupling.figure_3_4, ()),
+    }
+    paths = {}
+    for number, (draw, extra) in drawn.items():
+        path = out / f"figure_{number.replace('.', '_')}.png"
+        draw(*extra, path)
+        paths[number] = str(path)
+        print(f"  figure {number} -> {path}", file=sys.stderr, flush=True)
+    return {"figures": paths}
+
+
 # -------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m uarm_ros.analysis", description=__doc__)
@@ -160,6 +187,13 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--json", action="store_true", help="print JSON instead of a table")
     d.add_argument("--plot", metavar="FILE.png", help="draw the loss against the locking angle")
     d.set_defaults(run=run_dexterity)
+
+    f = sub.add_parser("figures", help="draw Figures 2.2, 2.4, 2.5, 2.8, 3.3 and 3.4 into a folder")
+    f.add_argument("--arm", default="config/arms/table3_1.yaml",
+                   help="the 3-link arm of Example 2.1 / Table 3.1 (default)")
+    f.add_argument("--out", default="out/figures", help="folder for the PNG files")
+    f.add_argument("--json", action="store_true")
+    f.set_defaults(run=run_figures)
     return parser
 
 
@@ -167,6 +201,9 @@ def _table(result: dict[str, Any]) -> str:
     width = max(len(k) for k in result)
     lines = []
     for key, value in result.items():
+        if isinstance(value, dict):
+            lines += [f"{key} {k}: {v}" for k, v in value.items()]
+            continue
         if isinstance(value, float):
             value = f"{value:.6g}"
         lines.append(f"{key:<{width}}  {value}")
