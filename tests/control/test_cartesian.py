@@ -13,7 +13,7 @@ from uarm_ros.control import (
     TorqueLimiter,
     VariableStructureController,
 )
-from uarm_ros.control.cartesian import CartesianController, CartesianMotion
+from uarm_ros.control.cartesian import CartesianController, CartesianMotion, planar_kinematics
 from uarm_ros.control.errors import ControlError
 from uarm_ros.model import Arm, JointRoles, JointRolesError
 
@@ -30,6 +30,19 @@ CASES = [
 
 def vsc(n=1):
     return VariableStructureController(10.0, 20.0, 0.2, n=n)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5])
+def test_fused_kinematics_equal_the_models(n):
+    """planar_kinematics (the hot path's tip, J of (3.40) and Jdot qd) against Arm's."""
+    arm = Arm.uniform(n, length=0.4)
+    rng = np.random.default_rng(n)
+    for _ in range(5):
+        q, qd = rng.uniform(-np.pi, np.pi, n), rng.normal(size=n)
+        tip, J, Jdqd = planar_kinematics(tuple(arm.lengths), q, qd)
+        np.testing.assert_allclose(tip, arm.tip(q), atol=1e-14)
+        np.testing.assert_allclose(J, arm.jacobian(q), atol=1e-14)
+        np.testing.assert_allclose(Jdqd, arm.jacobian_dot(q, qd) @ qd, atol=1e-13)
 
 
 @pytest.mark.parametrize("arm, spec, coords, unlocked", CASES)
@@ -113,6 +126,12 @@ def test_kinematic_singularity_is_refused():
         ctl.open_loop(np.zeros(2), np.zeros(2))
     with pytest.raises(NotInvertibleError, match=r"J has condition .* > max_condition"):
         ctl.open_loop(np.array([0.3, 1e-7]), np.zeros(2))
+
+
+def test_a_non_finite_state_is_refused():
+    ctl = CartesianController(UARM2, CartesianMotion.make(JointRoles.parse("2AP"), "x"), vsc())
+    with pytest.raises(ControlError, match=r"the model terms are not finite at q = \[nan, 90.0\]"):
+        ctl.compute(0.0, np.deg2rad([np.nan, 90.0]), np.zeros(2), SetPoint([0.1]).sample(0.0))
 
 
 def test_limiter_and_outputs():

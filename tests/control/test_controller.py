@@ -8,6 +8,7 @@ import pytest
 from tests.control.ideal_plant import simulate
 from uarm_ros.analysis.controllability import NotControllableError
 from uarm_ros.control import (
+    ControlError,
     JointController,
     NotInvertibleError,
     PIDController,
@@ -190,3 +191,18 @@ def test_pid_baseline_drives_the_p_motion_with_the_exact_model():
     ctl = JointController(UARM2, motion, PIDController(kp=100.0, kd=20.0, ki=0.0))
     t, q, qd, tau = simulate(UARM2, ctl, SetPoint([np.pi / 2]), np.zeros(2), 2.0)
     assert abs(np.rad2deg(q[-1, 1]) - 90.0) < 0.01
+
+
+@pytest.mark.parametrize("controlled, match", [
+    ((1,), r"P motion \(controlled joints \[2\]\): the model terms are not finite"),
+    ((0,), r"A motion \(controlled joints \[1\]\): non-finite torque"),
+])
+def test_a_non_finite_state_is_refused_not_passed_on(controlled, match):
+    """NaN in, no torque out: never a silent NaN torque (or a check that NaN slips past)."""
+    ctl = JointController(UARM3, ROLES3.motion(controlled=controlled), vsc())
+    q = np.array([0.1, np.nan, 0.2])
+    with pytest.raises(ControlError, match=match):
+        ctl.compute(0.0, q, np.zeros(3), SetPoint([1.0]).sample(0.0))
+    with pytest.raises(ControlError, match="non-finite torque"):
+        ctl.compute(0.0, np.zeros(3), np.zeros(3),
+                    Reference(np.array([np.nan]), np.zeros(1), np.zeros(1)))

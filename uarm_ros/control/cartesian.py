@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.control.errors import ControlError, NotInvertibleError
 from uarm_ros.control.laws import ControlLaw, TorqueLimiter
-from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
+from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION, small_inverse
 from uarm_ros.control.trajectories import Reference
 from uarm_ros.model import Arm, JointRoles, JointRolesError
 from uarm_ros.units import rad_to_deg
@@ -136,6 +136,36 @@ class CartesianOutput(NamedTuple):
     limited: tuple[int, ...]  # active joints (1-based) the limiter cut this cycle
 
 
+def planar_kinematics(lengths: Sequence[float], q: Array, qd: Array
+                      ) -> tuple[Array, Array, Array]:
+    """The tip position (2,), the Jacobian J (2 x n) of (3.40) and Jdot qd (2,) of (3.41) of
+    a planar arm in one pass (the model's ``tip``, ``jacobian`` and ``jacobian_dot`` fused
+    for the hot path, in Python floats: n is small): with phi_i = q_1 + ... + q_i and w_i
+    its rate, x = sum l_i (cos phi_i, sin phi_i), column j of J = sum_{i>=j} l_i
+    (-sin phi_i, cos phi_i), and Jdot qd = -sum l_i w_i^2 (cos phi_i, sin phi_i)."""
+    phi = w = x = y = ax = ay = 0.0
+    lc, ls = [], []
+    for l_i, q_i, qd_i in zip(lengths, q.tolist(), qd.tolist(), strict=True):
+        phi += q_i
+        w += qd_i
+        c, s = l_i * math.cos(phi), l_i * math.sin(phi)
+        lc.append(c)
+        ls.append(s)
+        x += c
+        y += s
+        ax -= c * w * w
+        ay -= s * w * w
+    n = len(lc)
+    J = np.empty((2, n))
+    sx = sy = 0.0
+    for k in range(n - 1, -1, -1):
+        sx -= ls[k]
+        sy += lc[k]
+        J[0, k] = sx
+        J[1, k] = sy
+    return np.array([x, y]), J, np.array([ax, ay])
+
+
 def _fro(X: Array) -> float:
     v = X.ravel()
     return math.sqrt(float(v @ v))
@@ -182,25 +212,25 @@ class CartesianController:
         self._cp = np.asarray(motion.passive_coordinates, dtype=np.intp)
         self._ix_af = np.ix_(self._a, self._f)
         self._ix_uf = np.ix_(self._u, self._f)
-        self._ix_ff = np.ix_(self._f, self._f)
+        self._lengths = tuple(kin.lengths.tolist())
         self._active_joints = tuple(r.active_joints)
 
     def open_loop(self, q: Array, qd: Array) -> tuple[Array, Array, float, Array, Array]:
         """(Mbar, bbar, condition, x_a, xd_a) of (4.46) at the state (q, qd)."""
         M = self.arm.inertia(q)
         b = self.arm.bias(q, qd)
-        kin = self.kinematics
-        J = kin.jacobian(q)
+        tip, J, Jdqd = planar_kinematics(self._lengths, q, qd)
         J_f = J[:, self._f]
-        det = J_f[0, 0] * J_f[1, 1] - J_f[0, 1] * J_f[1, 0]
+        (j00, j01), (j10, j11) = J_f.tolist()
+        det = j00 * j11 - j01 * j10
         if det == 0.0:
             self._refuse("J", math.inf, q)
-        K = np.array([[J_f[1, 1], -J_f[0, 1]], [-J_f[1, 0], J_f[0, 0]]]) / det
+        K = np.array([[j11 / det, -j01 / det], [-j10 / det, j00 / det]])     # J_f^-1
         kj = _fro(J_f) * _fro(K)
-        if kj > self.max_condition:
+        if not kj <= self.max_condition:          # NaN-safe
             self._refuse("J", kj, q)
         xd = J @ qd
-        h = K @ (kin.jacobian_dot(q, qd) @ qd)          # K Jdot qd
+        h = K @ Jdqd                                   # K Jdot qd
         K_a = K[:, self._ca]
         M_a = M[self._ix_af]
         b_a = b[self._a]
@@ -209,21 +239,18 @@ class CartesianController:
         else:
             K_p = K[:, self._cp]
             M_u = M[self._ix_uf]
-            Y = M_u @ K_p
-            try:
-                Y_inv = np.linalg.inv(Y)
-            except np.linalg.LinAlgError:
+            Y_inv = small_inverse(M_u @ K_p)
+            if Y_inv is None:
                 self._refuse("M_u K_p", math.inf, q)
             ky = _fro(M_u) * _fro(K_p) * _fro(Y_inv)
             if not ky <= self.max_condition:
                 self._refuse("M_u K_p", ky, q)
-            G = M_a @ K_p @ Y_inv                      # M_a K_p (M_u K_p)^-1
+            G = M_a @ (K_p @ Y_inv)                    # M_a K_p (M_u K_p)^-1
             T = M_a - G @ M_u
             Mbar = T @ K_a                                 # (4.46)
             bbar = b_a - T @ h - G @ b[self._u]
             cond = max(kj, ky)
-        x = kin.tip(q)
-        return Mbar, bbar, cond, x[self._ca], xd[self._ca]
+        return Mbar, bbar, cond, tip[self._ca], xd[self._ca]
 
     def compute(self, t: float, q: ArrayLike, qd: ArrayLike, ref: Reference) -> CartesianOutput:
         """Joint torques for the reference of the active coordinates (m, m/s, m/s^2)."""
@@ -235,6 +262,10 @@ class CartesianController:
         Mbar, bbar, cond, x, xd = self.open_loop(q_, qd_)
         u = self.law.update(t, x, xd, ref)
         tau_a = Mbar @ u + bbar
+        if not math.isfinite(float(tau_a.sum())):
+            raise ControlError(f"{self.motion.describe()}: non-finite torque {tau_a.tolist()} "
+                               f"from q = {q_.tolist()} rad, qd = {qd_.tolist()} rad/s, u = "
+                               f"{u.tolist()}; the measured state or the reference is not finite")
         applied = tau_a
         limited: tuple[int, ...] = ()
         if self.limiter is not None:
@@ -247,6 +278,9 @@ class CartesianController:
 
     def _refuse(self, matrix: str, condition: float, q: Array) -> NoReturn:
         q_deg = [round(float(v), 3) for v in rad_to_deg(q)]
+        if not all(math.isfinite(v) for v in q_deg) or math.isnan(condition):
+            raise ControlError(f"{self.motion.describe()}: the model terms are not finite at "
+                               f"q = {q_deg} deg; the measured state or the model is invalid")
         why = ("a kinematic singularity of the free joints" if matrix == "J"
                else "the active coordinates are not controllable here (section 4.7)")
         what = "is singular" if not math.isfinite(condition) else (

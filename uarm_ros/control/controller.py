@@ -15,6 +15,7 @@ shared between threads (the model :class:`~uarm_ros.model.Arm` owns a work space
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -22,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.analysis.controllability import require_controllable
+from uarm_ros.control.errors import ControlError
 from uarm_ros.control.laws import ControlLaw, TorqueLimiter
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION, StrategyPlan, check_arm_fits
 from uarm_ros.control.trajectories import Reference
@@ -131,6 +133,12 @@ class JointController:
         ol = st.plan.open_loop(arm.inertia(q_), arm.bias(q_, qd_), q_)
         u = st.law.update(t, q_.take(st.controlled), qd_.take(st.controlled), ref)
         tau_a = ol.Mbar @ u + ol.bbar                               # (4.7)
+        if not math.isfinite(float(tau_a.sum())):
+            raise ControlError(
+                f"{st.plan.strategy.value} motion (controlled joints "
+                f"{st.plan.motion.controlled_joints}): non-finite torque {tau_a.tolist()} from "
+                f"q = {q_.tolist()} rad, qd = {qd_.tolist()} rad/s, u = {u.tolist()}; the "
+                "measured state or the reference is not finite")
         applied = tau_a
         limited: tuple[int, ...] = ()
         if self.limiter is not None:

@@ -65,7 +65,7 @@ class OpenLoop(NamedTuple):
     rho_tau: float       # torque coupling index (3.37) of the unlocked joints; nan for A
 
 
-def _inverse(X: Array) -> Array | None:
+def small_inverse(X: Array) -> Array | None:
     """X^-1 for the small matrices of Table 4.1, or None when X is singular."""
     k = X.shape[0]
     if k == 1:
@@ -150,32 +150,32 @@ class StrategyPlan:
             if m_ua == 0.0:
                 self._refuse(self._inverted, math.inf, q)
             kx = norm_m / abs(m_ua)
-            if kx > self.max_condition:
+            if not kx <= self.max_condition:      # NaN-safe
                 self._refuse(self._inverted, kx, q)
             g = m_aa / m_ua
             mbar = m_au - g * m_uu                                  # (4.4)
             if mbar == 0.0:
                 self._refuse("Mbar", math.inf, q)
             kb = norm_m / abs(mbar)
-            if kb > self.max_condition:
+            if not kb <= self.max_condition:
                 self._refuse("Mbar", kb, q)
             return OpenLoop(np.array([[mbar]]), np.array([b_a - g * b_u]), self.strategy,
                             max(kx, kb), 1.0 / abs(mbar))
         X = P[na:, na:]
-        X_inv = _inverse(X)
+        X_inv = small_inverse(X)
         if X_inv is None:
             self._refuse(self._inverted, math.inf, q)
         kx = norm_m * _fro(X_inv)
-        if kx > self.max_condition:
+        if not kx <= self.max_condition:      # NaN-safe
             self._refuse(self._inverted, kx, q)
         M_ar = P[:na, na:]
         Mbar = P[:na, :na] - M_ar @ (X_inv @ P[na:, :na])          # (4.4)/(4.5)
         bbar = bp[:na] - M_ar @ (X_inv @ bp[na:])
-        Mbar_inv = _inverse(Mbar)
+        Mbar_inv = small_inverse(Mbar)
         if Mbar_inv is None:
             self._refuse("Mbar", math.inf, q)
         kb = norm_m * _fro(Mbar_inv)
-        if kb > self.max_condition:
+        if not kb <= self.max_condition:
             self._refuse("Mbar", kb, q)
         # rows of Mbar^-1 = (M_ff^-1)[c, a] for the unlocked joints are W_ua (3.35)
         rho = _product_of_singular_values(Mbar_inv[self._pos_u])
@@ -184,6 +184,10 @@ class StrategyPlan:
     def _refuse(self, matrix: str, condition: float, q: ArrayLike) -> NoReturn:
         m = self.motion
         q_deg = [round(float(v), 3) for v in rad_to_deg(np.asarray(q, dtype=float))]
+        if not all(math.isfinite(v) for v in q_deg) or math.isnan(condition):
+            raise ControlError(f"{self.strategy.value} motion (controlled joints "
+                               f"{m.controlled_joints}): the model terms are not finite at "
+                               f"q = {q_deg} deg; the measured state or the model is invalid")
         what = "is singular" if not math.isfinite(condition) else (
             f"is not invertible: kappa = ||M_ff||_F ||{matrix}^-1||_F = {condition:.3g} "
             f"exceeds max_condition = {self.max_condition:.3g}")
