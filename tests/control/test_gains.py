@@ -13,6 +13,8 @@ from uarm_ros.control import (
     VSCGains,
     gains_from_dict,
     load_gains,
+    parse_sequence,
+    phase_motions,
 )
 from uarm_ros.model import JointRoles
 
@@ -59,6 +61,20 @@ def test_p_phases_use_their_own_entry_or_fall_back_to_p():
     assert g.key("P", phase=2) == "P2" and g.key("P", phase=1) == "P" and g.key("P") == "P"
     m = JointRoles.parse("3APP").motion(controlled=(1,))
     assert g.law(m, phase=2).gamma[0] == 2.0 and g.law(m, phase=3).gamma[0] == 1.0
+
+
+def test_laws_of_a_sequence_number_the_p_phases():
+    """Table 4.11 / 4.13: P1 for the first P motion, P2 for the second, then A."""
+    g = load_gains("config/gains/table4_13.yaml")
+    roles = JointRoles.parse("3APP")
+    motions = phase_motions(roles, parse_sequence(roles, "3,2,1"))
+    laws = g.laws(motions)
+    assert [law.gamma[0] for law in laws] == [10.0, 10.0, 30.0]
+    assert laws[2].p[0] == 60.0 and len({id(law) for law in laws}) == 3
+    distinct = gains_from_dict({"gains": {"P1": {"gamma": 1, "p": 1, "eps": 1},
+                                          "P2": {"gamma": 2, "p": 1, "eps": 1},
+                                          "A": {"gamma": 3, "p": 1, "eps": 1}}})
+    assert [law.gamma[0] for law in distinct.laws(motions)] == [1.0, 2.0, 3.0]
 
 
 def test_pid_entries_build_the_pid_of_4_9():

@@ -227,7 +227,7 @@ class CartesianController:
             self._refuse("J", math.inf, q)
         K = np.array([[j11 / det, -j01 / det], [-j10 / det, j00 / det]])     # J_f^-1
         kj = _fro(J_f) * _fro(K)
-        if not kj <= self.max_condition:          # NaN-safe
+        if not kj <= self.max_condition:   # NaN-safe
             self._refuse("J", kj, q)
         xd = J @ qd
         h = K @ Jdqd                                   # K Jdot qd

@@ -19,7 +19,7 @@ kp 1/s^2, kd 1/s, ki 1/s^3. Every error names the file, the field and what is al
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -137,6 +137,19 @@ class GainSet:
         if isinstance(g, VSCGains):
             return VariableStructureController(g.gamma, g.p, g.eps, n=n)
         return PIDController(g.kp, g.kd, g.ki, n=n)
+
+    def laws(self, motions: Sequence[Motion]) -> tuple[ControlLaw, ...]:
+        """A fresh law for each phase of a sequence (e.g. ``phase_motions(...)``), the P
+        phases numbered 1, 2, ... in order (so ``P1``, ``P2`` entries apply)."""
+        out: list[ControlLaw] = []
+        k = 0
+        for m in motions:
+            if m.strategy is Strategy.P:
+                k += 1
+                out.append(self.law(m, phase=k))
+            else:
+                out.append(self.law(m))
+        return tuple(out)
 
     def limiter(self, n_a: int) -> TorqueLimiter | None:
         """The torque limiter of ``torque_limit`` (None when the file sets none)."""

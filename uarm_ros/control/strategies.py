@@ -99,6 +99,7 @@ def _product_of_singular_values(W: Array) -> float:
 
 
 def check_arm_fits(arm: Arm, motion: Motion) -> None:
+    """Raise :class:`ControlError` unless ``motion`` is for an arm with ``arm.n`` joints."""
     if motion.roles.n != arm.n:
         raise ControlError(
             f"{motion.describe()}: the motion is for a {motion.roles.n}-joint arm, "
@@ -150,7 +151,7 @@ class StrategyPlan:
             if m_ua == 0.0:
                 self._refuse(self._inverted, math.inf, q)
             kx = norm_m / abs(m_ua)
-            if not kx <= self.max_condition:      # NaN-safe
+            if not kx <= self.max_condition:   # NaN-safe
                 self._refuse(self._inverted, kx, q)
             g = m_aa / m_ua
             mbar = m_au - g * m_uu                                  # (4.4)
@@ -166,7 +167,7 @@ class StrategyPlan:
         if X_inv is None:
             self._refuse(self._inverted, math.inf, q)
         kx = norm_m * _fro(X_inv)
-        if not kx <= self.max_condition:      # NaN-safe
+        if not kx <= self.max_condition:   # NaN-safe
             self._refuse(self._inverted, kx, q)
         M_ar = P[:na, na:]
         Mbar = P[:na, :na] - M_ar @ (X_inv @ P[na:, :na])          # (4.4)/(4.5)
