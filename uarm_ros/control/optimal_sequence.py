@@ -37,6 +37,16 @@ after (4.43) has it right: 2^(n_p) + 1 and n_p!); and (4.44) prints r as the
 *difference* of two products that are equal (n_p = k1 n_a + k2), which would give
 r = 0: the minus sign stands for "=". (4.43)'s garbled r line ("C(n_p - (k-1)n, n)")
 means n_a for n. The formulas also hold for k1 < 2 (e.g. n_a > n_p: one AP-A, r = 1).
+
+Example 4.3 (3-link UARM, I_a = {1}, [0,0,0] -> [90,90,90] deg; active joint 1 only, and
+M does not depend on q1, so (4.42) needs no average): {3,2,1} costs 0.0632 + 0.0185 =
+0.0816 and {2,3,1} costs 0.0123 + 0.1414 = 0.1537, so the cost favours {3,2,1}; so does
+the energy (4.45) of the two executions (about 754 vs 981 N m at 1 ms with the Table 4.11
+gains on an ideal plant; tests/control/test_optimal_sequence.py). The text says {2,3,1}
+is optimal for this pair; its Figure 4.12 (with the costs) is lost, and its Table 4.12
+holds the timings of executing {2,3,1} (our run of {2,3,1} reproduces them), so the text
+most likely ran and reported the sequence it named, not the one its cost selects. The
+reading "rho_tau, not rho_tau^2" in (4.42) gives 0.503 vs 0.603: the same choice.
 """
 
 from __future__ import annotations
