@@ -33,7 +33,7 @@ _RENAME = {
 def _flatten(obj: Any, prefix: str, out: dict[str, Any]) -> None:
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         if getattr(obj, "__msgtype__", "") == _TIME:
-            out[prefix] = obj.sec + obj.nanosec * 1e-9
+            out[prefix] = getattr(obj, "sec") + getattr(obj, "nanosec") * 1e-9  # noqa: B009
             return
         for f in dataclasses.fields(obj):
             if f.name.startswith("__"):

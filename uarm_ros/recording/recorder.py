@@ -93,7 +93,7 @@ class TopicRecorder:
         self._subs: dict[str, Any] = {}
         self._skipped: set[str] = set()
         self._clock = node.get_clock()
-        self._timer = node.create_timer(discovery_period, self.discover)
+        self._timer = node.create_timer(discovery_period, self._on_timer)
         self.discover()
 
     @property
@@ -106,6 +106,9 @@ class TopicRecorder:
 
     def wants(self, topic: str) -> bool:
         return any(fnmatch.fnmatchcase(topic, p) for p in self._patterns)
+
+    def _on_timer(self) -> None:
+        self.discover()
 
     def discover(self) -> list[str]:
         """Subscribe to every new matching topic that has a publisher; the new topics."""

@@ -32,7 +32,7 @@ call: NAME "(" [arg ("," arg)*] ")"
 ?arg: value
     | NAME "=" value       -> kwarg
 ?value: call
-      | "[" [value ("," value)*] "]"   -> list
+      | "[" [value ("," value)*] "]"   -> list_value
       | QUANTITY           -> number
       | NAME               -> word
 NAME: /[A-Za-z_][A-Za-z0-9_]*/
@@ -110,7 +110,7 @@ def _span_of_token(tok: Token) -> Span:
     return Span(tok.line or 0, tok.column or 0, tok.end_line or 0, tok.end_column or 0)
 
 
-class _Build(Transformer):  # type: ignore[type-arg]
+class _Build(Transformer):
     def __init__(self, text: str) -> None:
         super().__init__()
         self._text = text
@@ -148,7 +148,7 @@ class _Build(Transformer):  # type: ignore[type-arg]
         return Arg(_span_of_meta(meta), self._slice(meta), str(name), value)
 
     @v_args(meta=True)
-    def list(self, meta: Meta, items: list[Value | None]) -> ListValue:
+    def list_value(self, meta: Meta, items: list[Value | None]) -> ListValue:
         return ListValue(_span_of_meta(meta), self._slice(meta),
                          tuple(v for v in items if v is not None))
 
@@ -189,7 +189,8 @@ def _syntax_error(text: str, exc: UnexpectedInput) -> CommandError:
         return CommandError(f"unexpected character {char!r}; expected {_expected(exc.allowed)}",
                             line, column)
     if isinstance(exc, UnexpectedToken):
-        tok = exc.token
+        # (the lark-stubs that ros-rosidl-parser's lark-parser installs lack .token)
+        tok: Token = exc.token  # type: ignore[attr-defined]
         allowed = exc.accepts or exc.expected
         if tok.type == "$END":
             return CommandError(f"unexpected end of the command; expected {_expected(allowed)}",
@@ -205,7 +206,8 @@ def _syntax_error(text: str, exc: UnexpectedInput) -> CommandError:
         return CommandError(f"unexpected {what}; expected {_expected(allowed)}{hint}",
                             line, column)
     if isinstance(exc, UnexpectedEOF):
-        return CommandError(f"unexpected end of the command; expected {_expected(exc.expected)}",
+        names = {str(t) for t in exc.expected}
+        return CommandError(f"unexpected end of the command; expected {_expected(names)}",
                             *_end_position(text))
     return CommandError(str(exc), line, column)  # pragma: no cover - lark's other kinds
 
