@@ -105,7 +105,7 @@ def execution_steps(plan: Plan, *, step: float = math.radians(10.0), threshold: 
         size = np.max(np.abs(sub), axis=1)
         direction = sub[0] / size[0]
         # max |S| of every sub-step at 1 rad/s (one batch), then the square law
-        s_ref = _max_abs_s_ideal(arm, seg.motion, starts, size, np.ones(n_sub), direction, 400)
+        s_ref = _max_abs_s_ideal(arm, seg.motion, starts, size, np.ones(n_sub), direction, 200)
         for i in range(n_sub):
             if arm.friction.is_zero and s_ref[i] > 0:
                 v = min(max_speed, math.sqrt(threshold / s_ref[i]))

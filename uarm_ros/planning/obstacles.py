@@ -94,11 +94,6 @@ def _cross(ax: Array, ay: Array, bx: Array, by: Array) -> Array:
 
 def _check_simple(poly: Array, where: str) -> None:
     v = len(poly)
-    area = 0.5 * float(np.sum(_cross(poly[:, 0], poly[:, 1],
-                                     np.roll(poly[:, 0], -1), np.roll(poly[:, 1], -1))))
-    if abs(area) < 1e-12:
-        raise ObstacleConfigError(f"{where}: the polygon has zero area; give at least 3 "
-                                  "vertices that are not all on one line")
     a, b = poly, np.roll(poly, -1, axis=0)
     for i in range(v):
         for j in range(i + 1, v):
@@ -110,6 +105,11 @@ def _check_simple(poly: Array, where: str) -> None:
                     f"{where}: edges {i + 1} and {j + 1} cross; the polygon must be simple "
                     "(vertices in order around its boundary)"
                 )
+    area = 0.5 * float(np.sum(_cross(poly[:, 0], poly[:, 1],
+                                     np.roll(poly[:, 0], -1), np.roll(poly[:, 1], -1))))
+    if abs(area) < 1e-12:
+        raise ObstacleConfigError(f"{where}: the polygon has zero area; give at least 3 "
+                                  "vertices that are not all on one line")
 
 
 def obstacles_from_dict(data: Any, source: str = "<dict>") -> Obstacles:

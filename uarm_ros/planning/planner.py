@@ -157,7 +157,8 @@ class Plan:
 
 # ------------------------------------------------------------------ helpers
 def _deg(q: ArrayLike) -> str:
-    return "[" + ", ".join(f"{v:g}" for v in np.round(rad_to_deg(q), 3)) + "] deg"
+    values = np.round(rad_to_deg(np.asarray(q, dtype=float).tolist()), 3)
+    return "[" + ", ".join(f"{v:g}" for v in values) + "] deg"
 
 
 def _vector(q: ArrayLike, n: int, what: str) -> Array:
@@ -423,9 +424,16 @@ def _refine(chain: _Chain, goal: Array, steppers: list[GainStepper],
     disp = [chain.ends[j][steppers[m].c] - chain.starts[j][steppers[m].c]
             for j, m in enumerate(chain.motions)]
     need = math.ceil(n / n_a)
+    # the search's rays are RK4 at one cell per step: redo the head exactly, as _build will
+    exact = [chain.starts[0]]
+    for j, m in enumerate(chain.motions[:-1]):
+        try:
+            exact.append(_integrate_tail(steppers, [m], exact[-1], disp[j][None, :])[0])
+        except SingularGainError:
+            return None
     for T in range(min(need, K), K + 1):
         head = K - T
-        p0 = chain.starts[head]
+        p0 = exact[head]
         mots = chain.motions[head:]
         x0 = np.concatenate(disp[head:])
         x = x0.copy()
@@ -458,8 +466,9 @@ def _refine(chain: _Chain, goal: Array, steppers: list[GainStepper],
 
 
 def _build(arm: Arm, motions: list[Motion], start: Array, pieces: list[tuple[int, Array]],
-           step: float) -> list[Segment]:
-    """Integrate the pieces exactly (surface_path); drop null ones, merge repeats (n_a = 1)."""
+           step: float, obstacles: Obstacles) -> list[Segment]:
+    """Integrate the pieces exactly (surface_path); drop null ones, merge repeats of a motion
+    when that is the same surface (one actuator; or an A motion whose straight line is free)."""
     merged: list[tuple[int, Array]] = []
     for m, d in pieces:
         if np.max(np.abs(d)) < 1e-9:
@@ -468,11 +477,18 @@ def _build(arm: Arm, motions: list[Motion], start: Array, pieces: list[tuple[int
             merged[-1] = (m, merged[-1][1] + d)
         else:
             merged.append((m, d))
-    segments = []
+    segments: list[Segment] = []
     q = start
     for m, d in merged:
         mo = motions[m]
         c = np.asarray(mo.controlled)
+        if segments and segments[-1].motion is mo and mo.strategy is Strategy.A:
+            prev = segments[-1]
+            sp = surface_path(arm, mo, prev.from_q, q[c] + d, step=step)
+            if not len(_violations(arm, obstacles, [Segment(mo, sp.q[0], sp.q[-1], sp.q)])):
+                segments[-1] = Segment(motion=mo, from_q=sp.q[0], to_q=sp.q[-1], path=sp.q)
+                q = sp.q[-1]
+                continue
         sp = surface_path(arm, mo, q, q[c] + d, step=step)
         segments.append(Segment(motion=mo, from_q=sp.q[0], to_q=sp.q[-1], path=sp.q))
         q = sp.q[-1]
@@ -576,7 +592,7 @@ def _run(search: _Search, arm: Arm, obs: Obstacles, motions: list[Motion], goal:
             if pieces is None:
                 continue
             try:
-                segments = _build(arm, motions, search.layers[0].q[0], pieces, step)
+                segments = _build(arm, motions, search.layers[0].q[0], pieces, step, obs)
             except SingularGainError:
                 continue
             bad = _violations(arm, obs, segments)

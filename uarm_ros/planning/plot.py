@@ -78,8 +78,8 @@ def _draw_cspace(ax: Axes, plan: Plan, spacing_deg: float) -> None:
     cmap = plan.cspace
     lim = rad_to_deg(plan.arm.joint_limits())
     if cmap is not None:
-        ext = [float(rad_to_deg(cmap.axes[0][0])), float(rad_to_deg(cmap.axes[0][-1])),
-               float(rad_to_deg(cmap.axes[1][0])), float(rad_to_deg(cmap.axes[1][-1]))]
+        ext = (float(rad_to_deg(cmap.axes[0][0])), float(rad_to_deg(cmap.axes[0][-1])),
+               float(rad_to_deg(cmap.axes[1][0])), float(rad_to_deg(cmap.axes[1][-1])))
         ax.imshow(cmap.collision.T, origin="lower", extent=ext, cmap="Greys", vmin=0, vmax=1.6,
                   aspect="auto", interpolation="nearest")
     # A and P surfaces through a grid of configurations (Figure 5.2)
@@ -96,7 +96,7 @@ def _draw_cspace(ax: Axes, plan: Plan, spacing_deg: float) -> None:
             if not (lim[other, 0] <= k <= lim[other, 1]):
                 continue
             try:
-                curve = surface_curve(arm, motion, q, step=deg_to_rad(1.0))
+                curve = surface_curve(arm, motion, q, step=float(deg_to_rad(1.0)))
             except (SingularGainError, ValueError):
                 continue
             d = rad_to_deg(curve.q)
@@ -109,7 +109,7 @@ def _draw_cspace(ax: Axes, plan: Plan, spacing_deg: float) -> None:
     ax.plot(v[[0, -1], 0], v[[0, -1], 1], "kx", ms=10, mew=2)
     for seg in plan.segments:
         mid = rad_to_deg(seg.path[len(seg.path) // 2])
-        ax.annotate(seg.strategy.value, mid, fontsize=9, fontweight="bold",
+        ax.annotate(seg.strategy.value, (float(mid[0]), float(mid[1])), fontsize=9, fontweight="bold",
                     xytext=(4, 4), textcoords="offset points", color=_COLOURS[seg.strategy])
     pad = 15.0
     for j, span in ((0, ax.axvspan), (1, ax.axhspan)):

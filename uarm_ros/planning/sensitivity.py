@@ -14,8 +14,8 @@ the remaining joints obey the unlocked rows of (3.7),
     qdd_r = -M_ur^-1 (M_uc qdd_c + b_u),
 
 which is the exact dynamics of such a motion whatever controller achieves it. It is
-integrated by classical RK4 in time (``steps`` per motion, 400 by default; error
-below 1e-9 rad against scipy's DOP853 at rtol 1e-11 in the tests).
+integrated by classical RK4 in time (``steps`` per motion, 200 by default; error
+below 1e-9 rad against scipy's DOP853 at rtol 1e-12 in the tests).
 
 Scaling law (tested): without friction and gravity, slowing an ideal P motion down
 by a factor leaves its path unchanged and divides its velocities by that factor,
@@ -110,7 +110,7 @@ def _friction_u(arm: Arm, u: NDArray[np.intp], qd_u: Array) -> Array:
 
 
 def simulate_ideal_batch(arm: Arm, motion: Motion, Q0: ArrayLike, D: ArrayLike,
-                         durations: ArrayLike, steps: int = 400) -> tuple[Array, Array, Array]:
+                         durations: ArrayLike, steps: int = 200) -> tuple[Array, Array, Array]:
     """Ideal P/AP motions (module docstring) for B rows at once: from rest at Q0 (B, n), q_c
     displaced by D (B, n_a) in ``durations`` (B,) s. Returns t (B, steps + 1), q and qd
     (B, steps + 1, n). Raises :class:`SingularGainError` where M_ur is singular."""
@@ -187,7 +187,7 @@ def simulate_ideal_batch(arm: Arm, motion: Motion, Q0: ArrayLike, D: ArrayLike,
 
 
 def simulate_ideal_p_motion(arm: Arm, motion: Motion, q0: ArrayLike, q_c_target: ArrayLike,
-                            duration: float, steps: int = 400) -> MotionSamples:
+                            duration: float, steps: int = 200) -> MotionSamples:
     """One ideal P/AP motion (module docstring); a :class:`PMotionSimulator`."""
     q0a = np.asarray(q0, dtype=float)
     d = np.asarray(q_c_target, dtype=float).reshape(-1) - q0a[list(motion.controlled)]
@@ -231,7 +231,7 @@ class SensitivityMap:
 
 def max_sensitivity(arm: Arm, motion: Motion, q0: ArrayLike, displacement: float, speed: float,
                     *, simulate: PMotionSimulator | None = None, direction: ArrayLike | None = None,
-                    steps: int = 400) -> float:
+                    steps: int = 200) -> float:
     """max |S| over the unlocked joints along one P/AP motion of ``displacement`` (rad; each
     controlled joint moves ``displacement * direction``) at average ``speed`` (rad/s)."""
     if not (math.isfinite(displacement) and displacement != 0):
@@ -251,7 +251,7 @@ def max_sensitivity(arm: Arm, motion: Motion, q0: ArrayLike, displacement: float
 
 def sensitivity_map(arm: Arm, motion: Motion, q0: ArrayLike, displacements: ArrayLike,
                     speeds: ArrayLike, *, simulate: PMotionSimulator | None = None,
-                    direction: ArrayLike | None = None, steps: int = 400) -> SensitivityMap:
+                    direction: ArrayLike | None = None, steps: int = 200) -> SensitivityMap:
     """The map of Figure 5.1 (max |S| along P/AP motions vs displacement and average speed).
 
     ``simulate`` None: the ideal closed-loop motion, all cells in one vectorised batch;
@@ -278,7 +278,7 @@ def sensitivity_map(arm: Arm, motion: Motion, q0: ArrayLike, displacements: Arra
 def fastest_speed(arm: Arm, motion: Motion, q0: ArrayLike, displacement: float,
                   threshold: float = 1e-3, *, simulate: PMotionSimulator | None = None,
                   direction: ArrayLike | None = None, bounds: tuple[float, float] = (1e-3, 100.0),
-                  steps: int = 400) -> float:
+                  steps: int = 200) -> float:
     """The largest average speed (rad/s) at which a P/AP motion of ``displacement`` from rest at
     ``q0`` keeps max |S| <= ``threshold`` (N m) (section 5.2, Figure 5.1), within ``bounds``.
 

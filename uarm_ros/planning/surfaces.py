@@ -77,7 +77,7 @@ def velocity_gain(arm: Arm, motion: Motion, q: ArrayLike) -> Array:
             f"M_ur is singular at q = {_fmt_deg(qa)} for the {motion.describe()}: "
             f"G_rc of (5.4) is undefined there (|det M_ur| = {det:.3g})"
         )
-    return -np.linalg.solve(blocks.M_ur, blocks.M_uc)
+    return np.asarray(-np.linalg.solve(blocks.M_ur, blocks.M_uc), dtype=np.float64)
 
 
 class GainStepper:
@@ -109,7 +109,7 @@ class GainStepper:
         """False for an A motion: nothing but q_c moves, no integration needed."""
         return len(self.r) > 0
 
-    def rate(self, Q: Array, D: Array) -> tuple[Array, Array]:
+    def rate(self, Q: Array, D: Array) -> tuple[Array, NDArray[np.bool_]]:
         """dq/ds for q_c moving along D (N, n_a): (N, n) and a per-row 'regular' flag."""
         out = np.zeros_like(Q)
         out[:, self.c] = D
@@ -137,7 +137,7 @@ class GainStepper:
         return out, ok
 
     def step(self, Q: Array, D: Array, h: Array | float,
-             k1: tuple[Array, Array] | None = None) -> tuple[Array, Array]:
+             k1: tuple[Array, NDArray[np.bool_]] | None = None) -> tuple[Array, NDArray[np.bool_]]:
         """One RK4 step of length h (scalar or per row) along D: (new Q, regular).
         ``k1``: ``rate(Q, D)`` if already computed."""
         hh = np.asarray(h, dtype=float)
