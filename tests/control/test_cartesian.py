@@ -13,9 +13,10 @@ from uarm_ros.control import (
     TorqueLimiter,
     VariableStructureController,
 )
-from uarm_ros.control.cartesian import CartesianController, CartesianMotion, planar_kinematics
+from uarm_ros.control.cartesian import CartesianController, CartesianMotion
 from uarm_ros.control.errors import ControlError
 from uarm_ros.model import Arm, JointRoles, JointRolesError
+from uarm_ros.model.kinematics import planar_kinematics
 
 UARM2 = Arm.from_yaml("config/arms/uarm2.yaml")
 UARM3 = Arm.from_yaml("config/arms/uarm3.yaml")

@@ -41,6 +41,7 @@ from uarm_ros.control.laws import ControlLaw, TorqueLimiter
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION, small_inverse
 from uarm_ros.control.trajectories import Reference
 from uarm_ros.model import Arm, JointRoles, JointRolesError
+from uarm_ros.model.kinematics import planar_kinematics
 from uarm_ros.units import rad_to_deg
 
 Array = NDArray[np.float64]
@@ -134,36 +135,6 @@ class CartesianOutput(NamedTuple):
     xd: Array                 # (n_a,) their velocities, m/s
     condition: float          # largest condition measure of the inverted matrices
     limited: tuple[int, ...]  # active joints (1-based) the limiter cut this cycle
-
-
-def planar_kinematics(lengths: Sequence[float], q: Array, qd: Array
-                      ) -> tuple[Array, Array, Array]:
-    """The tip position (2,), the Jacobian J (2 x n) of (3.40) and Jdot qd (2,) of (3.41) of
-    a planar arm in one pass (the model's ``tip``, ``jacobian`` and ``jacobian_dot`` fused
-    for the hot path, in Python floats: n is small): with phi_i = q_1 + ... + q_i and w_i
-    its rate, x = sum l_i (cos phi_i, sin phi_i), column j of J = sum_{i>=j} l_i
-    (-sin phi_i, cos phi_i), and Jdot qd = -sum l_i w_i^2 (cos phi_i, sin phi_i)."""
-    phi = w = x = y = ax = ay = 0.0
-    lc, ls = [], []
-    for l_i, q_i, qd_i in zip(lengths, q.tolist(), qd.tolist(), strict=True):
-        phi += q_i
-        w += qd_i
-        c, s = l_i * math.cos(phi), l_i * math.sin(phi)
-        lc.append(c)
-        ls.append(s)
-        x += c
-        y += s
-        ax -= c * w * w
-        ay -= s * w * w
-    n = len(lc)
-    J = np.empty((2, n))
-    sx = sy = 0.0
-    for k in range(n - 1, -1, -1):
-        sx -= ls[k]
-        sy += lc[k]
-        J[0, k] = sx
-        J[1, k] = sy
-    return np.array([x, y]), J, np.array([ax, ay])
 
 
 def _fro(X: Array) -> float:

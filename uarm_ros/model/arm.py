@@ -23,6 +23,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.model.errors import ArmConfigError
+from uarm_ros.model.kinematics import planar_kinematics
 
 Array = NDArray[np.float64]
 
@@ -115,6 +116,7 @@ class Arm:
     name: str = "arm"
     _pin: Any = field(default=None, init=False, repr=False, compare=False)
     _has_friction: bool = field(default=False, init=False, repr=False, compare=False)
+    _lengths: tuple[float, ...] = field(default=(), init=False, repr=False, compare=False)
 
     # ----------------------------------------------------------------- build
     def __post_init__(self) -> None:
@@ -141,6 +143,7 @@ class Arm:
             )
         object.__setattr__(self, "friction", friction)
         object.__setattr__(self, "_has_friction", not friction.is_zero)
+        object.__setattr__(self, "_lengths", tuple(k.length for k in links))
         model = self._build_pin_model()
         object.__setattr__(self, "_pin", (model, model.createData()))
 
@@ -271,16 +274,18 @@ class Arm:
 
     def tip(self, q: ArrayLike) -> Array:
         """End-effector position (x, y), m."""
-        return self.forward_kinematics(q)[-1]
+        q_ = _as_vector(q, self.n, "q")
+        return planar_kinematics(self._lengths, q_, np.zeros(self.n))[0]
 
     def jacobian(self, q: ArrayLike) -> Array:
         """2 x n Jacobian of the end effector's (x, y): xd = J(q) qd (3.40), as (2.16) for n=3."""
         q_ = _as_vector(q, self.n, "q")
-        phi = np.cumsum(q_)
-        lx = self.lengths * np.cos(phi)
-        ly = self.lengths * np.sin(phi)
-        # column j sums the links j..n-1: reverse cumulative sums
-        return np.vstack([-np.cumsum(ly[::-1])[::-1], np.cumsum(lx[::-1])[::-1]])
+        return planar_kinematics(self._lengths, q_, np.zeros(self.n))[1]
+
+    def tip_kinematics(self, q: ArrayLike, qd: ArrayLike) -> tuple[Array, Array, Array]:
+        """(tip, J, Jdot qd) in one pass, for the Cartesian control loop (3.40)-(3.41)."""
+        return planar_kinematics(self._lengths, _as_vector(q, self.n, "q"),
+                                 _as_vector(qd, self.n, "qd"))
 
     def jacobian_dot(self, q: ArrayLike, qd: ArrayLike) -> Array:
         """dJ/dt (2 x n), for the J-dot qd term of (3.41)."""
