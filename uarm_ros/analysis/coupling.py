@@ -242,8 +242,10 @@ def _region(arm: Arm, limits: ArrayLike | None) -> Array:
     return region
 
 
-def _axis(lo: float, hi: float, grid: int, rule: str) -> tuple[Array, Array]:
-    """Sample angles and quadrature weights (summing to 1) of one joint."""
+def quadrature_axis(lo: float, hi: float, grid: int, rule: str = "trapezoid") -> tuple[Array, Array]:
+    """Sample angles and quadrature weights (summing to 1) of one joint over [lo, hi]: a full
+    turn gets the periodic rule (``grid`` points, no repeated end), a limited range ``linspace``
+    with trapezoid weights; ``rule="dissertation"`` the plain grid mean of Tables 3.2/3.3."""
     if rule == "dissertation":
         return np.linspace(lo, hi, grid), np.full(grid, 1.0 / grid)
     if hi - lo >= _FULL_TURN - _TURN_TOL:       # a full turn: periodic, no repeated end
@@ -292,7 +294,7 @@ def coupling_stats(arm: Arm, active: Sequence[int], unlocked: Sequence[int],
     grid = int(grid)
     a, u = check_subsets(arm.n, active, unlocked)
     region = _region(arm, limits)
-    axes_w = [_axis(float(lo), float(hi), grid, rule) for lo, hi in region[1:]]
+    axes_w = [quadrature_axis(float(lo), float(hi), grid, rule) for lo, hi in region[1:]]
     axes = tuple(x for x, _ in axes_w)
     weights = [w for _, w in axes_w]
     shape = (grid,) * (arm.n - 1)

@@ -59,7 +59,7 @@ from itertools import combinations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uarm_ros.analysis.coupling import coupling_index
+from uarm_ros.analysis.coupling import coupling_index, quadrature_axis
 from uarm_ros.control.errors import SequenceError
 from uarm_ros.model import Arm, JointRoles, Motion, Strategy
 
@@ -209,14 +209,7 @@ def _active_axes(arm: Arm, active: Group, grid: int) -> list[tuple[int, Array, A
     for j in active:
         if j == 0:
             continue
-        lo, hi = float(limits[j, 0]), float(limits[j, 1])
-        if hi - lo >= 2 * math.pi - 1e-9:
-            x = lo + (hi - lo) * np.arange(grid) / grid
-            w = np.full(grid, 1.0 / grid)
-        else:
-            x = np.linspace(lo, hi, grid)
-            w = np.full(grid, 1.0 / (grid - 1))
-            w[0] = w[-1] = 0.5 / (grid - 1)
+        x, w = quadrature_axis(float(limits[j, 0]), float(limits[j, 1]), grid)
         axes.append((j, x, w))
     return axes
 
