@@ -12,7 +12,7 @@ for the C(n, n_a) motions (every choice of n_a controlled joints) and the
 just - and +): g^n 2^n_a C(n, n_a) states for n_a = 1, as the text counts.
 The search runs in layers: layer k holds every state first reached with k
 segments. Inside a layer, rays follow their surface from their via point with
-exact configurations (vectorised RK4 of (5.4), at most one cell per step); cells
+exact configurations (vectorised midpoint steps of (5.4), at most one cell each); cells
 only serve the visited-set test ("this surface through this cell was already
 reached with fewer segments, or with fewer segments and a shorter path"). A ray
 stops at an occupied cell, a joint limit, a singular M_ur, or a state reached
@@ -34,7 +34,7 @@ import itertools
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, TextIO
 
 import numpy as np
@@ -62,6 +62,7 @@ from uarm_ros.units import rad_to_deg
 Array = NDArray[np.float64]
 
 MAX_REPAIRS = 12
+MAX_CANDIDATES = 64      # goal arrivals refined per layer, shortest first
 GOAL_TOL = 1e-9          # rad: Gauss-Newton stops when the end is this close to the goal
 _FD_EPS = 1e-7           # rad: finite-difference step of the Gauss-Newton Jacobian
 
@@ -229,6 +230,11 @@ class _Layer:
     length: Array
     md: NDArray[np.intp]
     seed: NDArray[np.intp]      # index into the previous layer's arrays
+    # points of this layer's rays inside the goal's cell (sub-step points included)
+    goal_q: Array = field(default_factory=lambda: np.zeros((0, 0)))
+    goal_length: Array = field(default_factory=lambda: np.zeros(0))
+    goal_md: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    goal_seed: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
 
 @dataclass
@@ -255,6 +261,11 @@ class _Search:
         self.md_motion = np.repeat(np.arange(len(motions)), len(dirs))
         self.md_dir = np.tile(dirs, (len(motions), 1))
         self.n_md = len(self.md_motion)
+        # the leading joint of each (motion, direction): its first moving controlled joint
+        lead = [int(motions[m].controlled[int(np.flatnonzero(d)[0])])
+                for m, d in zip(self.md_motion, self.md_dir, strict=True)]
+        self.md_lead = np.array(lead, dtype=np.intp)
+        self.md_sign = np.array([d[np.flatnonzero(d)[0]] for d in self.md_dir])
         # allowed[prev_md + 1, next_md]: a switch to another motion, or (n_a > 1) to another
         # direction of the same motion that is not a reversal; the start (-1) allows all
         allowed = np.ones((self.n_md + 1, self.n_md), dtype=bool)
@@ -324,24 +335,14 @@ class _Search:
         self.len_of[state] = L
         log = [(state, q, L, md, seed)]
         it = 0
+        goal_log: list[tuple[Array, Array, NDArray[np.intp], NDArray[np.intp]]] = []
+        here = state // self.n_md == self.goal_cell     # seeds in the goal's cell: a new motion
+        if np.any(here):                                 # from there may end at the goal
+            goal_log.append((q[here].copy(), L[here], md[here], seed[here]))
         while len(q):
             it += 1
-            newq = np.empty_like(q)
-            regular = np.ones(len(q), dtype=bool)
-            mot = self.md_motion[md]
-            for m in np.unique(mot):
-                sel = np.flatnonzero(mot == m)
-                stepper = self.steppers[m]
-                D = self.md_dir[md[sel]]
-                k1 = stepper.rate(q[sel], D)
-                h = self.h / np.maximum(1.0, np.max(np.abs(k1[0]), axis=1))
-                newq[sel], ok_s = stepper.step(q[sel], D, h, k1)
-                ok_r = k1[1]
-                regular[sel] = ok_r & ok_s
-            dL = np.linalg.norm(newq - q, axis=1)
-            alive = regular & np.all((newq >= self.lo) & (newq <= self.hi), axis=1)
+            newq, dL, alive = self._advance(q, md, seed, L, goal_log)
             cell = self.flat(newq)
-            alive &= ~self.blocked[cell]
             st = cell * self.n_md + md
             same = st == state
             Lnew = L + dL
@@ -371,9 +372,64 @@ class _Search:
         first[1:] = states[1:] != states[:-1]
         layer = _Layer(state=states[first], q=qs[first], length=Ls[first], md=mds[first],
                        seed=seeds[first])
+        if goal_log:
+            layer.goal_q = np.concatenate([g[0] for g in goal_log])
+            layer.goal_length = np.concatenate([g[1] for g in goal_log])
+            layer.goal_md = np.concatenate([g[2] for g in goal_log])
+            layer.goal_seed = np.concatenate([g[3] for g in goal_log])
         self.layers.append(layer)
         self._note(layer.state // self.n_md, k)
         return layer
+
+    def _advance(self, q: Array, md: NDArray[np.intp], seed: NDArray[np.intp], L: Array,
+                 goal_log: list[tuple[Array, Array, NDArray[np.intp], NDArray[np.intp]]],
+                 ) -> tuple[Array, Array, NDArray[np.bool_]]:
+        """Move every ray to its next section: its leading controlled joint on the next grid
+        value (a partial step first, then whole cells), in RK4 sub-steps that move no joint
+        by more than a cell; every sub-step point is checked against the occupied cells and
+        the limits, and recorded when it lies in the goal's cell. Returns the new points,
+        the lengths travelled and which rays are still alive."""
+        lead = self.md_lead[md]
+        sign = self.md_sign[md]
+        pos = (q[np.arange(len(q)), lead] - self.lower[lead]) / self.h
+        nxt = np.where(sign > 0, np.floor(pos + 1e-9) + 1.0, np.ceil(pos - 1e-9) - 1.0)
+        t = np.abs(nxt - pos) * self.h              # displacement of the leading joint
+        newq = q.copy()
+        dL = np.zeros(len(q))
+        alive = np.ones(len(q), dtype=bool)
+        mot = self.md_motion[md]
+        for m in np.unique(mot):
+            sel = np.flatnonzero(mot == m)
+            stepper = self.steppers[m]
+            D = self.md_dir[md[sel]] * t[sel, None]  # the q_c displacement of this step
+            Q = q[sel]
+            if not stepper.integrates:
+                Q = Q.copy()
+                Q[:, stepper.c] += D
+                parts = [(Q, np.ones(len(sel), dtype=bool))]
+            else:
+                k1 = stepper.rate(Q, D)
+                spread = np.max(np.abs(k1[0]), axis=1)      # largest joint change of the step
+                n_sub = int(min(8, max(1, math.ceil(float(np.max(spread)) / self.h - 1e-9))))
+                parts = []
+                for j in range(n_sub):
+                    Q, ok = stepper.midpoint_step(Q, D, 1.0 / n_sub, k1 if j == 0 else None)
+                    parts.append((Q, ok & k1[1]))
+            prev = q[sel]
+            ok_all = np.ones(len(sel), dtype=bool)
+            for Qj, okj in parts:
+                ok_all &= okj & np.all((Qj >= self.lo) & (Qj <= self.hi), axis=1)
+                cj = self.flat(Qj)
+                ok_all &= ~self.blocked[cj]
+                dL[sel] += np.linalg.norm(Qj - prev, axis=1)
+                prev = Qj
+                at_goal = ok_all & (cj == self.goal_cell)
+                if np.any(at_goal):
+                    g = sel[at_goal]
+                    goal_log.append((Qj[at_goal].copy(), L[g] + dL[g], md[g], seed[g]))
+            newq[sel] = prev
+            alive[sel] = ok_all
+        return newq, dL, alive
 
     def _claim_best(self, st: NDArray[np.intp], L: Array) -> NDArray[np.intp]:
         """Indices of the shortest entry per distinct state (ties: the first)."""
@@ -385,21 +441,32 @@ class _Search:
         self.owner[st[best]] = best          # one of the tied entries per state wins
         return best[self.owner[st[best]] == best]
 
-    def goal_arrivals(self, layer: _Layer) -> NDArray[np.intp]:
-        """Entries of ``layer`` in the goal's cell, shortest first."""
-        idx = np.flatnonzero(layer.state // self.n_md == self.goal_cell)
-        return idx[np.argsort(layer.length[idx])]
+    def goal_arrivals(self, k: int) -> list[_Chain]:
+        """Layer k's ray points inside the goal's cell as chains, shortest first (one per
+        (seed, motion): its first point in the cell)."""
+        layer = self.layers[k]
+        order = np.argsort(layer.goal_length, kind="stable")
+        seen: set[tuple[int, int]] = set()
+        out = []
+        for i in order:
+            key = (int(layer.goal_seed[i]), int(self.md_motion[layer.goal_md[i]]))
+            if key in seen:
+                continue
+            seen.add(key)
+            out.append(self._chain(k, layer.goal_q[i], int(layer.goal_md[i]),
+                                   int(layer.goal_seed[i]), float(layer.goal_length[i])))
+        return out
 
-    def chain(self, k: int, entry: int) -> _Chain:
-        motions, starts, ends = [], [], []
-        length = float(self.layers[k].length[entry])
+    def _chain(self, k: int, end: Array, md: int, seed: int, length: float) -> _Chain:
+        motions, starts, ends = [int(self.md_motion[md])], [self.layers[k - 1].q[seed]], [end]
+        entry, k = seed, k - 1
         while k > 0:
             layer = self.layers[k]
-            seed = int(layer.seed[entry])
+            s_ = int(layer.seed[entry])
             motions.append(int(self.md_motion[layer.md[entry]]))
             ends.append(layer.q[entry])
-            starts.append(self.layers[k - 1].q[seed])
-            entry, k = seed, k - 1
+            starts.append(self.layers[k - 1].q[s_])
+            entry, k = s_, k - 1
         return _Chain(motions[::-1], starts[::-1], ends[::-1], length)
 
 
@@ -586,8 +653,7 @@ def _run(search: _Search, arm: Arm, obs: Obstacles, motions: list[Motion], goal:
         layer = search.run_layer(k)
         if len(layer.state) == 0:
             break
-        for entry in search.goal_arrivals(layer):
-            chain = search.chain(k, int(entry))
+        for chain in search.goal_arrivals(k)[:MAX_CANDIDATES]:
             pieces = _refine(chain, goal, search.steppers, search.h)
             if pieces is None:
                 continue

@@ -151,6 +151,18 @@ class GainStepper:
         r4, ok4 = self.rate(Q + hh * r3, D)
         return Q + (hh / 6.0) * (r1 + 2.0 * r2 + 2.0 * r3 + r4), ok1 & ok2 & ok3 & ok4
 
+    def midpoint_step(self, Q: Array, D: Array, h: float,
+                      k1: tuple[Array, NDArray[np.bool_]] | None = None,
+                      ) -> tuple[Array, NDArray[np.bool_]]:
+        """One explicit midpoint (RK2) step of length h along D: the planner's rays, whose
+        drift (~1e-3 rad over a whole surface at 1 deg cells) is far below a cell and is
+        removed by the exact re-integration of the plan."""
+        r1, ok1 = self.rate(Q, D) if k1 is None else k1
+        if len(self.r) == 0:
+            return Q + h * r1, ok1
+        r2, ok2 = self.rate(Q + (0.5 * h) * r1, D)
+        return Q + h * r2, ok1 & ok2
+
     def integrate(self, Q0: Array, D: Array, s_eval: Array) -> Array:
         """Configurations at the fractions ``s_eval`` of the displacements D from Q0:
         (B, len(s_eval), n). DOP853 with rtol 1e-11 on q_r (exact q_c, still locked joints).
