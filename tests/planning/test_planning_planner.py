@@ -6,6 +6,8 @@ import io
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tests.planning.conftest import ENCLOSED, SHELF, deg
 from uarm_ros.model import JointRoles, Strategy
@@ -196,3 +198,13 @@ def test_progress_bar_format():
     bar.update(0.5, "half", force=True)
     bar.close()
     assert buf.getvalue().startswith("\rplanning [###############...............]  50.0% half")
+
+
+@given(st.floats(-60, 60), st.floats(-60, 60))
+@settings(max_examples=8, deadline=None)
+def test_free_space_needs_at_most_two_motions(arm2, roles2, q1, q2):
+    """Without obstacles the P surface through any goal crosses the A surface through the
+    start (q2 = 0) inside Theta, so the fewest-switch plan has one switch at most."""
+    plan = plan_path(arm2, roles2, deg(0, 0), deg(q1, q2), Obstacles())
+    assert len(plan.segments) <= 2
+    assert_valid(plan)

@@ -12,13 +12,20 @@ for the C(n, n_a) motions (every choice of n_a controlled joints) and the
 just - and +): g^n 2^n_a C(n, n_a) states for n_a = 1, as the text counts.
 The search runs in layers: layer k holds every state first reached with k
 segments. Inside a layer, rays follow their surface from their via point with
-exact configurations (vectorised midpoint steps of (5.4), at most one cell each); cells
-only serve the visited-set test ("this surface through this cell was already
-reached with fewer segments, or with fewer segments and a shorter path"). A ray
-stops at an occupied cell, a joint limit, a singular M_ur, or a state reached
-before. A layer's states seed the next layer's rays (a switch of surface). The
-first layer whose rays enter the goal's cell gives the fewest switches; among
-its arrivals the shortest is refined: the controlled displacements of the last
+exact configurations: each step brings the leading controlled joint to its next
+grid value (a "section" of the surface), in vectorised midpoint sub-steps of
+(5.4) that move no joint by more than a cell; every sub-step point is checked
+against the occupied cells and the joint limits. Cells only serve the
+visited-set test at the sections ("this surface through this cell was already
+reached with fewer segments, or in this layer by a shorter path"): two rays are
+merged only when, at the same controlled-joint value, the rest of their
+configuration falls in the same cell, so a merge replaces a surface by one less
+than a cell away at that section (for 2 links, whose P surfaces are translates of
+one another in q1, they stay within a cell all along). A ray stops at an occupied
+cell, a joint limit, a singular M_ur, or a state reached before. A layer's states
+seed the next layer's rays (a switch of surface). The first layer whose rays
+enter the goal's cell gives the fewest switches (at the resolution); among its
+arrivals the shortest is refined: the controlled displacements of the last
 ceil(n / n_a) (or more) segments are corrected by Gauss-Newton so that the path
 ends exactly at the goal (for 3 joints and one actuator three segments are the
 fewest that can reach a point of the 3-D space exactly). The refined plan is
