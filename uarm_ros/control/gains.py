@@ -24,11 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.laws import ControlLaw, PIDController, TorqueLimiter, VariableStructureController
 from uarm_ros.model import Motion, Strategy
+from uarm_ros.yaml_files import read_yaml
 
 Value = float | tuple[float, ...]       # a scalar applies to every joint, a tuple is per joint
 
@@ -191,12 +190,5 @@ def gains_from_dict(data: Any, source: str = "<dict>") -> GainSet:
 def load_gains(path: str | Path) -> GainSet:
     """Load a :class:`GainSet` from a YAML file in the schema above."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise GainsError(f"{p}: cannot read the gains file ({exc.strerror})") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise GainsError(f"{p}: not valid YAML: {exc}") from exc
+    data = read_yaml(p, GainsError, "gains file")
     return gains_from_dict(data, source=str(p))

@@ -21,10 +21,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from uarm_ros.model.arm import Arm, Friction, Link
 from uarm_ros.model.errors import ArmConfigError
+from uarm_ros.yaml_files import read_yaml
 
 _TOP_KEYS = {"name", "description", "links", "gravity", "limits_deg", "friction"}
 _LINK_KEYS = ("mass", "inertia", "length", "com")
@@ -33,14 +33,7 @@ _LINK_KEYS = ("mass", "inertia", "length", "com")
 def arm_from_yaml(path: str | Path) -> Arm:
     """Load an :class:`Arm` from a YAML file in the schema above."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise ArmConfigError(f"{p}: cannot read the arm file ({exc.strerror})") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ArmConfigError(f"{p}: not valid YAML: {exc}") from exc
+    data = read_yaml(p, ArmConfigError, "arm file")
     return arm_from_dict(data, source=str(p), default_name=p.stem)
 
 

@@ -25,11 +25,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.model import Arm
 from uarm_ros.planning.errors import ObstacleConfigError
+from uarm_ros.yaml_files import read_yaml
 
 Array = NDArray[np.float64]
 
@@ -157,14 +157,7 @@ def obstacles_from_dict(data: Any, source: str = "<dict>") -> Obstacles:
 def load_obstacles(path: str | Path) -> Obstacles:
     """Read an obstacle file in the schema of the module docstring."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise ObstacleConfigError(f"{p}: cannot read the obstacle file ({exc.strerror})") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ObstacleConfigError(f"{p}: not valid YAML: {exc}") from exc
+    data = read_yaml(p, ObstacleConfigError, "obstacle file")
     return obstacles_from_dict(data, source=str(p))
 
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
+from uarm_ros.yaml_files import read_yaml
 
 FB22_RATED_TORQUE = 50 * 0.1129848290276167
 """Inertia Dynamics FB-22: rated static torque 50 lb-in = 5.649 N m (section 4.8.1)."""
@@ -235,12 +235,5 @@ class PlantConfig:
     @classmethod
     def from_yaml(cls, path: str | Path) -> PlantConfig:
         p = Path(path)
-        try:
-            text = p.read_text()
-        except OSError as exc:
-            raise PlantConfigError(f"{p}: cannot read the plant file ({exc.strerror})") from exc
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise PlantConfigError(f"{p}: not valid YAML: {exc}") from exc
+        data = read_yaml(p, PlantConfigError, "plant file")
         return cls.from_dict(data, source=str(p))
