@@ -159,6 +159,17 @@ class CubicSplineTrajectory:
                          6.0 * c0 * h + 2.0 * c1)
 
 
+def quintic_profile(s: ArrayLike) -> tuple[Array, Array, Array]:
+    """The rest-to-rest fifth-order profile p(s) = 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1] and
+    its first two derivatives with respect to s (scalars or arrays): zero velocity and
+    acceleration at both ends, as chapter 5's motions use."""
+    t = np.asarray(s, dtype=float)
+    p = t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
+    dp = t * t * (30.0 + t * (-60.0 + 30.0 * t))
+    ddp = t * (60.0 + t * (-180.0 + 120.0 * t))
+    return p, dp, ddp
+
+
 class QuinticTrajectory:
     """The fifth-order polynomial from q0 at t0 to qf at tf with zero velocity and
     acceleration at both ends: q = q0 + (qf - q0)(10 s^3 - 15 s^4 + 6 s^5), s = (t - t0)/T."""
@@ -186,12 +197,9 @@ class QuinticTrajectory:
         if t >= self.t_end:
             return self._last
         T = self._T
-        s = (t - self.t_start) / T
-        p = s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
-        dp = s * s * (30.0 + s * (-60.0 + 30.0 * s)) / T
-        ddp = s * (60.0 + s * (-180.0 + 120.0 * s)) / (T * T)
+        p, dp, ddp = quintic_profile((t - self.t_start) / T)
         dq = self._dq
-        return Reference(self.q0 + dq * p, dq * dp, dq * ddp)
+        return Reference(self.q0 + dq * p, dq * (dp / T), dq * (ddp / (T * T)))
 
 
 class Sinusoid:

@@ -33,6 +33,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uarm_ros.control.trajectories import quintic_profile
 from uarm_ros.model import Arm, Motion
 from uarm_ros.planning.errors import PlanningError, SingularGainError
 from uarm_ros.planning.inertia_field import InertiaField
@@ -90,14 +91,7 @@ class PMotionSimulator(Protocol):
                  duration: float) -> MotionSamples: ...
 
 
-def quintic(tau: Array) -> tuple[Array, Array, Array]:
-    """The fifth-order rest-to-rest profile p(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its
-    first two derivatives with respect to tau in [0, 1]."""
-    t = np.asarray(tau, dtype=float)
-    p = t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
-    dp = t * t * (30.0 + t * (-60.0 + 30.0 * t))
-    ddp = t * (60.0 + t * (-180.0 + 120.0 * t))
-    return p, dp, ddp
+quintic = quintic_profile   # the rest-to-rest profile of the control core, on arrays of tau
 
 
 def _friction_u(arm: Arm, u: NDArray[np.intp], qd_u: Array) -> Array:
