@@ -1,0 +1,348 @@
+"""``python -m uarm_ros.simulate``: one whole point-to-point motion (or a Cartesian run) on the
+simulated plant, as the text's simulator of Appendix B runs it.
+
+    python -m uarm_ros.simulate --arm FILE --active 1 --from DEG,... --to DEG,...
+        [--sequence auto|2,3,1] [--gains FILE] [--delta X|m,l,lc,I] [--gravity G] [--dt S]
+        [--plant ideal|uarm|FILE.yaml] [--sensor true|encoder] [--tol DEG]
+        [--lock-velocity DEG/S] [--max-time S] [--wrap JOINTS] [--on-slip report|fail]
+        [--json] [--plot FILE.png] [--bag DIR] [--bag-every N]
+    python -m uarm_ros.simulate --arm FILE --active 1 --from DEG,... --cartesian x
+        --center M --amplitude M --period S --duration S [...]
+
+The run ends 0.3 s after every joint has reached its set-point (Appendix B), or at
+``--max-time``. Joints are numbered from 1, angles in degrees. ``--json`` prints
+``{"sequence", "reach_time_s", "steady_state_error_deg", "energy", "final_deg", ...}``:
+reach times per joint (null if not reached), errors q^d - q (signed, deg), the energy of (4.45)
+(sum of |tau| over the steps at --dt), the final angles, plus ``done``, ``status``, ``slips``,
+``events``. Without ``--gains`` every strategy uses Table 4.4's VSC gains.
+
+Exit status: 0 every joint reached (Cartesian: the run completed); 1 not reached by
+--max-time; 2 bad arguments or files; 3 a motion was refused (not controllable, a singular
+matrix) or the plant diverged; 4 a brake slipped (the result is not what was asked for).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from typing import IO, Any
+
+from uarm_ros.control.errors import GainsError, SequenceError
+from uarm_ros.control.gains import GainSet, gains_from_dict, load_gains
+from uarm_ros.control.laws import VariableStructureController
+from uarm_ros.control.ptp import DEFAULT_LOCK_TOL, LockCriterion
+from uarm_ros.control.trajectories import Sinusoid
+from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
+from uarm_ros.plant import PlantConfig, PlantConfigError
+from uarm_ros.simulation.run import (
+    SETTLE_TIME,
+    CartesianResult,
+    SimulationError,
+    SimulationResult,
+    simulate_cartesian,
+    simulate_ptp,
+)
+from uarm_ros.units import deg_to_rad, parse_degrees, parse_joint_list
+
+EXIT_DONE, EXIT_NOT_REACHED, EXIT_USAGE, EXIT_REFUSED, EXIT_SLIP = 0, 1, 2, 3, 4
+
+DEFAULT_GAINS = {"description": "Table 4.4's VSC gains for every strategy (the default)",
+                 "gains": {s: {"gamma": 10, "p": 20, "eps": 0.2} for s in ("P", "AP", "A")}}
+
+
+class UsageError(ValueError):
+    """A bad argument or input file; the message is the line the user sees."""
+
+
+class ProgressBar:
+    """A progress bar on a terminal, shown only once the run has taken more than ``after`` s of
+    wall time (short runs print nothing); ``close()`` erases it."""
+
+    def __init__(self, stream: IO[str], after: float = 1.0, width: int = 30) -> None:
+        self.stream, self.after, self.width = stream, after, width
+        self.t0 = time.perf_counter()
+        self.shown = False
+        self._last = 0.0
+
+    def __call__(self, t_sim: float, t_max: float) -> None:
+        now = time.perf_counter()
+        wall = now - self.t0
+        if wall < self.after or now - self._last < 0.1:
+            return
+        self._last = now
+        frac = min(1.0, t_sim / t_max) if t_max > 0 else 0.0
+        full = int(frac * self.width)
+        self.stream.write(f"\r[{'#' * full}{'.' * (self.width - full)}] t = {t_sim:7.3f} s "
+                          f"of at most {t_max:g} s, {wall:5.1f} s wall")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\r" + " " * (self.width + 60) + "\r")
+            self.stream.flush()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m uarm_ros.simulate",
+        description="Simulate a point-to-point motion of an underactuated arm with the "
+                    "sequential P...P-(AP)-A control of Bergerman (1996), chapter 4, on the "
+                    "MuJoCo plant. Angles in degrees, joints numbered from 1.")
+    p.add_argument("--arm", required=True, help="arm file (config/arms/*.yaml)")
+    p.add_argument("--active", required=True,
+                   help="active joints, e.g. '1' or '1,3', or a configuration such as '3APP'")
+    p.add_argument("--from", dest="start", required=True, metavar="DEG,...",
+                   help="initial configuration q(t0) (deg)")
+    p.add_argument("--to", dest="goal", metavar="DEG,...", help="set-point q^d (deg)")
+    p.add_argument("--sequence", default="auto",
+                   help="'auto' (the optimal sequence of section 4.6, the default) or the joints "
+                        "in control order, e.g. '2,3,1'")
+    p.add_argument("--gains", metavar="FILE",
+                   help="gains file (config/gains/*.yaml; default: Table 4.4 for every strategy)")
+    p.add_argument("--delta", default="1", metavar="X|m,l,lc,I",
+                   help="parameter uncertainty du of (B.1): the controller's model is the arm "
+                        "scaled by it (one factor or four; default 1)")
+    p.add_argument("--gravity", type=float, metavar="G",
+                   help="gravitational acceleration along -y (m/s^2), overriding the arm file")
+    p.add_argument("--dt", type=float, default=1e-3, metavar="S",
+                   help="control cycle and plant step (s, default 0.001)")
+    p.add_argument("--plant", default="ideal", metavar="ideal|uarm|FILE.yaml",
+                   help="the plant: 'ideal' (the text's simulator: no friction, limits or "
+                        "slipping brakes; default), 'uarm' (the testbed) or a plant file")
+    p.add_argument("--sensor", choices=("true", "encoder"), default="true",
+                   help="what the controller reads: the plant's state (default) or the "
+                        "4096-count encoders with the velocity filter")
+    p.add_argument("--tol", type=float, default=math.degrees(DEFAULT_LOCK_TOL), metavar="DEG",
+                   help="a joint has reached its set-point within this error (deg, default 0.02)")
+    p.add_argument("--lock-velocity", type=float, metavar="DEG/S",
+                   help="... and with a speed below this (deg/s; default: no bound)")
+    p.add_argument("--max-time", type=float, default=60.0, metavar="S",
+                   help="give up after this simulated time (s, default 60)")
+    p.add_argument("--settle", type=float, default=SETTLE_TIME, metavar="S",
+                   help="simulated time after every joint reached (s, default 0.3, Appendix B)")
+    p.add_argument("--wrap", metavar="JOINTS",
+                   help="joints whose measured angle is taken modulo 360 into [-180, 180) "
+                        "(continuous joints, as the text's simulator did)")
+    p.add_argument("--ap-active", metavar="JOINTS",
+                   help="the active joints an AP phase controls (default: the lowest-numbered)")
+    p.add_argument("--on-slip", choices=("report", "fail"), default="report",
+                   help="a slipping brake is reported (default) or stops the run")
+    p.add_argument("--cartesian", choices=("x", "y"), metavar="x|y",
+                   help="Cartesian mode (section 4.7): the tip coordinate follows "
+                        "center + amplitude sin(2 pi t / period) instead of a PTP motion")
+    p.add_argument("--center", type=float, metavar="M", help="Cartesian: sinusoid centre (m; "
+                   "default: the coordinate at --from)")
+    p.add_argument("--amplitude", type=float, default=0.13, metavar="M",
+                   help="Cartesian: amplitude (m, default 0.13)")
+    p.add_argument("--period", type=float, default=1.0, metavar="S",
+                   help="Cartesian: period (s, default 1)")
+    p.add_argument("--duration", type=float, default=3.0, metavar="S",
+                   help="Cartesian: simulated time (s, default 3)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="draw Figure 4.5 (4.16 in Cartesian mode)")
+    p.add_argument("--bag", metavar="DIR", help="write the run as a rosbag2 (mcap) directory")
+    p.add_argument("--bag-every", type=int, default=1, metavar="N",
+                   help="write one control cycle in N to the bag (default 1)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar on stderr (default: on a terminal, for runs > 1 s)")
+    return p
+
+
+def _positive(value: float | None, flag: str, allow_zero: bool = False) -> None:
+    if value is None:
+        return
+    ok = value >= 0 if allow_zero else value > 0
+    if not (math.isfinite(value) and ok):
+        raise UsageError(f"{flag} {value}: expected a finite number {'>= 0' if allow_zero else '> 0'}")
+
+
+def _inputs(args: argparse.Namespace) -> dict[str, Any]:
+    try:
+        arm = Arm.from_yaml(args.arm)
+        if args.gravity is not None:
+            arm = arm.replace(gravity=float(args.gravity))
+    except ArmConfigError as exc:
+        raise UsageError(str(exc)) from None
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"--arm {args.arm}: {exc}") from None
+    try:
+        roles = JointRoles.parse(args.active, n=arm.n)
+    except JointRolesError as exc:
+        raise UsageError(f"--active {args.active!r}: {exc}") from None
+    try:
+        q0 = parse_degrees(args.start, arm.n, "--from")
+        q_goal = parse_degrees(args.goal, arm.n, "--to") if args.goal is not None else None
+        du = [float(x) for x in args.delta.split(",")]
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if len(du) not in (1, 4) or not all(math.isfinite(x) and x > 0 for x in du):
+        raise UsageError(f"--delta {args.delta!r}: one factor or four (m,l,lc,I), each > 0")
+    try:
+        gains = load_gains(args.gains) if args.gains else gains_from_dict(DEFAULT_GAINS, "default")
+    except GainsError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        plant: str | PlantConfig = args.plant if args.plant in ("ideal", "uarm") \
+            else PlantConfig.from_yaml(args.plant)
+    except PlantConfigError as exc:
+        raise UsageError(f"--plant: {exc}") from None
+    for value, flag in ((args.dt, "--dt"), (args.tol, "--tol"), (args.max_time, "--max-time"),
+                        (args.lock_velocity, "--lock-velocity"), (args.period, "--period"),
+                        (args.duration, "--duration")):
+        _positive(value, flag)
+    _positive(args.settle, "--settle", allow_zero=True)
+    if args.bag_every < 1:
+        raise UsageError(f"--bag-every {args.bag_every}: expected an integer >= 1")
+    try:
+        wrap = parse_joint_list(args.wrap, arm.n, "--wrap") if args.wrap else ()
+        ap_active = parse_joint_list(args.ap_active, arm.n, "--ap-active") \
+            if args.ap_active else None
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.cartesian is None and q_goal is None:
+        raise UsageError("--to DEG,...: the set-point is required (or use --cartesian)")
+    if roles.n_p == 0 and args.cartesian is None:
+        raise UsageError(f"--active {args.active!r}: every joint is active; an underactuated arm "
+                         "needs at least one passive joint")
+    criterion = LockCriterion(
+        tol=float(deg_to_rad(args.tol)),
+        velocity=math.inf if args.lock_velocity is None else float(deg_to_rad(args.lock_velocity)))
+    return {"arm": arm, "roles": roles, "q0": q0, "q_goal": q_goal, "du": du, "gains": gains,
+            "plant": plant, "criterion": criterion, "wrap": wrap, "ap_active": ap_active}
+
+
+def _ptp_text(r: SimulationResult) -> str:
+    seq = "{" + ",".join(map(str, r.sequence_joints)) + "}"
+    phases = "-".join(s.value for s in r.sequence.strategies)
+    lines = [f"sequence {seq} ({phases}) on the {r.plant} plant, {r.sensor} sensor, "
+             f"du = {list(r.du)}, dt = {r.dt * 1e3:g} ms, lock within "
+             f"{math.degrees(r.lock_tol):g} deg",
+             "joint  reached (s)   error (deg)   final (deg)"]
+    for j in range(1, r.arm.n + 1):
+        t = f"{r.reach_time[j]:11.3f}" if j in r.reach_time else "          -"
+        lines.append(f"{j:5d}  {t}   {math.degrees(r.steady_state_error[j]):+11.4f}   "
+                     f"{math.degrees(r.q_final[j - 1]):11.4f}")
+    steps = round(r.t_end / r.dt)
+    lines.append(f"energy (4.45): {r.energy:.1f} N m (sum of |tau| over {steps} steps)")
+    rtf = r.t_end / r.wall_time if r.wall_time > 0 else math.inf
+    lines.append(f"run ended at t = {r.t_end:.3f} s ({r.status.value}); wall {r.wall_time:.2f} s, "
+                 f"{rtf:.0f}x real time")
+    for e in r.events:
+        if e.kind.value in ("slip", "refused", "aborted"):
+            lines.append(f"  {e}")
+    return "\n".join(lines)
+
+
+def _cartesian_text(r: CartesianResult) -> str:
+    return "\n".join([
+        f"Cartesian control of {r.motion.coordinate_names} on the {r.plant} plant, "
+        f"du = {list(r.du)}: {len(r.t)} cycles",
+        f"max |error| {r.max_error() * 1e3:.4f} mm overall, "
+        f"{r.max_error(after=1.0) * 1e3:.4f} mm after t = 1 s",
+        f"energy (4.45): {r.energy:.1f} N m" + ("" if r.completed else
+                                                  f"\nstopped: {r.error_message}")])
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        inp = _inputs(args)
+    except UsageError as exc:
+        print(f"simulate: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    show = args.progress if args.progress is not None else sys.stderr.isatty()
+    bar = ProgressBar(sys.stderr) if show else None
+    try:
+        if args.cartesian is not None:
+            return _run_cartesian(args, inp, bar)
+        return _run_ptp(args, inp, bar)
+    except (SimulationError, SequenceError, GainsError, PlantConfigError, ValueError) as exc:
+        if bar is not None:
+            bar.close()
+        print(f"simulate: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _outputs(args: argparse.Namespace, result: Any, plot: Any, bag: Any) -> None:
+    if args.plot:
+        plot(result, args.plot)
+        print(f"plot: {args.plot}", file=sys.stderr)
+    if args.bag:
+        from uarm_ros.recording.bagfile import BagError
+
+        try:
+            bag(result, args.bag, every=args.bag_every)
+        except BagError as exc:
+            raise SimulationError(f"--bag: {exc}") from None
+        print(f"bag: {args.bag}", file=sys.stderr)
+
+
+def _run_ptp(args: argparse.Namespace, inp: dict[str, Any], bar: ProgressBar | None) -> int:
+    from uarm_ros.simulation.bag import write_ptp_bag
+    from uarm_ros.simulation.plot import plot_ptp
+
+    result = simulate_ptp(inp["arm"], inp["roles"], inp["q0"], inp["q_goal"], inp["gains"],
+                          sequence=args.sequence, du=inp["du"], plant=inp["plant"],
+                          sensor=args.sensor, criterion=inp["criterion"], dt=args.dt,
+                          settle=args.settle, max_time=args.max_time, on_slip=args.on_slip,
+                          ap_active=inp["ap_active"], wrap=inp["wrap"],
+                          record=bool(args.plot or args.bag), progress=bar)
+    if bar is not None:
+        bar.close()
+    print(json.dumps(result.to_json_dict(), indent=2) if args.json else _ptp_text(result))
+    _outputs(args, result, plot_ptp, write_ptp_bag)
+    if result.status.value == "failed":
+        print(f"simulate: the run failed: {result.error}", file=sys.stderr)
+        return EXIT_REFUSED
+    if result.slipped:
+        print(f"simulate: the brake of joint(s) {list(result.slipped)} slipped: the arm did not "
+              "stay where the controller locked it; the result is not the motion asked for",
+              file=sys.stderr)
+        return EXIT_SLIP
+    if not result.done:
+        missing = [j for j in range(1, result.arm.n + 1) if j not in result.reach_time]
+        print(f"simulate: joint(s) {missing} did not reach their set-points within "
+              f"{math.degrees(result.lock_tol):g} deg by --max-time {args.max_time:g} s",
+              file=sys.stderr)
+        return EXIT_NOT_REACHED
+    return EXIT_DONE
+
+
+def _run_cartesian(args: argparse.Namespace, inp: dict[str, Any],
+                   bar: ProgressBar | None) -> int:
+    from uarm_ros.simulation.bag import write_cartesian_bag
+    from uarm_ros.simulation.plot import plot_cartesian
+
+    arm, roles = inp["arm"], inp["roles"]
+    coord = 0 if args.cartesian == "x" else 1
+    center = args.center if args.center is not None else float(arm.tip(inp["q0"])[coord])
+    gains: GainSet = inp["gains"]
+    g = gains.gains_for("P")
+    if not hasattr(g, "gamma"):
+        raise UsageError("--cartesian needs VSC gains (gamma, p, eps) in the P entry")
+    law = VariableStructureController(g.gamma, g.p, g.eps, n=roles.n_a)  # type: ignore[union-attr]
+    traj = Sinusoid([center], args.amplitude, args.period)
+    result = simulate_cartesian(arm, roles, inp["q0"], traj, law, coordinates=args.cartesian,
+                                du=inp["du"], plant=inp["plant"], sensor=args.sensor,
+                                dt=args.dt, duration=args.duration, progress=bar)
+    if bar is not None:
+        bar.close()
+    if args.json:
+        print(json.dumps({"coordinates": result.motion.coordinate_names,
+                          "max_error_m": result.max_error(),
+                          "max_error_after_1s_m": result.max_error(after=1.0),
+                          "energy": result.energy, "completed": result.completed,
+                          "error": result.error_message,
+                          "final_deg": [math.degrees(v) for v in result.q_final]}, indent=2))
+    else:
+        print(_cartesian_text(result))
+    _outputs(args, result, plot_cartesian, write_cartesian_bag)
+    if not result.completed:
+        print(f"simulate: the run stopped: {result.error_message}", file=sys.stderr)
+        return EXIT_REFUSED
+    return EXIT_DONE
