@@ -46,7 +46,7 @@ from uarm_ros.control.ptp import (
 )
 from uarm_ros.control.trajectories import Trajectory
 from uarm_ros.model import Arm, JointRoles
-from uarm_ros.plant import Plant, PlantConfig, PlantError, PlantEvent
+from uarm_ros.plant import EventKind, Plant, PlantConfig, PlantError, PlantEvent
 from uarm_ros.sensing import Encoder, EncoderConfig
 
 Array = NDArray[np.float64]
@@ -325,10 +325,17 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
                  dt: float = 1e-3, settle: float = SETTLE_TIME, max_time: float = 60.0,
                  on_slip: Literal["report", "fail"] = "report",
                  ap_active: Sequence[int] | None = None, wrap: Sequence[int] = (),
+                 stop_on_power_cut: bool = True,
                  record: bool = True, progress: Progress | None = None) -> SimulationResult:
     """Simulate the PTP motion q0 -> q_goal (rad) of ``arm`` (nominal, run by the plant) with
     the runner of :mod:`uarm_ros.control.ptp` on the estimate ``arm.scaled(du)`` (or
-    ``estimate``, a model given as is). See the module docstring for the loop and the end."""
+    ``estimate``, a model given as is). See the module docstring for the loop and the end.
+
+    ``criterion``, ``on_slip``, ``ap_active``, ``wrap``: passed to the runner. An active joint
+    leaving its power range (the plant's POWER_CUT, "uarm" plant) fails the run unless
+    ``stop_on_power_cut`` is False. ``record``: keep the :class:`Trace` (for plots and bags).
+    Steady-state errors are q^d - q of the final state, wrapped for the ``wrap`` joints as the
+    runner sees them."""
     if isinstance(roles, str):
         roles = JointRoles.parse(roles, n=arm.n)
     d = _du(du)
@@ -352,7 +359,16 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
     last = {"cmd": None}
     goal = runner.q_goal
 
+    seen_events = [0]
+
     def cycle(t: float, q: Array, qd: Array, slipped: Any) -> _Cycle:
+        if len(sim.events) > seen_events[0]:
+            for ev in sim.events[seen_events[0]:]:
+                if ev.kind is EventKind.POWER_CUT and stop_on_power_cut:
+                    runner.abort(t, f"joint {ev.joint} left its power range at "
+                                    f"{math.degrees(ev.value):+.2f} deg (t = {ev.t:.4f} s): the "
+                                    "motor is off and the arm coasts; the motion cannot go on")
+            seen_events[0] = len(sim.events)
         cmd = runner.update(t, q, qd, slipped if roles.n_p else None)
         last["cmd"] = cmd
         if not phases or phases[-1].index != cmd.phase or \
