@@ -20,7 +20,7 @@ Lifecycle::
 state (zero torque, every brake engaged). It raises ``ValueError`` only for calls that are
 wrong in themselves (shapes, time going back).
 
-Definitions (the text gives none; these reproduce Tables 4.5-4.14, see tests/control/test_ptp.py)
+Definitions (the text gives none; these reproduce Tables 4.5-4.14, tests/simulation/test_tables.py)
 - Lock criterion (:class:`LockCriterion`): a joint "reaches its set-point" at the first cycle
   at which |q^d_j - q_j| <= ``tol`` (default 0.02 deg) and, if a bound is set, |qd_j| <=
   ``velocity``. SEED-NOTES: the tables' steady-state errors of the passive joints are 0.0200,
@@ -41,7 +41,7 @@ Definitions (the text gives none; these reproduce Tables 4.5-4.14, see tests/con
   modulo one turn into [-pi, pi) before anything else (locks, errors, the controller; M and b
   are periodic in every angle), as a continuous-rotation joint's absolute encoder would give
   it. The text's simulator evidently did this for joint 1: its Tables 4.7 and 4.14 are
-  reproduced only so (tests/control/test_ptp_tables.py); the UARM's joints, with their
+  reproduced only so (tests/simulation/test_tables.py); the UARM's joints, with their
   +-120 deg limits, never need it.
 - Slip: an engaged joint whose measured angle moved more than ``slip_threshold`` from where its
   brake engaged, or one the caller flags (the plant's ``PlantState.slipped``), gives one SLIP
@@ -258,7 +258,7 @@ class PointToPoint:
         self._slip_armed = [False] * roles.n_p    # engaged and not yet slipped
         self._pending: list[int] = []       # passive joints of the phase not yet locked
         self._to_reach: list[int] = []      # active joints not yet reached (A phase)
-        self._ref = None
+        self._ref: Trajectory | None = None
         self._goal = self.q_goal.tolist()
         self._t_last = -math.inf
         self._safe_tau = _ro(np.zeros(n))

@@ -64,8 +64,8 @@ def plot_ptp(result: SimulationResult, out: str | Path, title: str | None = None
 
     if three_d:
         ax_c.plot(q[:, 0], q[:, 1], q[:, 2], color="C7")
-        ax_c.scatter(*q[0], marker="x", s=60, color="k")
-        ax_c.scatter(*q[-1], marker="x", s=60, color="r")
+        ax_c.plot([q[0, 0]], [q[0, 1]], [q[0, 2]], "kx", ms=9, mew=2)
+        ax_c.plot([q[-1, 0]], [q[-1, 1]], [q[-1, 2]], "rx", ms=9, mew=2)
         ax_c.set(xlabel="q1 (deg)", ylabel="q2 (deg)", zlabel="q3 (deg)")
     else:
         for k in range(1, n):

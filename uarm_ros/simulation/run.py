@@ -102,8 +102,9 @@ class PhaseInfo:
 class SimulationResult:
     """A PTP run. Joint keys are 1-based; angles in rad (``*_deg`` helpers for the edge).
 
-    ``reach_time``: joint -> s (absent: not reached); ``steady_state_error``: joint -> q^d - q
-    (rad, signed, at the end of the run); ``energy``: (4.45) at ``dt``; ``done``: every joint
+    ``reach_time``: joint -> s (absent: not reached; definition in :mod:`uarm_ros.control.ptp`);
+    ``steady_state_error``: joint -> q^d - q (rad, signed, at the end of the run; the wrapped
+    angle for the runner's ``wrap`` joints); ``q_final``: the true final angles; ``energy``: (4.45) at ``dt``; ``done``: every joint
     reached; ``status``/``error``: the runner's final status and failure message;
     ``slipped``: passive joints whose brake slipped (runner's measurement or plant's report)."""
 
@@ -356,7 +357,7 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
     rec = _Recorder(max_steps + 1, arm.n, roles.n_p, arm.n) if record else None
     t_done: list[float] = []
     phases: list[PhaseInfo] = []
-    last = {"cmd": None}
+    last: dict[str, Any] = {"cmd": None, "motion": None}
     goal = runner.q_goal
 
     seen_events = [0]
@@ -371,9 +372,8 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
             seen_events[0] = len(sim.events)
         cmd = runner.update(t, q, qd, slipped if roles.n_p else None)
         last["cmd"] = cmd
-        if not phases or phases[-1].index != cmd.phase or \
-                phases[-1].controlled != tuple(cmd.motion.controlled_joints):
-            m = cmd.motion
+        if cmd.motion is not last["motion"]:
+            last["motion"] = m = cmd.motion
             law = runner.ctl.law if runner.ctl is not None else None
             phases.append(PhaseInfo(cmd.phase, m.strategy.value, tuple(m.controlled_joints),
                                     tuple(m.locked_joints), t,
