@@ -63,7 +63,8 @@ def main() -> None:
     assert ctl is not None
     plan = ctl._state.plan
     law = ctl.law
-    ref = ptp._ref.sample(0.0)
+    assert ptp.reference is not None
+    ref = ptp.reference.sample(0.0)
     qc, qdc = q[[1]], qd[[1]]
     M, b = arm.inertia(q), arm.bias(q, qd)
     t = [0.0]

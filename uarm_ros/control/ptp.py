@@ -15,6 +15,9 @@ Lifecycle::
         plant.step(cmd.tau[roles.active], cmd.brakes)     # torques and brakes out
         if ptp.status is not PTPStatus.RUNNING: ...       # DONE (keeps holding) or FAILED
 
+One runner per PTP motion (its laws, locks and events are that motion's); not thread-safe.
+The current phase's reference (for the trajectory topic) is :attr:`PointToPoint.reference`.
+
 ``update`` never raises for what the arm does (a refused motion, a slip): it reports it in
 ``cmd.events`` and ``ptp.events`` and, on a refusal, turns to FAILED and commands the safe
 state (zero torque, every brake engaged). It raises ``ValueError`` only for calls that are
@@ -311,7 +314,14 @@ class PointToPoint:
 
     @property
     def motion(self) -> Motion | None:
+        """The motion the last cycle computed (None before the first)."""
         return None if self.ctl is None else self.ctl.motion
+
+    @property
+    def reference(self) -> Trajectory | None:
+        """The reference of the current motion's controlled joints (``motion.controlled``
+        order; None before the first cycle)."""
+        return self._ref
 
     def start(self, t: float, q: ArrayLike) -> tuple[PTPEvent, ...]:
         """Begin at time ``t`` from the measured configuration ``q`` (the first :meth:`update`
@@ -367,7 +377,9 @@ class PointToPoint:
 
     def _rest_of_group(self, pending: list[int]) -> tuple[Motion, ControlLaw]:
         """The AP motion controlling the passive joints of a group not yet locked."""
-        extra = tuple(self.roles.active[: self.roles.n_a - len(pending)])
+        k = self.roles.n_a - len(pending)
+        ap = self.ap_active
+        extra = ap if ap is not None and len(ap) == k else tuple(self.roles.active[:k])
         motion = self.roles.motion(controlled=extra + tuple(pending))
         return motion, self.gains.law(motion)
 

@@ -104,9 +104,10 @@ class SimulationResult:
 
     ``reach_time``: joint -> s (absent: not reached; definition in :mod:`uarm_ros.control.ptp`);
     ``steady_state_error``: joint -> q^d - q (rad, signed, at the end of the run; the wrapped
-    angle for the runner's ``wrap`` joints); ``q_final``: the true final angles; ``energy``: (4.45) at ``dt``; ``done``: every joint
-    reached; ``status``/``error``: the runner's final status and failure message;
-    ``slipped``: passive joints whose brake slipped (runner's measurement or plant's report)."""
+    angle for the runner's ``wrap`` joints); ``q_final``: the true final angles; ``energy``:
+    (4.45) at ``dt``; ``done``: every joint reached; ``status``/``error``: the runner's final
+    status and failure message; ``slipped``: passive joints whose brake slipped (as the
+    runner measured it or the plant reported it)."""
 
     arm: Arm
     roles: JointRoles
