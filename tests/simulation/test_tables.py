@@ -293,3 +293,14 @@ def test_example_4_5_literal_amplitude_and_estimated_kinematics_fail_and_say_so(
     for r in (run45(1.0, amplitude=0.26), run45(1.3, kinematics="estimate")):
         assert not r.completed and r.error_message
         assert r.t[-1] < 2.0
+
+
+def test_vertical_pair_with_the_optimal_sequence_diverges_and_says_so():
+    """The cost of (4.42) ignores gravity, so "auto" picks {3,2,1} for Table 4.14's pair too; on
+    the vertical plane its second P motion (joint 2 driven through joint 1, joint 3 locked at
+    90 deg) loses its internal motion and the plant diverges, while the text's {2,3,1} works
+    (test above). The run reports it as a failure."""
+    r = simulate_ptp(UARM3.replace(gravity=9.8), "3APP", D([-90.0, 0.0, 0.0]), GOAL3,
+                     load_gains("config/gains/table4_13.yaml"), wrap=(0,), record=False)
+    assert r.sequence_joints == [3, 2, 1] and r.reach_time[3] == pytest.approx(2.15, abs=0.03)
+    assert r.status is PTPStatus.FAILED and 2 not in r.reach_time
