@@ -74,27 +74,27 @@ def test_slip_with_on_slip_fail_stops_the_run():
 
 def test_example_4_3_on_the_uarm_plant_with_encoders():
     """Example 4.3 ([0,0,0] -> [90,90,90], Table 4.11 gains, sequence "auto" = {3,2,1}) on the
-    testbed's plant: motor friction (0.2 N m Coulomb, 0.05 N m s viscous), the 15 N m motor
-    limit, FB-22 brakes (5.65 N m friction), joint 1's power cut and the limiters at +-120 deg,
-    and the 4096-count encoders with the 20 Hz velocity filter in the loop. Two changes: the
-    lock criterion is 0.1 deg (0.02 deg is a quarter of an encoder count, 0.088 deg), and the
-    released passive joints' bearings are frictionless: with the preset's assumed 0.01 N m of
-    bearing stiction the controlled passive joint stalls about 1 deg short of its set-point,
-    the VSC then drives joint 1 out of its power range, and the run fails (asserted below).
-    Then it converges: reach times 2.27, 4.82, 9.05 s (ideal: 2.14, 4.28, 7.48 s), errors
-    0.125-0.13 deg (the 0.1 deg criterion, one count of quantisation, and joint 1 stalled by
-    its Coulomb friction in the VSC's boundary layer). Asserted: done, no slip, errors within
-    0.2 deg, reach times within 25 % of the ideal ones."""
+    testbed's plant ("uarm" preset: motor friction 0.05 N m Coulomb and 0.05 N m s viscous,
+    bearing drag 0.001 N m, the 15 N m motor limit, FB-22 brakes, joint 1's power cut and the
+    limiters at +-120 deg) with the 4096-count encoders and the 20 Hz velocity filter in the
+    loop. The lock criterion is half an encoder count (0.044 deg): 0.02 deg is a quarter of a
+    count, below what the encoder can tell. Asserted: done, no slip, every final error within
+    one count (0.088 deg; measured 0.038-0.042), reach times within 25 % of the ideal plant's
+    (measured 2.16, 4.35, 8.40 s against 2.14, 4.28, 7.48 s: friction slows the last A motion).
+    With the stiction first assumed for the bearings (0.01 N m) the controlled passive joint
+    stalls about 1 deg short, the VSC drives joint 1 out of its power range and the run fails:
+    why the preset's value is what it is (asserted last)."""
     g = load_gains("config/gains/table4_11.yaml")
-    crit = LockCriterion(tol=D(0.1))
-    real = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g, plant=PlantConfig.uarm()
-                        .replace(bearing_friction=0.0), sensor="encoder", criterion=crit,
-                        max_time=15.0, record=False)
+    half_count = LockCriterion(tol=math.pi / 4096)
+    real = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g, plant="uarm",
+                        sensor="encoder", criterion=half_count, max_time=15.0, record=False)
     ideal = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g, record=False)
     assert real.done and real.slipped == () and real.sequence_joints == [3, 2, 1]
-    assert all(abs(math.degrees(e)) <= 0.2 for e in real.steady_state_error.values())
+    one_count = 360.0 / 4096
+    assert all(abs(math.degrees(e)) <= one_count for e in real.steady_state_error.values())
     for j in (1, 2, 3):
         assert real.reach_time[j] == pytest.approx(ideal.reach_time[j], rel=0.25)
-    preset = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g, plant="uarm",
-                          sensor="encoder", criterion=crit, max_time=15.0, record=False)
-    assert preset.status is PTPStatus.FAILED and "left its power range" in preset.error
+    sticky = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g,
+                          plant=PlantConfig.uarm().replace(bearing_friction=0.01),
+                          sensor="encoder", criterion=half_count, max_time=15.0, record=False)
+    assert sticky.status is PTPStatus.FAILED and "left its power range" in sticky.error

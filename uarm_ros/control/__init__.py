@@ -35,6 +35,14 @@ from uarm_ros.control.optimal_sequence import (
     transition_tree,
     tree_counts,
 )
+from uarm_ros.control.ptp import (
+    LockCriterion,
+    PointToPoint,
+    PTPCommand,
+    PTPEvent,
+    PTPEventKind,
+    PTPStatus,
+)
 from uarm_ros.control.strategies import (
     DEFAULT_MAX_CONDITION,
     OpenLoop,
@@ -55,6 +63,7 @@ from uarm_ros.control.trajectories import (
 )
 
 __all__ = [
+    "LockCriterion", "PTPCommand", "PTPEvent", "PTPEventKind", "PTPStatus", "PointToPoint",
     "CartesianController", "CartesianMotion", "CartesianOutput", "ControlSequence",
     "OptimalSequence", "TransitionTree", "TreeCounts", "optimal_sequence", "parse_sequence",
     "phase_motions", "transition_tree", "tree_counts",

@@ -50,9 +50,10 @@ from uarm_ros.units import rad_to_deg
 
 Array = NDArray[np.float64]
 
-DEFAULT_MAX_CONDITION = 1.0e6
-"""Default bound on kappa(X); well above the largest kappa of the UARM's motions
-inside its +-120 deg limits (see bench/bench_control.py), far below numerical trouble."""
+DEFAULT_MAX_CONDITION = 1.0e4
+"""Default bound on kappa(X): over two orders above the largest kappa of the UARM's motions
+inside its +-120 deg limits (53, see bench/bench_control.py); at 1e6 a near-singular state of
+a diverging vertical run (q2 = 111.54 deg) let a 4.7e14 N m command through to the plant."""
 
 
 class OpenLoop(NamedTuple):

@@ -54,11 +54,18 @@ class PlantConfig:
       ``motor_stall_torque``: the most the motor can give, N m at its shaft (ASSUMED 0.25);
       the joint sees at most ``torque_limit = gear_ratio * motor_stall_torque``. ``inf``: none.
       ``motor_coulomb`` (N m) and ``motor_viscous`` (N m s/rad): friction at the joint.
+      ASSUMED (no data in the text): 0.05 N m and 0.05 N m s/rad. The dry friction must stay
+      below what the VSC's boundary layer commands one encoder count from the set-point
+      (about M11 P Gamma e / eps = 0.2 x 10 x 10 x 0.0015 / 0.2 = 0.15 N m with Table 4.11's
+      gains), or the testbed could not have ended within counts of its set-points (Table
+      4.20); with 0.2 N m joint 1 of Example 4.3 stalls 0.13 deg short.
       ``motor_armature``: rotor inertia reflected to the joint (kg m^2; J_rotor * gear^2),
       0 by default (unknown; set it to study unmodelled rotor inertia).
     Brakes (every passive joint)
       ``brake_torque``: the friction torque of an engaged brake (N m; FB-22: 5.65).
       ``bearing_friction``: Coulomb friction of the joint with its brake released (N m).
+      ASSUMED 0.001 N m: a passive joint is driven only through the coupling, whose torque
+      near the set-point is small; 0.01 N m stalls Example 4.3's P motions about 1 deg short.
       ``slip_threshold``: an engaged joint that moves farther than this (rad) from where it
       was when the brake engaged is reported as slipping. 0.003 rad (0.17 deg) is about two
       encoder counts: less than that the encoder cannot tell from quantisation, and a brake
@@ -90,11 +97,11 @@ class PlantConfig:
     dt: float = 1e-3
     gear_ratio: float = 60.0
     motor_stall_torque: float = 0.25
-    motor_coulomb: float = 0.2
+    motor_coulomb: float = 0.05
     motor_viscous: float = 0.05
     motor_armature: float = 0.0
     brake_torque: float = FB22_RATED_TORQUE
-    bearing_friction: float = 0.01
+    bearing_friction: float = 0.001
     slip_threshold: float = 0.003
     active_limit: str = "power_cut"
     passive_limit: str = "stop"
