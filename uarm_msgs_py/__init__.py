@@ -6,11 +6,13 @@
   ``build_status``, ``parse_status``).
 - :mod:`uarm_msgs_py.mode`: the controller's mode JSON and the vocabularies of
   controllers, strategies and trajectory profiles.
+- :mod:`uarm_msgs_py.goal`: the trajectory node's goal and goal-status JSON.
+- :mod:`uarm_msgs_py.lockstep`: the lockstep protocol (schemas and scheduling rules).
 - :mod:`uarm_msgs_py.qos`: the rclpy QoS profiles (imports rclpy).
 - :mod:`uarm_msgs_py.convert`: numpy <-> message converters (imports the ROS messages).
 
-``names``, ``status`` and ``mode`` are pure Python, so the core may use them; importing
-this package imports no ROS module until a QoS profile or a converter is asked for.
+``names``, ``status``, ``mode``, ``goal`` and ``lockstep`` are pure Python, so the core may
+use them; importing this package imports no ROS module until a QoS profile or a converter is asked for.
 Messages come from common_interfaces only (no rosidl build here).
 """
 
@@ -20,14 +22,21 @@ import importlib
 from typing import Any
 
 from uarm_msgs_py.errors import MessageError
+from uarm_msgs_py.goal import GOAL_STATES, Goal, GoalStatus, parse_goal, parse_goal_status
 from uarm_msgs_py.mode import CONTROLLERS, PROFILES, STRATEGIES, Mode, parse_mode
 from uarm_msgs_py.names import (
     ACTUATOR_ACTUATION,
+    ACTUATOR_STATUS,
     CLOCK,
     CONTROLLER_ACTUATION,
     COUPLING,
+    DIAGNOSTICS,
     ENCODER_COUNTS,
     JOINT_STATES,
+    LOCKSTEP_DONE,
+    LOCKSTEP_EPOCH,
+    LOCKSTEP_JOIN,
+    LOCKSTEP_TICK,
     MODE,
     MODE_REQUEST,
     REFERENCE,
@@ -35,6 +44,8 @@ from uarm_msgs_py.names import (
     SEQUENCER_COMMAND,
     SEQUENCER_STATUS,
     TOPICS,
+    TRAJECTORY_GOAL,
+    TRAJECTORY_STATUS,
     TRUE_STATE,
     TopicSpec,
     joint_name,
@@ -52,13 +63,15 @@ from uarm_msgs_py.status import (
 
 _LAZY = {
     "qos": ("STATE_QOS", "STATE_LOG_QOS", "COMMAND_QOS", "STATUS_QOS", "LATCHED_QOS",
-            "CLOCK_QOS", "qos_for"),
+            "CLOCK_QOS", "LOCKSTEP_QOS", "LOCKSTEP_STATE_QOS", "LOCKSTEP_INPUT_QOS",
+            "qos_for"),
     "convert": ("JointStateArrays", "CountsArrays", "ActuationArrays", "ReferenceArrays",
                 "CouplingValue", "joint_state_to_msg", "msg_to_joint_state", "counts_to_msg",
                 "msg_to_counts", "actuation_to_msg", "msg_to_actuation", "reference_to_msg",
                 "msg_to_reference", "controlled_names", "names_to_joints", "coupling_to_msg",
                 "msg_to_coupling", "command_to_msg", "status_to_msg", "msg_to_status",
-                "mode_to_msg", "msg_to_mode", "description_to_msg", "clock_to_msg",
+                "mode_to_msg", "msg_to_mode", "goal_to_msg", "msg_to_goal",
+                "goal_status_to_msg", "msg_to_goal_status", "description_to_msg", "clock_to_msg",
                 "stamp_from_seconds", "stamp_from_ns", "stamp_to_seconds", "stamp_to_ns"),
 }
 _WHERE = {name: module for module, names in _LAZY.items() for name in names}
@@ -74,7 +87,10 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
-    "ACTUATOR_ACTUATION", "CLOCK", "CONTROLLERS", "CONTROLLER_ACTUATION", "COUPLING",
+    "ACTUATOR_ACTUATION", "ACTUATOR_STATUS", "DIAGNOSTICS", "GOAL_STATES", "Goal", "GoalStatus",
+    "LOCKSTEP_DONE", "LOCKSTEP_EPOCH", "LOCKSTEP_JOIN", "LOCKSTEP_TICK", "TRAJECTORY_GOAL",
+    "TRAJECTORY_STATUS",
+    "parse_goal", "parse_goal_status", "CLOCK", "CONTROLLERS", "CONTROLLER_ACTUATION", "COUPLING",
     "ENCODER_COUNTS", "JOINT_STATES", "MODE", "MODE_REQUEST", "MessageError", "Mode",
     "PROFILES", "REFERENCE", "ROBOT_DESCRIPTION", "SEQUENCER_COMMAND", "SEQUENCER_STATUS",
     "STRATEGIES", "TERMINAL_STATES", "TOPICS", "TRUE_STATE", "State", "StatusEvent",

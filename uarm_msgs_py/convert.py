@@ -26,6 +26,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from uarm_msgs_py.errors import MessageError
+from uarm_msgs_py.goal import Goal, GoalStatus, parse_goal, parse_goal_status
 from uarm_msgs_py.mode import Mode, parse_mode
 from uarm_msgs_py.names import CARTESIAN_NAMES, COUPLING_NAME, joint_names
 from uarm_msgs_py.status import StatusEvent, parse_status
@@ -127,14 +128,19 @@ def msg_to_joint_state(msg: JointState, n: int) -> JointStateArrays:
 
 # ----------------------------------------------------------------- counts
 class CountsArrays(NamedTuple):
-    """``/uarm/plant/encoder_counts``: t s and the integer counts per joint."""
+    """``/uarm/plant/encoder_counts``: t s, the integer counts per joint and, when the
+    hardware reports it, the torque its motors applied over the last step (N m per joint,
+    0 for passive joints; None when the message has no effort)."""
 
     t: float
     counts: NDArray[np.int64]
+    tau: Array | None = None
 
 
-def counts_to_msg(counts: ArrayLike, stamp: Time, msg: JointState | None = None) -> JointState:
-    """Integer encoder counts -> JointState whose position holds the counts (float64)."""
+def counts_to_msg(counts: ArrayLike, stamp: Time, msg: JointState | None = None,
+                  tau: ArrayLike | None = None) -> JointState:
+    """Integer encoder counts -> JointState whose position holds the counts (float64);
+    ``tau``: the applied torque per joint (N m) into effort (empty without it)."""
     c = np.asarray(counts)
     if c.ndim != 1 or not np.issubdtype(c.dtype, np.integer):
         raise MessageError(f"counts: expected a 1-D integer array, got {c.dtype} shape {c.shape}")
@@ -142,7 +148,8 @@ def counts_to_msg(counts: ArrayLike, stamp: Time, msg: JointState | None = None)
         raise MessageError("counts: beyond 2**53, not exact in float64")
     msg = _fill_joint_state(msg, stamp, c.size)
     msg.position = c.astype(float).tolist()
-    msg.velocity, msg.effort = [], []
+    msg.velocity = []
+    msg.effort = [] if tau is None else _vector(tau, c.size, "tau")
     return msg
 
 
@@ -152,7 +159,8 @@ def msg_to_counts(msg: JointState, n: int) -> CountsArrays:
     counts = np.rint(pos)
     if not np.array_equal(counts, pos):
         raise MessageError(f"encoder counts: {pos.tolist()} are not whole counts")
-    return CountsArrays(stamp_to_seconds(msg.header.stamp), counts.astype(np.int64))
+    tau = _field(msg.effort, n, order, "encoder counts effort") if len(msg.effort) else None
+    return CountsArrays(stamp_to_seconds(msg.header.stamp), counts.astype(np.int64), tau)
 
 
 # -------------------------------------------------------------- actuation
@@ -182,11 +190,14 @@ def actuation_to_msg(tau: ArrayLike, brakes: ArrayLike, stamp: Time,
     return msg
 
 
+_BRAKE_VALUES = frozenset((0.0, 1.0))
+
+
 def msg_to_actuation(msg: JointState, n: int) -> ActuationArrays:
     order = _order(msg.name, n, "actuation")
     tau = _field(msg.effort, n, order, "actuation effort")
     b = _field(msg.position, n, order, "actuation position (brake command)")
-    if not np.all((b == 0.0) | (b == 1.0)):
+    if not _BRAKE_VALUES.issuperset(b.tolist()):     # a set test: cheaper than numpy at n ~ 3
         raise MessageError(f"actuation brakes: {b.tolist()}; each must be 1.0 (engage) or 0.0")
     return ActuationArrays(stamp_to_seconds(msg.header.stamp), tau, b == 1.0)
 
@@ -311,6 +322,22 @@ def mode_to_msg(mode: Mode) -> String:
 
 def msg_to_mode(msg: String) -> Mode:
     return parse_mode(msg.data)
+
+
+def goal_to_msg(goal: Goal) -> String:
+    return String(data=goal.to_json())
+
+
+def msg_to_goal(msg: String) -> Goal:
+    return parse_goal(msg.data)
+
+
+def goal_status_to_msg(status: GoalStatus) -> String:
+    return String(data=status.to_json())
+
+
+def msg_to_goal_status(msg: String) -> GoalStatus:
+    return parse_goal_status(msg.data)
 
 
 def description_to_msg(urdf: str) -> String:

@@ -15,6 +15,8 @@ QoS kinds (profiles in :mod:`uarm_msgs_py.qos`):
 - ``latched``: a slowly changing state a late joiner needs at once.
   Reliable, keep-last 1, transient-local.
 - ``clock``: ``/clock`` in simulated time, matching rclpy's own time source.
+- ``lockstep``: the lockstep protocol's acknowledgements: none lost, never replayed.
+  Reliable, keep-last 100, volatile (as ``command``).
 """
 
 from __future__ import annotations
@@ -36,7 +38,17 @@ COUPLING = "/uarm/controller/coupling"
 MODE_REQUEST = "/uarm/controller/mode_request"
 MODE = "/uarm/controller/mode"
 ROBOT_DESCRIPTION = "/uarm/robot_description"
+TRAJECTORY_GOAL = "/uarm/trajectory/goal"
+TRAJECTORY_STATUS = "/uarm/trajectory/status"
+ACTUATOR_STATUS = "/uarm/actuator/status"
+DIAGNOSTICS = "/uarm/diagnostics"
 CLOCK = "/clock"
+# ---------------------------------------------------------------- lockstep protocol
+# (uarm_msgs_py.lockstep; outside /uarm so that recording /uarm/* leaves them out)
+LOCKSTEP_JOIN = "/lockstep/join"
+LOCKSTEP_EPOCH = "/lockstep/epoch"
+LOCKSTEP_DONE = "/lockstep/done"
+LOCKSTEP_TICK = "/lockstep/tick"
 
 NAMESPACE = "/uarm"
 COUPLING_NAME = "rho_tau"
@@ -87,8 +99,9 @@ TOPICS: tuple[TopicSpec, ...] = (
               "(uarm_msgs_py.status)"),
     TopicSpec(ENCODER_COUNTS, "sensor_msgs/msg/JointState", "state", "plant", "encoder",
               "name `joint1..jointN`; position[i] = encoder count of joint i+1 (an integer "
-              "stored as float64; 4096 counts/rev, 0 at q = 0); velocity, effort empty; "
-              "header.stamp = sample time"),
+              "stored as float64; 4096 counts/rev, 0 at q = 0); effort[i] N m = the torque "
+              "the motors applied over the last step, as the amplifiers report it (0 for "
+              "passive joints; may be empty); velocity empty; header.stamp = sample time"),
     TopicSpec(TRUE_STATE, "sensor_msgs/msg/JointState", "state", "plant",
               "diagnostics and bags only (never control)",
               "name `joint1..jointN`; position[i] rad; velocity[i] rad/s; effort[i] N m, the "
@@ -119,8 +132,31 @@ TOPICS: tuple[TopicSpec, ...] = (
               '"trajectory"}` (1-based joints): the motion running now'),
     TopicSpec(ROBOT_DESCRIPTION, "std_msgs/msg/String", "latched", "plant (or bringup)",
               "`bag plot`, users", "data = the arm as URDF (Arm.to_urdf())"),
+    TopicSpec(TRAJECTORY_GOAL, "std_msgs/msg/String", "command", "sequencer", "trajectory",
+              "data = JSON goal (uarm_msgs_py.goal.Goal): coordinates, target (rad or m), "
+              "duration s, profile, optional start and via points"),
+    TopicSpec(TRAJECTORY_STATUS, "std_msgs/msg/String", "status", "trajectory", "sequencer",
+              'data = JSON `{"id", "state": running/finished/replaced/rejected, "message", '
+              '"names", "t_end"}` (uarm_msgs_py.goal.GoalStatus)'),
+    TopicSpec(ACTUATOR_STATUS, "std_msgs/msg/String", "latched", "actuator",
+              "sequencer, users, bags",
+              'data = JSON `{"watchdog": ok/tripped/stopped, "limited": [joints], "limited_cycles", '
+              '"ignored_cycles", "message"}` on every change (uarm_ros.nodes.actuator)'),
+    TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "state", "every node (1 Hz)",
+              "bench, users",
+              "one DiagnosticStatus per node: name = node, values rate_hz, achieved_hz, "
+              "cycle_us_p50, cycle_us_p99, cycles, late (and node-specific keys)"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "plant (--lockstep)",
               "every node (use_sim_time)", "clock = simulated time"),
+    TopicSpec(LOCKSTEP_JOIN, "std_msgs/msg/String", "latched", "every lockstep node", "plant",
+              "data = JSON join/leave request (uarm_msgs_py.lockstep.Join)"),
+    TopicSpec(LOCKSTEP_EPOCH, "std_msgs/msg/String", "latched", "plant", "every lockstep node",
+              "data = JSON roster, periods, event counts (uarm_msgs_py.lockstep.Epoch)"),
+    TopicSpec(LOCKSTEP_DONE, "std_msgs/msg/String", "lockstep", "every lockstep node", "plant",
+              "data = JSON tick done / epoch acknowledged (uarm_msgs_py.lockstep.Done)"),
+    TopicSpec(LOCKSTEP_TICK, "rosgraph_msgs/msg/Clock", "command", "plant",
+              "lockstep nodes without a per-tick input",
+              "clock = t_k of a tick at which such a node is due (uarm_msgs_py.lockstep)"),
 )
 
 _BY_NAME = {t.name: t for t in TOPICS}

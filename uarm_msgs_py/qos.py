@@ -22,6 +22,14 @@ Reasoning, once:
 - Latched topics (mode, robot description): reliable, keep-last 1, transient-local.
 - ``/clock``: rclpy's time source subscribes best-effort, keep-last 1; the plant publishes
   reliable keep-last 1, which that subscription (and any other) matches.
+- Lockstep (``--lockstep``): state topics are published transient-local
+  (:data:`LOCKSTEP_STATE_QOS`; it matches every subscriber the volatile profile matches)
+  and a node subscribes to the ones it waits for with :data:`LOCKSTEP_INPUT_QOS`
+  (transient-local, a reader-side queue of 10): a subscription matched late, or a node
+  restarted mid-run, gets the producer's latest sample at once, and a message of the next
+  tick arriving before the node has taken the current one does not replace it.
+  Acknowledgements (``/lockstep/done``) are reliable and transient-local (``LOCKSTEP_QOS``):
+  one sent before the master's subscription matched still arrives.
 """
 
 from __future__ import annotations
@@ -65,9 +73,24 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        durability=DurabilityPolicy.VOLATILE)
 """``/clock`` publisher (matched by rclpy's best-effort time source)."""
 
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Lockstep acknowledgements: none lost, delivered even when sent before matching."""
+
+LOCKSTEP_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Publishing a state topic in lockstep: the latest value wins and a late reader gets it."""
+
+LOCKSTEP_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Subscribing to a state topic a node waits for in lockstep."""
+
 PROFILES: dict[str, QoSProfile] = {
     "state": STATE_QOS, "command": COMMAND_QOS, "status": STATUS_QOS,
-    "latched": LATCHED_QOS, "clock": CLOCK_QOS,
+    "latched": LATCHED_QOS, "clock": CLOCK_QOS, "lockstep": LOCKSTEP_QOS,
 }
 
 

@@ -124,7 +124,15 @@ def test_counts_round_trip_as_integers():
     assert list(msg.velocity) == [] and list(msg.effort) == []
     back = msg_to_counts(msg, 3)
     assert back.counts.dtype == np.int64 and np.array_equal(back.counts, counts)
-    assert back.t == 12.25
+    assert back.t == 12.25 and back.tau is None
+
+
+def test_counts_carry_the_applied_torque_when_given():
+    msg = counts_to_msg(np.array([3, 0], dtype=np.int64), T, tau=[1.5, 0.0])
+    assert list(msg.effort) == [1.5, 0.0]
+    assert msg_to_counts(msg, 2).tau.tolist() == [1.5, 0.0]
+    with pytest.raises(MessageError, match=r"tau: expected 2 values \(one per joint\)"):
+        counts_to_msg(np.array([3, 0], dtype=np.int64), T, tau=[1.5])
 
 
 def test_bad_counts_are_refused():
@@ -235,7 +243,7 @@ def test_every_topic_is_unique_typed_and_recordable():
     names = [t.name for t in um.TOPICS]
     assert len(set(names)) == len(names)
     for spec in um.TOPICS:
-        assert spec.name.startswith("/uarm/") or spec.name == "/clock"
+        assert spec.name.startswith(("/uarm/", "/lockstep/")) or spec.name == "/clock"
         assert spec.qos in PROFILES
         assert spec.msgtype in store.fielddefs, spec.msgtype    # rosbags can write it
         package, _, name = spec.msgtype.split("/")
