@@ -1,0 +1,166 @@
+"""The ``actuator`` node: the actuator module of Figure 4.21 (section 4.8.2).
+
+Every cycle it writes the controller's latest command (``/uarm/controller/actuation``) to
+the hardware (``/uarm/actuator/actuation``):
+
+- torques of the active joints through the control core's
+  :class:`~uarm_ros.control.TorqueLimiter` (|tau_i| <= ``torque_limit``); a limited cycle is
+  reported (``/uarm/actuator/status`` on every change of the limited joints, the count in
+  ``limited_cycles``), never silent;
+- brake commands of the passive joints as given;
+- what the hardware cannot do (torque asked of a joint without a motor, a brake of a joint
+  without one) is dropped and reported (``ignored_cycles``);
+- watchdog: when no command has arrived for ``watchdog_timeout_s`` (or none ever did),
+  every brake is engaged and every torque is zero, from the first cycle at which the age
+  of the latest command reaches the timeout; it recovers with the next fresh command.
+  The age is measured from the command's arrival (real time) or its stamp (lockstep).
+- stopping the node (Ctrl-C) publishes that safe command once more.
+
+The output keeps the stamp of the joint state the command was computed from (sense to
+actuate latency); a safe command of the watchdog is stamped with the cycle's time (in
+lockstep every output is stamped with its tick).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from uarm_msgs_py.convert import ActuationArrays, actuation_to_msg, msg_to_actuation
+from uarm_msgs_py.names import ACTUATOR_ACTUATION, ACTUATOR_STATUS, CONTROLLER_ACTUATION
+from uarm_ros.control import TorqueLimiter
+from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
+from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
+from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
+
+_NS = 1_000_000_000
+
+
+class ActuatorNode(UarmNode):
+    """Controller commands in, hardware commands out (limited, watched)."""
+
+    NAME = "actuator"
+    PARAMS = (
+        rate_spec(1000.0),
+        arm_spec(),
+        roles_spec(),
+        ParamSpec("torque_limit", (15.0,), "most torque sent to an active joint: one for every "
+                  "active joint or one per active joint (UARM: 0.25 N m stall x 60:1 gear)",
+                  "N m", check=positive),
+        ParamSpec("watchdog_timeout_s", 0.05, "age of the latest command at which every brake "
+                  "is engaged and the torque cut", "s", check=positive),
+    )
+
+    def setup(self) -> None:
+        self.arm = load_arm(self.p.arm)
+        self.roles = load_roles(self.p.roles, self.arm)
+        self.n = self.arm.n
+        self.active = np.array(self.roles.active, dtype=np.intp)
+        self.passive = np.array(self.roles.passive, dtype=np.intp)
+        self.limiter = self._limiter(self.p.torque_limit)
+        self.safe_tau = np.zeros(self.n)
+        self.safe_brakes = np.zeros(self.n, dtype=bool)
+        self.safe_brakes[self.passive] = True
+        self.tripped = True
+        self.limited: tuple[int, ...] = ()
+        self.ignored_cycles = 0
+        self.trips = 0
+        self.last_tau = self.safe_tau
+        self.last_brakes = self.safe_brakes
+        self._msg = JointState()
+        self._status = ""
+        self.command = self.state_input(CONTROLLER_ACTUATION, JointState, self._convert, delay=0)
+        self.actuation = self.output(ACTUATOR_ACTUATION, JointState)
+        self.status = self.output(ACTUATOR_STATUS, String, lockstep=False)
+        self._publish_status("no command yet")
+
+    def _limiter(self, limits: tuple[float, ...]) -> TorqueLimiter:
+        lim = per_joint(limits, self.roles.n_a, "torque_limit", "active joint")
+        return TorqueLimiter(lim if lim.size > 1 else float(lim[0]))
+
+    def _convert(self, msg: JointState) -> ActuationArrays:
+        return msg_to_actuation(msg, self.n)
+
+    def check_parameters(self, values: dict[str, Any]) -> str | None:
+        limits = values.get("torque_limit", self.p.torque_limit)
+        if len(limits) not in (1, self.roles.n_a):
+            return (f"torque_limit: {len(limits)} values; give one for every active joint or "
+                    f"one per active joint {self.roles.active_joints}")
+        return None
+
+    def on_parameters(self, changed: dict[str, Any]) -> None:
+        if "torque_limit" in changed:
+            self.limiter = self._limiter(self.p.torque_limit)
+
+    # ------------------------------------------------------------ the cycle
+    def cycle(self, tick: Tick) -> None:
+        cmd = self.command.value
+        timeout_ns = self.p.watchdog_timeout_s * _NS
+        if cmd is None or tick.t_ns - self.command.time_ns >= timeout_ns:
+            if not self.tripped:
+                self.tripped = True
+                self.trips += 1
+                age = (tick.t_ns - self.command.time_ns) / _NS
+                why = (f"no command for {age:.4f} s (timeout {self.p.watchdog_timeout_s} s): "
+                       "brakes engaged, torque zero")
+                self.get_logger().warning(f"watchdog: {why}")
+                self._publish_status(why)
+            self._write(self.safe_tau, self.safe_brakes, tick.t_ns)
+            return
+        tau = cmd.tau.copy()
+        brakes = cmd.brakes.copy()
+        if (self.passive.size and np.any(tau[self.passive] != 0.0)) or (
+                self.active.size and np.any(brakes[self.active])):
+            self.ignored_cycles += 1
+            self.warn_once("ignored", "command asks torque of a joint without a motor or a brake "
+                           "of a joint without one: that part is dropped")
+            tau[self.passive] = 0.0
+            brakes[self.active] = False
+        tau_a, mask = self.limiter.apply(tau[self.active], self.roles.active_joints)
+        limited: tuple[int, ...] = ()
+        if mask is not None:
+            tau[self.active] = tau_a
+            limited = tuple(j for j, m in zip(self.roles.active_joints, mask, strict=True) if m)
+        if self.tripped or limited != self.limited:
+            was_tripped = self.tripped
+            self.tripped = False
+            self.limited = limited
+            self._publish_status("commands again" if was_tripped else (
+                f"torque limited at joints {list(limited)}" if limited else "torque within limits"))
+        self._write(tau, brakes, tick.t_ns if self.lockstep else self.command.stamp_ns)
+
+    def _write(self, tau: np.ndarray, brakes: np.ndarray, stamp_ns: int) -> None:
+        self.last_tau, self.last_brakes = tau, brakes
+        self.actuation.publish(actuation_to_msg(tau, brakes, ns_to_stamp(max(stamp_ns, 0)),
+                                                self._msg))
+
+    def _publish_status(self, message: str) -> None:
+        state = "stopped" if self._stopped else ("tripped" if self.tripped else "ok")
+        text = json.dumps({"watchdog": state, "limited": list(self.limited),
+                           "limited_cycles": self.limiter.count,
+                           "ignored_cycles": self.ignored_cycles, "message": message},
+                          separators=(", ", ": "))
+        if text != self._status:
+            self._status = text
+            self.status.publish(String(data=text))
+
+    def on_stop(self) -> None:
+        """Engage every brake and cut the torque before the node goes."""
+        self.tripped = True
+        t_ns = self.get_clock().now().nanoseconds
+        self._write(self.safe_tau, self.safe_brakes, t_ns)
+        self._stopped = True
+        self._publish_status("stopped: brakes engaged, torque zero")
+
+    def diagnostics(self) -> dict[str, Any]:
+        age = math.nan
+        if self.command.time_ns >= 0:
+            age = (self.get_clock().now().nanoseconds - self.command.time_ns) / _NS
+        return {"watchdog": "tripped" if self.tripped else "ok", "trips": self.trips,
+                "limited_cycles": self.limiter.count, "ignored_cycles": self.ignored_cycles,
+                "command_age_s": round(age, 6)}

@@ -1,0 +1,62 @@
+"""What several nodes read from their parameters: the arm, the joint roles, per-joint lists.
+Pure Python."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
+from uarm_ros.nodes.config import ConfigError, resolve_path
+from uarm_ros.nodes.params import ParamSpec
+
+ARM_FILE = "config/arms/uarm3.yaml"
+ROLES = "3APP"
+
+
+def arm_spec() -> ParamSpec:
+    return ParamSpec("arm", ARM_FILE, "arm file (links, joint limits; config/arms/*.yaml)",
+                     read_only=True)
+
+
+def roles_spec() -> ParamSpec:
+    return ParamSpec("roles", ROLES, "joint roles as an Appendix B configuration: one letter "
+                     "per joint, A = motor, P = brake (the UARM: 3APP)", read_only=True,
+                     check=_roles_syntax)
+
+
+def _roles_syntax(value: str) -> str | None:
+    """like 3APP"""
+    try:
+        JointRoles.parse(value)
+    except JointRolesError as exc:
+        return str(exc)
+    return None
+
+
+def load_arm(path: str) -> Arm:
+    """The arm of an ``arm`` parameter; ConfigError naming the file and what is wrong."""
+    try:
+        return Arm.from_yaml(str(resolve_path(path)))
+    except ArmConfigError as exc:
+        raise ConfigError(f"arm: {exc}") from None
+
+
+def load_roles(spec: str, arm: Arm) -> JointRoles:
+    try:
+        return JointRoles.parse(spec, n=arm.n)
+    except JointRolesError as exc:
+        raise ConfigError(f"roles: {spec!r} for the {arm.n}-joint arm {arm.name!r}: {exc}") from None
+
+
+def per_joint(values: Sequence[float], n: int, name: str, what: str = "joint") -> NDArray[np.float64]:
+    """One value for every ``what`` or one per ``what`` -> an (n,) array; ConfigError else."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 1:
+        return np.full(n, float(v[0]))
+    if v.shape != (n,):
+        raise ConfigError(f"{name}: {len(values)} values; give one for every {what} or one per "
+                          f"{what} ({n})")
+    return v
