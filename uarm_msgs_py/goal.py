@@ -103,7 +103,7 @@ class Goal:
             raise MessageError(f"goal via: via points need profile 'linear' or 'cubic', "
                                f"not {self.profile!r}")
         bounds = (0.0, *times, self.duration)
-        if any(b <= a for a, b in zip(bounds, bounds[1:], strict=False)):
+        if via and any(b <= a for a, b in zip(bounds, bounds[1:], strict=False)):
             raise MessageError(f"goal via_times: {list(times)}; must increase strictly inside "
                                f"(0, duration = {self.duration}) s")
         object.__setattr__(self, "via", via)

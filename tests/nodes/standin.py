@@ -31,6 +31,8 @@ class StandInController(UarmNode):
         ParamSpec("kd", 15.0, "derivative gain", "N m s/rad", lo=0.0),
         ParamSpec("follow_reference", True, "follow /uarm/trajectory/reference of joint 1"),
         ParamSpec("publishing", True, "publish commands (false: go silent, for the watchdog)"),
+        ParamSpec("stop_at_s", -1.0, "lockstep: after the cycle at this time, leave the run and "
+                  "go silent (-1: never)", "s"),
     )
 
     def setup(self) -> None:
@@ -60,6 +62,10 @@ class StandInController(UarmNode):
         stamp = tick.t_ns if self.lockstep else self.js.stamp_ns
         self.out.publish(actuation_to_msg(self.tau, self.brakes, ns_to_stamp(stamp), self._msg))
         self.sent += 1
+        self.last_stamp_ns = stamp
+        if self.lockstep and 0 <= self.p.stop_at_s <= tick.t + 1e-12:
+            self.lockstep_leave()
+            self.p.publishing = False
 
 
 class GoalSender(UarmNode):

@@ -485,6 +485,18 @@ class UarmNode(Node):
             self.destroy_timer(self._timer)
         self._timer = self.create_timer(1.0 / self.p.rate_hz, self._on_timer)
 
+    def run_cycle(self, t: float | Tick) -> None:
+        """One cycle now, at time ``t`` (s, or a Tick), with the latest value of every input
+        and every pending event, as a real-time cycle does (tests and tools drive a node
+        with it without spinning)."""
+        tick = t if isinstance(t, Tick) else Tick(self._cycle_count, round(t * _NS), float(t))
+        for inp in self.inputs:
+            inp._take_latest()
+        for ev in self.events:
+            if ev._queue:
+                ev._apply()
+        self._run(tick)
+
     def _on_timer(self) -> None:
         if self._stopped:
             return

@@ -5,8 +5,9 @@ clean stop on SIGINT/SIGTERM, and ``main`` of ``python -m uarm_ros.<node>``.
 starts one node (ros2/examples style: ``rclpy.init``, spin, then ``destroy_node`` and
 ``rclpy.try_shutdown``); Ctrl-C or SIGTERM stop it cleanly with exit status 0 (the node's
 ``on_stop`` runs first: the actuator engages the brakes), a configuration error exits 2
-with a one-line message. ``--ros-args`` are rclpy's own (``-p name:=value`` overrides a
-parameter, ``-r __node:=other`` renames the node).
+with a one-line message. ``--ros-args`` are rclpy's own (``-r __node:=other`` renames the
+node); their ``-p name:=value`` pairs override the parameter file and are validated like
+any other value.
 
 Executors: the EventsExecutor (rclpy.experimental) by default, 2-5x cheaper per callback
 than the SingleThreadedExecutor. Python signal handlers only set a flag;
@@ -150,6 +151,11 @@ def run_node(name: str, argv: Sequence[str] | None = None) -> int:
         i = args_in.index("--ros-args")
         args_in, ros_args = args_in[:i], args_in[i:]
     args = _parser(name).parse_args(args_in)
+    try:
+        cli = ros_arg_parameters(ros_args)
+    except ConfigError as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 2
     stop = StopSignals()
     context = rclpy.Context()
     rclpy.init(args=[f"uarm_ros.{name}", *ros_args], context=context,
@@ -159,7 +165,7 @@ def run_node(name: str, argv: Sequence[str] | None = None) -> int:
     try:
         try:
             node = build_node(name, context=context, config=args.config, arm=args.arm,
-                              lockstep=args.lockstep)
+                              lockstep=args.lockstep, overrides=cli)
         except (ConfigError, ParamError, RegistryError) as exc:
             print(f"{name}: {exc}", file=sys.stderr)
             return 2
@@ -181,6 +187,25 @@ def run_node(name: str, argv: Sequence[str] | None = None) -> int:
             executor.shutdown()
         rclpy.try_shutdown(context=context)
         stop.restore()
+
+
+def ros_arg_parameters(ros_args: Sequence[str]) -> dict[str, Any]:
+    """The ``-p name:=value`` (``--param``) pairs of ``--ros-args``, values read as YAML
+    (they override the parameter file, as on the ROS 2 command line)."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    items = list(ros_args)
+    for i, item in enumerate(items):
+        if item in ("-p", "--param") and i + 1 < len(items):
+            key, sep, text = items[i + 1].partition(":=")
+            if not sep:
+                raise ConfigError(f"--ros-args -p {items[i + 1]!r}; expected name:=value")
+            try:
+                out[key.split(".")[-1] if key.startswith("__") else key] = yaml.safe_load(text)
+            except yaml.YAMLError as exc:
+                raise ConfigError(f"--ros-args -p {items[i + 1]!r}: {exc}") from None
+    return out
 
 
 def exit_code_main(name: str) -> Callable[[], None]:

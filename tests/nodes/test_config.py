@@ -1,0 +1,140 @@
+"""The ROS 2 parameter file loader and config/uarm.yaml (pure Python apart from importing
+the node classes, which import rclpy but start nothing)."""
+
+from __future__ import annotations
+
+import pytest
+
+from uarm_ros.nodes.bringup import bringup_section, parameter_table
+from uarm_ros.nodes.config import (
+    DEFAULT_CONFIG,
+    ROOT,
+    ConfigError,
+    load_parameter_file,
+    node_overrides,
+    resolve_path,
+)
+from uarm_ros.nodes.registry import NODES, RegistryError, available, node_class, register
+
+
+def write(tmp_path, text):
+    p = tmp_path / "params.yaml"
+    p.write_text(text)
+    return p
+
+
+def test_uarm_yaml_gives_every_available_node_valid_parameters():
+    sections = load_parameter_file(DEFAULT_CONFIG)
+    names, classes = bringup_section(sections, str(DEFAULT_CONFIG))
+    assert names[0] == "plant" and set(names) <= set(NODES) and classes == {}
+    checked = []
+    for name in names:
+        specs = node_class(name).PARAMS if available(name) else None
+        values = node_overrides(sections, name, specs, str(DEFAULT_CONFIG))
+        checked.append(name)
+        if specs is not None:
+            assert values["rate_hz"] > 0
+    assert {"plant", "encoder", "actuator", "trajectory"} <= set(checked)
+
+
+def test_uarm_yaml_rates_are_the_issues():
+    """Issue 4: plant 1 kHz; encoder and controller >= 500 Hz; trajectory, sequencer slower."""
+    s = load_parameter_file(DEFAULT_CONFIG)
+    rate = {n: s[n]["rate_hz"] for n in ("plant", "encoder", "controller", "actuator",
+                                         "trajectory", "sequencer")}
+    assert rate["plant"] == 1000.0
+    assert rate["encoder"] >= 500.0 and rate["controller"] >= 500.0
+    assert rate["actuator"] == rate["controller"]       # lockstep stamps (uarm_msgs_py.lockstep)
+    assert rate["trajectory"] < rate["controller"] and rate["sequencer"] < rate["trajectory"]
+    for r in rate.values():                               # every rate divides the plant's
+        assert (1000.0 / r).is_integer()
+
+
+def test_wildcard_values_reach_only_the_nodes_that_declare_them(tmp_path):
+    p = write(tmp_path, "/**:\n  ros__parameters:\n    arm: config/arms/uarm2.yaml\n"
+                        "    roles: 2AP\nencoder:\n  ros__parameters:\n    rate_hz: 500\n")
+    sections = load_parameter_file(p)
+    enc = node_overrides(sections, "encoder", node_class("encoder").PARAMS, str(p))
+    act = node_overrides(sections, "actuator", node_class("actuator").PARAMS, str(p))
+    assert enc == {"rate_hz": 500.0}                    # no arm parameter: not given one
+    assert act == {"arm": "config/arms/uarm2.yaml", "roles": "2AP"}
+
+
+def test_own_section_keys_are_checked_against_the_node(tmp_path):
+    p = write(tmp_path, "/plant:\n  ros__parameters:\n    rate: 1000.0\n")
+    with pytest.raises(ConfigError, match=r"params.yaml: plant: unknown parameter\(s\) \['rate'\]; "
+                                          r"plant declares \[.*'rate_hz'"):
+        node_overrides(load_parameter_file(p), "plant", node_class("plant").PARAMS, str(p))
+
+
+def test_bad_values_are_refused_with_file_node_and_reason(tmp_path):
+    p = write(tmp_path, "actuator:\n  ros__parameters:\n    watchdog_timeout_s: -0.1\n")
+    with pytest.raises(ConfigError, match=r"params.yaml: actuator: watchdog_timeout_s: -0.1 s; "
+                                          r"must be > 0"):
+        node_overrides(load_parameter_file(p), "actuator", node_class("actuator").PARAMS, str(p))
+
+
+@pytest.mark.parametrize(("text", "reason"), [
+    ("plant:\n  rate_hz: 1\n", r"section 'plant' must hold exactly one key 'ros__parameters'"),
+    ("plant:\n  ros__parameters: [1]\n", r"plant.ros__parameters must be a mapping"),
+    ("plant:\n  ros__parameters:\n    sub: {a: 1}\n", r"plant.sub: nested parameters"),
+    ("/a/b:\n  ros__parameters: {}\n", r"section '/a/b'; use '/\*\*' or a node name"),
+    ("- 1\n", r"expected sections"),
+    ("a: [\n", r"not valid YAML"),
+])
+def test_malformed_files_are_refused(tmp_path, text, reason):
+    with pytest.raises(ConfigError, match=reason):
+        load_parameter_file(write(tmp_path, text))
+
+
+def test_missing_file_and_relative_paths():
+    with pytest.raises(ConfigError, match=r"nope.yaml: cannot read the parameter file"):
+        load_parameter_file("/nope.yaml")
+    assert resolve_path("config/arms/uarm3.yaml") in (
+        ROOT / "config/arms/uarm3.yaml", resolve_path("config/arms/uarm3.yaml"))
+    assert resolve_path("config/arms/uarm3.yaml").exists()
+    with pytest.raises(ConfigError, match=r"nothere.yaml: no such file"):
+        resolve_path("config/arms/nothere.yaml")
+
+
+def test_bringup_section_names_nodes_and_replacement_classes(tmp_path):
+    p = write(tmp_path, "bringup:\n  ros__parameters:\n    nodes: [plant, controller]\n"
+                        "    node_classes: ['controller=tests.nodes.standin:StandInController']\n")
+    names, classes = bringup_section(load_parameter_file(p), str(p))
+    assert names == ["plant", "controller"]
+    assert classes == {"controller": "tests.nodes.standin:StandInController"}
+    bad = write(tmp_path, "bringup:\n  ros__parameters:\n    node_classes: [controller]\n")
+    with pytest.raises(ConfigError, match=r"node_classes: 'controller'; expected 'name=module:Class'"):
+        bringup_section(load_parameter_file(bad), str(bad))
+    bad = write(tmp_path, "bringup:\n  ros__parameters:\n    node: [plant]\n")
+    with pytest.raises(ConfigError, match=r"bringup: unknown key\(s\) \['node'\]"):
+        bringup_section(load_parameter_file(bad), str(bad))
+
+
+def test_registry_lists_later_nodes_by_name_and_loads_lazily():
+    assert list(NODES)[:4] == ["plant", "encoder", "actuator", "trajectory"]
+    assert "controller" in NODES and "sequencer" in NODES    # plug in by name when written
+    entry = register("standin_test", "tests.nodes.standin:StandInController")
+    try:
+        assert entry.available() and node_class("standin_test").NAME == "controller"
+    finally:
+        del NODES["standin_test"]
+    with pytest.raises(RegistryError, match=r"no node 'nope'; registered: \['plant'"):
+        node_class("nope")
+    with pytest.raises(RegistryError, match=r"node name 'a-b'; must be a Python identifier"):
+        register("a-b", "x:Y")
+    missing = register("missing_test", "uarm_ros.nodes.nothing:Nope")
+    try:
+        assert not missing.available()
+        with pytest.raises(RegistryError, match=r"missing_test: module uarm_ros.nodes.nothing "
+                                                r"not found"):
+            missing.load()
+    finally:
+        del NODES["missing_test"]
+
+
+def test_parameter_table_documents_every_available_node():
+    table = parameter_table()
+    for name in ("plant", "encoder", "actuator", "trajectory"):
+        for spec in node_class(name).PARAMS:
+            assert f"| {name} | `{spec.name}` |" in table
