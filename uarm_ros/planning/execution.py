@@ -18,22 +18,28 @@ for each :class:`ExecutionStep`, starting from rest,
 * bring the arm to rest (lock the unlocked joints once they stop; stop the remaining
   active joints where they are), then report the sampled configurations (N, n) rad.
 
+A runner that cannot complete a step (a motion refused, the plant stopped) raises
+:class:`StepAborted` with the samples of what it did execute; :func:`execute` then stops
+and returns an :class:`Execution` with ``completed`` False and the reason.
+
 :func:`execute` runs a list of steps through such a runner; :func:`check_path` compares
 the executed samples with the plan. :func:`ideal_runner` is the runner of a perfectly
-tracked closed loop (the exact dynamics of :mod:`uarm_ros.planning.sensitivity`).
+tracked closed loop (the exact dynamics of :mod:`uarm_ros.planning.sensitivity`); the
+closed loop on the simulated plant with the VSC is
+:class:`uarm_ros.simulation.plan_execution.ClosedLoopRunner`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.model import Arm, Motion, Strategy
-from uarm_ros.planning.obstacles import configurations_collide
+from uarm_ros.planning.obstacles import Obstacles, configurations_collide, link_clearance
 from uarm_ros.planning.planner import Plan
 from uarm_ros.planning.sensitivity import (
     MotionSamples,
@@ -128,6 +134,16 @@ StepRunner = Callable[[ExecutionStep, Array], MotionSamples]
 """runner(step, q_now) -> samples of the executed step from the arm's configuration q_now."""
 
 
+class StepAborted(RuntimeError):
+    """A runner could not complete a step: ``reason`` says why, ``samples`` hold what it
+    executed of the step (at least the configuration it started from)."""
+
+    def __init__(self, reason: str, samples: MotionSamples) -> None:
+        super().__init__(reason)
+        self.reason = reason
+        self.samples = samples
+
+
 def ideal_runner(arm: Arm, samples_per_step: int = 200) -> StepRunner:
     """A runner with a perfect closed loop: A steps move the controlled joints exactly on the
     quintic (everything else braked); P/AP steps follow the exact dynamics of the ideal motion
@@ -154,21 +170,44 @@ def ideal_runner(arm: Arm, samples_per_step: int = 200) -> StepRunner:
 @dataclass(frozen=True, eq=False)
 class Execution:
     """Samples of an executed step list: times (s, from 0), q (N, n) rad, the step of each
-    sample, and each step's end velocity before the arm was stopped (rad/s)."""
+    sample, and each step's end velocity before the arm was stopped (rad/s).
+
+    ``completed`` is False when a step was aborted (:class:`StepAborted`): ``error`` says
+    why; the samples then end with what the runner executed of that step, and
+    ``residual_qd`` has a row for it too."""
 
     t: Array
     q: Array
     step_index: NDArray[np.intp]
     residual_qd: Array
+    completed: bool = True
+    error: str | None = None
+
+    @property
+    def steps_run(self) -> int:
+        """How many steps the runner was given (the last one aborted if not ``completed``)."""
+        return len(self.residual_qd)
+
+    def segment_of(self, steps: Sequence[ExecutionStep]) -> NDArray[np.intp]:
+        """(N,) the plan segment of each sample (for :func:`check_path`'s ``segment_of``)."""
+        seg = np.array([s.segment for s in steps], dtype=np.intp)
+        if len(seg) == 0:
+            return np.zeros(len(self.t), dtype=np.intp)
+        return seg[self.step_index]
 
 
 def execute(steps: Sequence[ExecutionStep], runner: StepRunner, q_start: ArrayLike) -> Execution:
-    """Run ``steps`` one after the other through ``runner`` from ``q_start`` (rad)."""
+    """Run ``steps`` one after the other through ``runner`` from ``q_start`` (rad); stop at
+    the first :class:`StepAborted`."""
     q_now = np.asarray(q_start, dtype=float).copy()
     ts, qs, idx, resid = [], [], [], []
     t0 = 0.0
+    error: str | None = None
     for k, st in enumerate(steps):
-        samples = runner(st, q_now)
+        try:
+            samples = runner(st, q_now)
+        except StepAborted as exc:
+            samples, error = exc.samples, exc.reason
         q = np.asarray(samples.q, dtype=float)
         ts.append(t0 + np.asarray(samples.t, dtype=float))
         qs.append(q)
@@ -176,10 +215,13 @@ def execute(steps: Sequence[ExecutionStep], runner: StepRunner, q_start: ArrayLi
         resid.append(np.asarray(samples.qd, dtype=float)[-1])
         t0 = float(ts[-1][-1])
         q_now = q[-1].copy()
+        if error is not None:
+            break
     n = len(q_now)
     if not qs:
         return Execution(np.zeros(1), q_now[None, :], np.zeros(1, dtype=np.intp), np.zeros((0, n)))
-    return Execution(np.concatenate(ts), np.vstack(qs), np.concatenate(idx), np.vstack(resid))
+    return Execution(np.concatenate(ts), np.vstack(qs), np.concatenate(idx), np.vstack(resid),
+                     completed=error is None, error=error)
 
 
 # ------------------------------------------------------------------ checking
@@ -188,14 +230,22 @@ class DeviationReport:
     """How far executed samples stray from the planned surfaces, and whether they collide.
 
     ``deviation`` (N,) rad: each sample's Euclidean joint-space distance to the planned path
-    (the polyline through the plan's surface samples). ``colliding`` / ``outside_limits``:
-    sample indices. ``goal_error`` rad: last sample to the plan's goal (Euclidean).
+    (the polyline through the plan's surface samples; with ``segment_of``, through its own
+    segment's samples). ``colliding`` / ``outside_limits``: sample indices. ``goal_error``
+    rad: last sample to the plan's goal (Euclidean); ``final_error`` (n,) rad: goal - last
+    sample, per joint. ``clearance`` (N,) m: each sample's distance from the links' capsules
+    to the nearest obstacle (:func:`~uarm_ros.planning.obstacles.link_clearance`; <= 0
+    where it collides, inf without obstacles). ``tolerance`` rad (None: not checked): the
+    samples farther than it from the plan are ``deviating``.
     """
 
     deviation: Array
     colliding: NDArray[np.intp]
     outside_limits: NDArray[np.intp]
     goal_error: float
+    final_error: Array = field(default_factory=lambda: np.zeros(0))
+    clearance: Array = field(default_factory=lambda: np.zeros(0))
+    tolerance: float | None = None
 
     @property
     def max_deviation(self) -> float:
@@ -206,13 +256,42 @@ class DeviationReport:
         return int(np.argmax(self.deviation)) if self.deviation.size else 0
 
     @property
+    def min_clearance(self) -> float:
+        """m; inf without obstacles."""
+        return float(np.min(self.clearance)) if self.clearance.size else math.inf
+
+    @property
+    def deviating(self) -> NDArray[np.intp]:
+        """Sample indices farther than ``tolerance`` from the plan (none when unchecked)."""
+        if self.tolerance is None:
+            return np.zeros(0, dtype=np.intp)
+        return np.flatnonzero(self.deviation > self.tolerance)
+
+    @property
+    def deviates(self) -> bool:
+        """Some sample is farther than ``tolerance`` from the plan."""
+        return len(self.deviating) > 0
+
+    @property
     def collision_free(self) -> bool:
         return len(self.colliding) == 0 and len(self.outside_limits) == 0
+
+    @property
+    def ok(self) -> bool:
+        """Collision-free, inside the limits and (when checked) within the tolerance."""
+        return self.collision_free and not self.deviates
 
     def describe(self) -> str:
         text = (f"max deviation from the planned surfaces {float(rad_to_deg(self.max_deviation)):.3f} "
                 f"deg (sample {self.worst_sample}), goal error "
-                f"{float(rad_to_deg(self.goal_error)):.3f} deg; ")
+                f"{float(rad_to_deg(self.goal_error)):.3f} deg")
+        if self.clearance.size and math.isfinite(self.min_clearance):
+            text += f", min clearance {self.min_clearance * 1e3:.1f} mm"
+        text += "; "
+        if self.deviates:
+            assert self.tolerance is not None
+            text += (f"DEVIATES: {len(self.deviating)} samples farther than "
+                     f"{float(rad_to_deg(self.tolerance)):g} deg from the plan; ")
         if self.collision_free:
             return text + "no sample collides or leaves the joint limits"
         return text + (f"{len(self.colliding)} samples collide, {len(self.outside_limits)} leave "
@@ -234,19 +313,48 @@ def _distance_to_polyline(points: Array, poly: Array, chunk: int = 2048) -> Arra
     return out
 
 
-def check_path(plan: Plan, executed_q: ArrayLike) -> DeviationReport:
-    """Compare executed configurations (N, n) rad with the plan: deviation from its surfaces,
-    collisions with its obstacles, joint limits, end error (:class:`DeviationReport`)."""
-    Q = np.atleast_2d(np.asarray(executed_q, dtype=float))
-    if Q.shape[1] != plan.arm.n:
-        raise ValueError(f"executed_q: expected (N, {plan.arm.n}) configurations, got {Q.shape}")
-    path = plan.path
+def _deviation(Q: Array, path: Array) -> Array:
     if len(path) < 2:
-        dev = np.linalg.norm(Q - path[0], axis=1)
+        return np.asarray(np.linalg.norm(Q - path[0], axis=1))
+    return _distance_to_polyline(Q, path)
+
+
+def check_path(plan: Plan, executed_q: ArrayLike, *, segment_of: ArrayLike | None = None,
+               tolerance: float | None = None,
+               obstacles: Obstacles | None = None) -> DeviationReport:
+    """Compare executed configurations (N, n) rad with the plan: deviation from its surfaces,
+    collisions with its obstacles, clearance, joint limits, end error (:class:`DeviationReport`).
+
+    ``segment_of`` (N,): the plan segment each sample was executed for (e.g.
+    :meth:`Execution.segment_of`); each sample is then measured against its own segment's
+    surface instead of the whole path. ``tolerance`` (rad): flag the samples beyond it.
+    ``obstacles``: check collisions and clearance against these instead of
+    ``plan.obstacles`` (e.g. the file's, when the plan was made with a ``margin``)."""
+    Q = np.atleast_2d(np.asarray(executed_q, dtype=float))
+    if Q.ndim != 2 or Q.shape[1] != plan.arm.n:
+        raise ValueError(f"executed_q: expected (N, {plan.arm.n}) configurations, got {Q.shape}")
+    if tolerance is not None and not (math.isfinite(tolerance) and tolerance >= 0):
+        raise ValueError(f"tolerance: {tolerance} rad; must be a finite number >= 0")
+    if segment_of is None or not plan.segments:
+        dev = _deviation(Q, plan.path)
     else:
-        dev = _distance_to_polyline(Q, path)
+        seg = np.asarray(segment_of)
+        if seg.shape != (len(Q),) or not np.issubdtype(seg.dtype, np.integer):
+            raise ValueError(f"segment_of: expected {len(Q)} integer segment indices, one per "
+                             f"sample, got shape {seg.shape} of {seg.dtype}")
+        if len(seg) and (seg.min() < 0 or seg.max() >= len(plan.segments)):
+            raise ValueError(f"segment_of: indices {int(seg.min())}..{int(seg.max())}; the plan "
+                             f"has segments 0..{len(plan.segments) - 1}")
+        dev = np.empty(len(Q))
+        for k in np.unique(seg):
+            sel = seg == k
+            dev[sel] = _deviation(Q[sel], plan.segments[int(k)].path)
     lim = plan.arm.joint_limits()
     outside = np.flatnonzero(np.any((Q < lim[:, 0] - 1e-9) | (Q > lim[:, 1] + 1e-9), axis=1))
-    colliding = np.flatnonzero(configurations_collide(plan.arm, plan.obstacles, Q))
+    obs = plan.obstacles if obstacles is None else obstacles
+    colliding = np.flatnonzero(configurations_collide(plan.arm, obs, Q))
     return DeviationReport(deviation=dev, colliding=colliding, outside_limits=outside,
-                           goal_error=float(np.linalg.norm(Q[-1] - plan.goal)))
+                           goal_error=float(np.linalg.norm(Q[-1] - plan.goal)),
+                           final_error=plan.goal - Q[-1],
+                           clearance=link_clearance(plan.arm, obs, Q),
+                           tolerance=tolerance)

@@ -254,6 +254,30 @@ def configurations_collide(arm: Arm, obstacles: Obstacles, Q: ArrayLike,
     return out
 
 
+def link_clearance(arm: Arm, obstacles: Obstacles, Q: ArrayLike, chunk: int = 4096) -> Array:
+    """(N,) m: for each configuration (row of Q, rad) the smallest distance between a link's
+    capsule (half-width ``obstacles.link_radius``) and an obstacle: the distance between the
+    link segment and the polygon (0 when it crosses an edge or lies inside) minus the radius.
+    It is <= 0 exactly where :func:`configurations_collide` reports a collision; inf without
+    obstacles."""
+    Qa = np.atleast_2d(np.asarray(Q, dtype=float))
+    out = np.full(len(Qa), np.inf)
+    if len(obstacles) == 0 or len(Qa) == 0:
+        return out
+    es, ee, _ = obstacles.edges
+    r = obstacles.link_radius
+    for s in range(0, len(Qa), chunk):
+        pts = link_points(arm, Qa[s : s + chunk])                   # (B, n + 1, 2)
+        a, b = pts[:, :-1, None, :], pts[:, 1:, None, :]             # (B, n, 1, 2)
+        d = np.min(segment_distance(a, b, es[None, None], ee[None, None]), axis=(1, 2))
+        flat = pts.reshape(-1, 2)
+        for ob in obstacles.items:          # a link inside a polygon crosses no edge
+            inside = _inside(flat, ob.polygon).reshape(pts.shape[:2])
+            d = np.where(np.any(inside, axis=1), 0.0, d)
+        out[s : s + chunk] = d - r
+    return out
+
+
 @dataclass(frozen=True)
 class Contact:
     """A link (0-based) touching an obstacle (0-based index into ``Obstacles.items``)."""

@@ -10,6 +10,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
+from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.model import Strategy
 from uarm_ros.planning.errors import SingularGainError
@@ -18,6 +19,8 @@ from uarm_ros.planning.planner import Plan, all_motions
 from uarm_ros.planning.sensitivity import SensitivityMap
 from uarm_ros.planning.surfaces import surface_curve
 from uarm_ros.units import deg_to_rad, rad_to_deg
+
+Array = NDArray[np.float64]
 
 _COLOURS = {Strategy.A: "tab:blue", Strategy.P: "tab:red", Strategy.AP: "tab:purple"}
 
@@ -46,7 +49,7 @@ def plot_sensitivity_map(smap: SensitivityMap, path: str | Path,
     _save(fig, path)
 
 
-def _draw_workspace(ax: Axes, plan: Plan) -> None:
+def _draw_workspace(ax: Axes, plan: Plan, executed: Array | None = None) -> None:
     obstacles: Obstacles = plan.obstacles
     for k, ob in enumerate(obstacles.items):
         ax.add_patch(Polygon(ob.polygon, closed=True, facecolor="0.75", edgecolor="k"))
@@ -63,6 +66,13 @@ def _draw_workspace(ax: Axes, plan: Plan) -> None:
         ax.annotate(label, p[-1], fontsize=7, xytext=(3, 3), textcoords="offset points")
     tips = link_points(plan.arm, plan.path)[:, -1]
     ax.plot(tips[:, 0], tips[:, 1], ":", color="0.3", lw=1)
+    if executed is not None:
+        pts_ex = link_points(plan.arm, executed)
+        ax.plot(pts_ex[:, -1, 0], pts_ex[:, -1, 1], "-", color="k", lw=0.8,
+                label="executed tip path")
+        ax.plot(pts_ex[-1, :, 0], pts_ex[-1, :, 1], "--o", color="k", lw=1.2, ms=2,
+                label="executed end")
+        ax.legend(fontsize=7, loc="lower left")
     ax.plot([0], [0], "ks", ms=6)
     ax.set_aspect("equal")
     reach = float(np.sum(plan.arm.lengths)) * 1.1
@@ -74,7 +84,7 @@ def _draw_workspace(ax: Axes, plan: Plan) -> None:
     ax.set_ylabel("y (m)")
 
 
-def _draw_cspace(ax: Axes, plan: Plan, spacing_deg: float) -> None:
+def _draw_cspace(ax: Axes, plan: Plan, spacing_deg: float, executed: Array | None = None) -> None:
     cmap = plan.cspace
     lim = rad_to_deg(plan.arm.joint_limits())
     if cmap is not None:
@@ -104,6 +114,10 @@ def _draw_cspace(ax: Axes, plan: Plan, spacing_deg: float) -> None:
     for seg in plan.segments:
         d = rad_to_deg(seg.path)
         ax.plot(d[:, 0], d[:, 1], "-", color=_COLOURS[seg.strategy], lw=2.5)
+    if executed is not None:
+        e = rad_to_deg(executed)
+        ax.plot(e[:, 0], e[:, 1], "-", color="k", lw=0.9, label="executed (closed loop)")
+        ax.legend(fontsize=7, loc="lower left")
     v = rad_to_deg(plan.via_points)
     ax.plot(v[1:-1, 0], v[1:-1, 1], "o", mfc="none", mec="k", ms=9, mew=1.5)
     ax.plot(v[[0, -1], 0], v[[0, -1], 1], "kx", ms=10, mew=2)
@@ -125,12 +139,21 @@ def _draw_cspace(ax: Axes, plan: Plan, spacing_deg: float) -> None:
                  "surfaces, the path (A blue, P red) and its via points (circles)", fontsize=10)
 
 
-def _draw_joints(ax: Axes, plan: Plan) -> None:
+def _arc(path: Array) -> Array:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+
+
+def _draw_joints(ax: Axes, plan: Plan, executed: Array | None = None) -> None:
     path = plan.path
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    s = _arc(path)
     d = rad_to_deg(path)
     for j in range(plan.arm.n):
         ax.plot(rad_to_deg(s), d[:, j], label=f"q{j + 1}")
+    if executed is not None:
+        se, de = rad_to_deg(_arc(executed)), rad_to_deg(executed)
+        for j in range(plan.arm.n):
+            ax.plot(se, de[:, j], "--", color="k", lw=0.8,
+                    label="executed (against its own path length)" if j == 0 else None)
     ends = np.cumsum([seg.length for seg in plan.segments])
     for e, seg in zip(ends, plan.segments, strict=True):
         ax.axvline(float(rad_to_deg(e)), color="0.7", lw=0.8)
@@ -142,16 +165,24 @@ def _draw_joints(ax: Axes, plan: Plan) -> None:
     ax.set_title("joint angles along the plan (Figure 5.7)")
 
 
-def plot_plan(plan: Plan, path: str | Path, surface_spacing_deg: float = 20.0) -> None:
+def plot_plan(plan: Plan, path: str | Path, surface_spacing_deg: float = 20.0,
+              executed: ArrayLike | None = None) -> None:
     """Figures 5.5-5.6 for 2 joints (C-space with obstacles, surfaces and path; the arm at the
     via points among the obstacles); for more joints the joint angles along the plan
-    (Figure 5.7) and the workspace."""
+    (Figure 5.7) and the workspace. ``executed`` (N, n) rad: an executed path (e.g. the
+    closed loop's samples) drawn over both, in black."""
+    ex = None
+    if executed is not None:
+        ex = np.atleast_2d(np.asarray(executed, dtype=float))
+        if ex.ndim != 2 or ex.shape[1] != plan.arm.n:
+            raise ValueError(f"executed: expected (N, {plan.arm.n}) configurations, got "
+                             f"{ex.shape}")
     fig = Figure(figsize=(7.0, 11.0))
     top = fig.add_subplot(2, 1, 1)
     if plan.arm.n == 2:
-        _draw_cspace(top, plan, surface_spacing_deg)
+        _draw_cspace(top, plan, surface_spacing_deg, ex)
     else:
-        _draw_joints(top, plan)
-    _draw_workspace(fig.add_subplot(2, 1, 2), plan)
+        _draw_joints(top, plan, ex)
+    _draw_workspace(fig.add_subplot(2, 1, 2), plan, ex)
     fig.tight_layout()
     _save(fig, path)
