@@ -12,7 +12,7 @@
 
 plant:
   ros__parameters:
-    rate_hz: 1000.0                  # simulation step 1 ms (Chimera's servo rate)
+    rate_hz: 1000.0                  # simulation step dt = 1 ms
     preset: uarm                     # or ideal, or a file such as config/plant/uarm.yaml
     q0_deg: [0.0]                    # start stretched along +x (one value: every joint)
     encoder_seed: -1
@@ -20,15 +20,18 @@ plant:
     max_catchup_steps: 10
     lockstep_resend_s: 1.0
 
+# Servo rates: 500 Hz. Measured (bench/bench_graph.py, 2 shared cores, one Python process,
+# EventsExecutor): with encoder, controller and actuator at 1 kHz they reach only 93-97 % of
+# their rate; at 500 Hz every node holds >= 99.7 % (one process per node: >= 99.5 %).
 encoder:
   ros__parameters:
-    rate_hz: 1000.0                  # one joint state per plant step
+    rate_hz: 500.0                   # the issue: at least 500 Hz
     cutoff_hz: 20.0                  # velocity low-pass filter (section 4.8.1; our choice)
     counts_per_rev: 4096             # HEDS 5540 x4 decoding
 
 actuator:
   ros__parameters:
-    rate_hz: 1000.0                  # equal to the controller's (lockstep stamps)
+    rate_hz: 500.0                   # equal to the controller's (lockstep stamps)
     torque_limit: [15.0]             # N m at joint 1: 0.25 N m stall x 60:1 (an assumption)
     watchdog_timeout_s: 0.05         # brakes on, torque off after 50 ms without a command
 
@@ -40,7 +43,7 @@ trajectory:
 
 controller:
   ros__parameters:
-    rate_hz: 1000.0
+    rate_hz: 500.0                   # the issue: at least 500 Hz
 
 sequencer:
   ros__parameters:

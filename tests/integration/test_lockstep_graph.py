@@ -51,6 +51,9 @@ def goal_json(deg: float, duration: float) -> str:
                        "duration": duration, "profile": "quintic"})
 
 
+SERVO_1KHZ = {n: {"rate_hz": 1000.0} for n in ("encoder", "controller", "actuator")}
+
+
 def loop_graph(ctx, **overrides) -> Graph:
     over = {"sequencer": {"goals": [goal_json(30.0, 1.0)], "send_at_s": [0.1]}}
     for k, v in overrides.items():
@@ -89,12 +92,15 @@ def test_two_lockstep_runs_give_identical_joint_states(ctx):
     runs = []
     for _ in range(2):
         with loop_graph(ctx) as g:
+            rate = g["encoder"].p.rate_hz
             log = Log(g, JOINT_STATES, joint_states)
             run_to(g, 0.62)
             assert g.spin_until(lambda log=log: any(x.t >= 0.6 for x in log.items), TIMEOUT)
             runs.append(log.until(0.6))
     first, second = runs
-    assert [x.t for x in first] == pytest.approx([k * DT for k in range(601)], abs=1e-12)
+    period = 1.0 / rate                                         # the encoder's (config)
+    n = round(0.6 / period) + 1
+    assert [x.t for x in first] == pytest.approx([k * period for k in range(n)], abs=1e-12)
     assert first == second                                      # bit for bit
     assert max(abs(x.qd[0]) for x in first) > 0.1               # the arm did move
 
@@ -103,11 +109,11 @@ def test_the_watchdog_engages_the_brakes_within_two_actuator_cycles(ctx):
     """The controller leaves the run after its cycle at 0.200 s and goes silent; with a
     timeout of two cycles (2 ms) the actuator still forwards the last command at 0.201 s
     and sends every brake engaged and zero torque from 0.202 s on."""
+    over = {n: dict(v) for n, v in SERVO_1KHZ.items()}
+    over["controller"].update(setpoint_deg=20.0, follow_reference=False, stop_at_s=0.2)
+    over["actuator"]["watchdog_timeout_s"] = 0.002
     with Graph(["plant", "encoder", "actuator", "controller"], lockstep=True, context=ctx,
-               node_classes=STANDINS,
-               overrides={"controller": {"setpoint_deg": 20.0, "follow_reference": False,
-                                         "stop_at_s": 0.2},
-                          "actuator": {"watchdog_timeout_s": 0.002}}) as g:
+               node_classes=STANDINS, overrides=over) as g:
         log = Log(g, ACTUATOR_ACTUATION, lambda m: msg_to_actuation(m, 3))
         run_to(g, 0.25)
         assert g.spin_until(lambda: any(x.t >= 0.24 for x in log.items), TIMEOUT)
@@ -133,7 +139,7 @@ def test_a_node_restarted_mid_run_and_the_loop_resumes(ctx):
         assert g.plant.k <= k + 1
         encoder = g.add("encoder")
         run_to(g, 0.9)
-        assert encoder.published > 500
+        assert encoder.published >= 0.5 * encoder.p.rate_hz        # 0.5 s of its cycles
         assert abs(g.plant.state.q[0] - math.radians(10.0)) <= 2 * COUNT
 
 

@@ -348,6 +348,7 @@ class UarmNode(Node):
             plist.append(Parameter(USE_SIM_TIME, value=bool(given[USE_SIM_TIME])))
         super().__init__(name or self.NAME, context=context, parameter_overrides=plist, **node_kw)
         self._name = self.get_name()
+        self._system_clock = not self.lockstep and not self.get_parameter(USE_SIM_TIME).value
         self._warned: set[str] = set()
         self._stopped = False
         self._timer: Any = None
@@ -451,6 +452,9 @@ class UarmNode(Node):
         return SetParametersResult(successful=True)
 
     def _after_set_parameters(self, params: list[Parameter[Any]]) -> None:
+        for param in params:
+            if param.name == USE_SIM_TIME and not self.lockstep:
+                self._system_clock = not param.value
         if self._declaring or not hasattr(self, "p"):
             return
         changed = {}
@@ -467,6 +471,10 @@ class UarmNode(Node):
 
     # ------------------------------------------------------------ cycling
     def _clock_ns(self) -> int:
+        """The node's clock in ns: the system clock read directly when the node runs on it
+        (rcl's system time is CLOCK_REALTIME; ``clock.now()`` costs ~12 us per call)."""
+        if self._system_clock:
+            return time.time_ns()
         return self.get_clock().now().nanoseconds
 
     def _start(self) -> None:

@@ -28,7 +28,9 @@ from uarm_ros.nodes.config import DEFAULT_CONFIG, ConfigError, load_parameter_fi
 from uarm_ros.nodes.params import ParamError
 from uarm_ros.nodes.registry import NODES, NodeEntry, RegistryError, entry
 
-EXECUTORS = ("events", "single", "multi")
+EXECUTORS = ("events", "single")
+"""Executors offered on the command line (make_executor also builds "multi", which
+bench/bench_graph.py measured unusable here: its nodes reach < 10 % of their rates)."""
 
 
 def make_executor(context: Any, kind: str = "events") -> Any:
