@@ -7,11 +7,12 @@
 - :mod:`uarm_msgs_py.mode`: the controller's mode JSON and the vocabularies of
   controllers, strategies and trajectory profiles.
 - :mod:`uarm_msgs_py.goal`: the trajectory node's goal and goal-status JSON.
+- :mod:`uarm_msgs_py.controller`: the controller node's goal, goal-status and gains JSON.
 - :mod:`uarm_msgs_py.lockstep`: the lockstep protocol (schemas and scheduling rules).
 - :mod:`uarm_msgs_py.qos`: the rclpy QoS profiles (imports rclpy).
 - :mod:`uarm_msgs_py.convert`: numpy <-> message converters (imports the ROS messages).
 
-``names``, ``status``, ``mode``, ``goal`` and ``lockstep`` are pure Python, so the core may
+``names``, ``status``, ``mode``, ``goal``, ``controller`` and ``lockstep`` are pure Python, so the core may
 use them; importing this package imports no ROS module until a QoS profile or a converter is asked for.
 Messages come from common_interfaces only (no rosidl build here).
 """
@@ -29,6 +30,9 @@ from uarm_msgs_py.names import (
     ACTUATOR_STATUS,
     CLOCK,
     CONTROLLER_ACTUATION,
+    CONTROLLER_GAINS,
+    CONTROLLER_GOAL,
+    CONTROLLER_STATUS,
     COUPLING,
     DIAGNOSTICS,
     ENCODER_COUNTS,
@@ -90,7 +94,8 @@ __all__ = [
     "ACTUATOR_ACTUATION", "ACTUATOR_STATUS", "DIAGNOSTICS", "GOAL_STATES", "Goal", "GoalStatus",
     "LOCKSTEP_DONE", "LOCKSTEP_EPOCH", "LOCKSTEP_JOIN", "LOCKSTEP_TICK", "TRAJECTORY_GOAL",
     "TRAJECTORY_STATUS",
-    "parse_goal", "parse_goal_status", "CLOCK", "CONTROLLERS", "CONTROLLER_ACTUATION", "COUPLING",
+    "parse_goal", "parse_goal_status", "CLOCK", "CONTROLLERS", "CONTROLLER_ACTUATION",
+    "CONTROLLER_GAINS", "CONTROLLER_GOAL", "CONTROLLER_STATUS", "COUPLING",
     "ENCODER_COUNTS", "JOINT_STATES", "MODE", "MODE_REQUEST", "MessageError", "Mode",
     "PROFILES", "REFERENCE", "ROBOT_DESCRIPTION", "SEQUENCER_COMMAND", "SEQUENCER_STATUS",
     "STRATEGIES", "TERMINAL_STATES", "TOPICS", "TRUE_STATE", "State", "StatusEvent",

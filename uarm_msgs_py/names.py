@@ -41,6 +41,9 @@ ROBOT_DESCRIPTION = "/uarm/robot_description"
 TRAJECTORY_GOAL = "/uarm/trajectory/goal"
 TRAJECTORY_STATUS = "/uarm/trajectory/status"
 ACTUATOR_STATUS = "/uarm/actuator/status"
+CONTROLLER_GOAL = "/uarm/controller/goal"
+CONTROLLER_STATUS = "/uarm/controller/status"
+CONTROLLER_GAINS = "/uarm/controller/gains"
 DIAGNOSTICS = "/uarm/diagnostics"
 CLOCK = "/clock"
 # ---------------------------------------------------------------- lockstep protocol
@@ -130,6 +133,17 @@ TOPICS: tuple[TopicSpec, ...] = (
               "sequencer, trajectory, bags",
               'data = JSON mode `{"controller", "strategy", "controlled", "locked", '
               '"trajectory"}` (1-based joints): the motion running now'),
+    TopicSpec(CONTROLLER_GOAL, "std_msgs/msg/String", "command", "sequencer", "controller",
+              "data = JSON controller goal (uarm_msgs_py.controller.ControllerGoal): ptp "
+              "(target rad, sequence), follow (controlled joints, the trajectory goal they "
+              "follow), cartesian, cancel, hold, gains"),
+    TopicSpec(CONTROLLER_STATUS, "std_msgs/msg/String", "status", "controller", "sequencer",
+              'data = JSON `{"id", "kind", "state": running/succeeded/failed, "message", "t", '
+              '"reach_times", "errors", "slipped"}` (uarm_msgs_py.controller.ControllerStatus)'),
+    TopicSpec(CONTROLLER_GAINS, "std_msgs/msg/String", "latched", "controller",
+              "sequencer, users, bags",
+              'data = JSON `{"vsc": {strategy: {gamma, p, eps}}, "pid": {strategy: {kp, kd, '
+              'ki}}, "source"}`: the gains in use (uarm_msgs_py.controller)'),
     TopicSpec(ROBOT_DESCRIPTION, "std_msgs/msg/String", "latched", "plant (or bringup)",
               "`bag plot`, users", "data = the arm as URDF (Arm.to_urdf())"),
     TopicSpec(TRAJECTORY_GOAL, "std_msgs/msg/String", "command", "sequencer", "trajectory",
