@@ -43,11 +43,30 @@ trajectory:
 
 controller:
   ros__parameters:
-    rate_hz: 500.0                   # the issue: at least 500 Hz
+    rate_hz: 500.0                   # the issue: at least 500 Hz; lock decisions at this rate
+    gains: config/gains/table4_11.yaml   # Example 4.3's VSC gains (P1, P2, A)
+    pid_gains: ""                    # "" = kp 100, kd 20, ki 0 for A, P, AP (our choice)
+    controller: vsc                  # vsc | pid at start
+    du: [1.0]                        # estimated model arm.scaled(du) (B.1)
+    torque_limit: [15.0]             # N m, the controller's torque limiter
+    lock_tol_deg: 0.0439453125       # half an encoder count (360/4096/2)
+    rest_velocity_deg_s: 1.0         # follow goals: at rest below this speed
+    settle_s: 0.3                    # ptp: succeed 0.3 s after every joint reached (App. B)
+    lock_timeout_s: 0.5
+    rest_timeout_s: 2.0
+    slip_threshold_deg: 0.171887338539  # 0.003 rad, about two encoder counts
+    on_slip: report                  # report | fail
 
 sequencer:
   ros__parameters:
-    rate_hz: 50.0
+    rate_hz: 50.0                    # the executor's fixed cycle
+    obstacles: ""                    # plan(...) obstacles (config/obstacles/*.yaml); "" = none
+    plan_resolution_deg: 1.0
+    plan_step_deg: 10.0              # P/AP steps of at most 10 deg (section 5.3)
+    plan_threshold: 0.001            # N m: |S| bound of the step speeds (Figure 5.1)
+    plan_a_speed_deg_s: 20.0         # A steps (Example 5.3)
+    ack_timeout_s: 1.0
+    hold_when_idle: true             # lockstep: the run waits while nothing is to do
 
 bringup:
   ros__parameters:

@@ -93,6 +93,7 @@ register("actuator", "uarm_ros.nodes.actuator:ActuatorNode",
 register("trajectory", "uarm_ros.nodes.trajectory:TrajectoryNode",
          "trajectory objects (set-point, linear, cubic, quintic) -> the reference")
 register("controller", "uarm_ros.nodes.controller:ControllerNode",
-         "VSC/PID control objects, strategies A/P/AP -> torques and brakes (written later)")
+         "VSC/PID control objects, strategies A/P/AP, ptp/follow/Cartesian goals -> "
+         "torques, brakes and the coupling index")
 register("sequencer", "uarm_ros.nodes.sequencer:SequencerNode",
-         "the command language: parser, task tree, executor (written later)")
+         "the command language: parser, task tree, executor at a fixed rate; plan(...)")

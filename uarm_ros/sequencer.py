@@ -1,0 +1,15 @@
+"""`python -m uarm_ros.sequencer`: the sequencer node (:mod:`uarm_ros.nodes.sequencer`).
+
+Options: ``--config FILE``, ``--arm FILE``, ``--lockstep``, ``--ros-args ...``
+(:func:`uarm_ros.nodes.run.run_node`).
+"""
+
+from uarm_ros.nodes.run import run_node
+
+
+def main() -> int:
+    return run_node("sequencer")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
