@@ -56,6 +56,13 @@ def test_no_path_exits_1_with_one_line(capsys):
     (["--resolution", "0"], "--resolution 0.0: expected a cell size"),
     (["--margin", "-1"], "--margin -1.0"),
     (["--max-segments", "0"], "--max-segments 0"),
+    (["--plant", "uarm"], "--plant: only with --execute"),
+    (["--sensor", "encoder", "--tolerance", "2"], "--sensor, --tolerance: only with --execute"),
+    (["--execute", "--plant", "bogus"], "--plant 'bogus': plant preset 'bogus'; allowed"),
+    (["--execute", "--plant", "config/plant/none.yaml"], "cannot read the plant file"),
+    (["--execute", "--gains", "config/gains/none.yaml"], "cannot read the gains file"),
+    (["--execute", "--tolerance", "-1"], "--tolerance -1.0: expected a deviation >= 0 deg"),
+    (["--execute", "--dt", "0"], "--dt 0.0: expected a step in (0, 0.01] s"),
 ])
 def test_bad_arguments_exit_2(change, match, capsys):
     argv = list(BASE)
@@ -88,3 +95,47 @@ def test_entry_point_runs_as_a_module():
     bad = subprocess.run([sys.executable, "-m", "uarm_ros.plan", *BASE[:-1], ENCLOSED],
                          capture_output=True, text=True, env=env, timeout=120)
     assert bad.returncode == 1 and "enclosed" in bad.stderr
+
+
+# ------------------------------------------------------------------ --execute
+EXEC = BASE + ["--margin", "0.01", "--execute"]
+
+
+def test_execute_json_reports_the_closed_loop_and_plots_it(tmp_path, capsys):
+    """Section 5.3's plan run closed loop on the ideal plant (the default): the plan's JSON plus
+    an "executed" object; the plot overlays the executed path on Figures 5.5/5.6."""
+    png = tmp_path / "executed.png"
+    assert main(EXEC + ["--json", "--plot", str(png), "--no-progress"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"path", "switches", "executed"}
+    ex = out["executed"]
+    assert {"max_deviation_deg", "min_clearance_m", "collisions", "final_error_deg",
+            "completed", "events", "simulated_s", "wall_s"} <= set(ex)
+    assert ex["plant"] == "ideal" and ex["sensor"] == "true" and ex["completed"]
+    assert ex["steps_run"] == ex["steps"] == 19
+    assert 0.0 < ex["max_deviation_deg"] <= 0.6                   # as the API test
+    assert ex["min_clearance_m"] >= 0.01 and ex["collisions"] == 0
+    assert len(ex["final_error_deg"]) == 2 and abs(ex["final_error_deg"][1]) <= 0.02
+    assert ex["tolerance_deg"] == 1.0 and ex["deviates"] is False
+    assert ex["events"] == []
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_execute_beyond_the_tolerance_exits_3(capsys):
+    assert main(EXEC + ["--tolerance", "0.1"]) == 3
+    captured = capsys.readouterr()
+    assert "executed 19 of 19 steps on the ideal plant (true sensor)" in captured.out
+    assert "DEVIATES" in captured.out
+    assert captured.err.startswith("plan: the execution failed its check: the executed path "
+                                   "deviates")
+    assert "(tolerance 0.1 deg)" in captured.err
+
+
+def test_execute_on_the_uarm_plant_with_encoders(capsys):
+    argv = EXEC + ["--plant", "uarm", "--sensor", "encoder", "--tolerance", "3", "--json"]
+    assert main(argv) == 0
+    ex = json.loads(capsys.readouterr().out)["executed"]
+    assert ex["plant"] == "uarm" and ex["sensor"] == "encoder"
+    assert ex["collisions"] == 0 and ex["slips"] == [] and ex["min_clearance_m"] >= 0.01
+    assert 1.0 < ex["max_deviation_deg"] <= 3.0                  # measured 2.2
+    assert abs(ex["final_error_deg"][1]) <= 0.18                  # two encoder counts

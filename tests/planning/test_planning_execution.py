@@ -11,6 +11,7 @@ from tests.planning.conftest import deg
 from uarm_ros.model import Strategy
 from uarm_ros.planning import (
     MotionSamples,
+    StepAborted,
     check_path,
     execute,
     execution_steps,
@@ -103,3 +104,47 @@ def test_bad_arguments(plan):
         execution_steps(plan, threshold=-1.0)
     with pytest.raises(ValueError, match=r"executed_q: expected \(N, 2\)"):
         check_path(plan, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="tolerance: -1.0 rad; must be a finite number >= 0"):
+        check_path(plan, plan.path, tolerance=-1.0)
+    with pytest.raises(ValueError, match="segment_of: expected 3 integer segment indices"):
+        check_path(plan, plan.path[:3], segment_of=[0, 1])
+    with pytest.raises(ValueError, match=r"segment_of: indices 0..3; the plan has segments 0..2"):
+        check_path(plan, plan.path[:3], segment_of=[0, 1, 3])
+
+
+def test_execute_stops_at_an_aborted_step(plan):
+    """A runner raising StepAborted: its partial samples are kept, no later step is run."""
+    steps = execution_steps(plan)
+    seen = []
+
+    def runner(step, q_now):
+        seen.append(step)
+        q = np.vstack([q_now, step.end_q])
+        samples = MotionSamples(t=np.array([0.0, 0.5]), q=q, qd=np.zeros_like(q))
+        if len(seen) == 3:
+            raise StepAborted("refused (test)", samples)
+        return samples
+
+    run = execute(steps, runner, plan.start)
+    assert len(seen) == 3 and not run.completed and run.error == "refused (test)"
+    assert run.steps_run == 3 and len(run.q) == 6 and run.q[-1] == pytest.approx(steps[2].end_q)
+    assert list(run.segment_of(steps)) == [steps[k].segment for k in run.step_index]
+    full = execute(steps, ideal_runner(plan.arm), plan.start)
+    assert full.completed and full.error is None and full.steps_run == len(steps)
+
+
+def test_check_path_per_segment_tolerance_and_obstacles(plan, bins):
+    """Measured against its own segment, a sample on segment 1 (A) placed at the start of
+    segment 0 deviates; against the whole path it does not. The tolerance flags samples;
+    other obstacles (thicker capsules) change the clearance by the added radius."""
+    Q = np.vstack([plan.segments[0].path, plan.segments[0].path[:1]])
+    seg = np.r_[np.zeros(len(Q) - 1, dtype=np.intp), 1]
+    whole = check_path(plan, Q)
+    own = check_path(plan, Q, segment_of=seg, tolerance=deg(1)[0])
+    assert whole.max_deviation < 1e-9
+    assert own.max_deviation > deg(10)[0] and list(own.deviating) == [len(Q) - 1]
+    assert own.deviates and not own.ok and "DEVIATES: 1 samples" in own.describe()
+    assert not whole.deviates and whole.tolerance is None and whole.deviating.size == 0
+    thick = check_path(plan, Q, obstacles=bins.with_radius(bins.link_radius + 0.005))
+    assert thick.min_clearance == pytest.approx(whole.min_clearance - 0.005, abs=1e-12)
+    assert whole.final_error == pytest.approx(plan.goal - Q[-1])

@@ -14,6 +14,7 @@ from uarm_ros.planning import (
     collisions_at,
     configurations_collide,
     cspace_obstacles,
+    link_clearance,
     load_obstacles,
     obstacles_from_dict,
 )
@@ -144,3 +145,47 @@ def test_issue_example_square_and_empty_file(arm2):
     assert len(obstacles_from_dict({"obstacles": []})) == 0
     with pytest.raises(ValueError, match="resolution"):
         cspace_obstacles(arm2, ob, 0.0)
+
+
+def brute_clearance(arm, obstacles, q, k=2001):
+    """Points every ~0.3 mm along each link, distance to every edge (projection written out),
+    0 inside a polygon (matplotlib's point-in-polygon), minus the radius."""
+    from matplotlib.path import Path
+
+    pts = arm.forward_kinematics(q)
+    s = np.linspace(0, 1, k)[:, None]
+    samples = np.vstack([pts[i] + s * (pts[i + 1] - pts[i]) for i in range(arm.n)])
+    best = np.inf
+    for ob in obstacles.items:
+        poly = ob.polygon
+        for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+            t = np.clip((samples - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+            best = min(best, float(np.min(np.linalg.norm(samples - (a + t[:, None] * (b - a)),
+                                                          axis=1))))
+        if Path(poly).contains_points(samples).any():
+            best = 0.0
+    return best - obstacles.link_radius
+
+
+def test_link_clearance_matches_dense_sampling(arm2, bins):
+    """link_clearance against brute_clearance at 200 random configurations (within the
+    sampling error, 0.3 mm), and <= 0 exactly where configurations_collide says so."""
+    rng = np.random.default_rng(5)
+    Q = rng.uniform(-np.pi * 2 / 3, np.pi * 2 / 3, size=(200, 2))
+    c = link_clearance(arm2, bins, Q)
+    ref = np.array([brute_clearance(arm2, bins, q) for q in Q])
+    assert np.all(c <= ref + 1e-12) and np.all(c >= ref - 3e-4)
+    assert np.array_equal(c <= 0, configurations_collide(arm2, bins, Q))
+    assert np.any(c <= 0) and np.any(c > 0.05)
+
+
+def test_link_clearance_simple_cases(arm2):
+    """The stretched arm on y = 0 and a box 15 mm above it: 15 mm minus the radius; a link
+    inside a polygon: minus the radius; no obstacles: inf."""
+    box = {"polygon": [[0.3, 0.015], [0.4, 0.015], [0.4, 0.1], [0.3, 0.1]]}
+    ob = obstacles_from_dict({"obstacles": [box], "link_radius": 0.005})
+    assert link_clearance(arm2, ob, [[0.0, 0.0]])[0] == pytest.approx(0.010, abs=1e-12)
+    around = obstacles_from_dict({"obstacles": [{"polygon": [[-1, -1], [1, -1], [1, 1], [-1, 1]]}],
+                                  "link_radius": 0.02})
+    assert link_clearance(arm2, around, [[0.3, 0.2]])[0] == pytest.approx(-0.02)
+    assert link_clearance(arm2, Obstacles(), np.zeros((3, 2))).tolist() == [np.inf] * 3

@@ -1,8 +1,19 @@
 """``python -m uarm_ros.plan``: a collision-free sequence of A/P/AP motions (chapter 5).
 
-Joint numbers are 1-based and angles in degrees here (the user edge). Exit status:
-0 with a plan, 1 when no path exists (the reason on stderr, one line), 2 for bad
-arguments or files.
+Joint numbers are 1-based and angles in degrees here (the user edge).
+
+``--execute`` then runs the plan closed loop on the simulated plant with the VSC
+(:func:`uarm_ros.simulation.plan_execution.simulate_plan`: P segments in 10 deg steps on
+fifth-order polynomials, section 5.2) and checks every sample of the true state against
+the plan and the obstacle file's obstacles (not thickened by ``--margin``); ``--json``
+adds an ``"executed"`` object (max deviation from the plan in deg, min clearance in m,
+collisions, final error per joint in deg, events, timings) and ``--plot`` overlays the
+executed path.
+
+Exit status: 0 with a plan (and, with ``--execute``, an execution that completed without a
+collision, a slip or a deviation beyond ``--tolerance``); 1 when no path exists (the reason
+on stderr, one line); 2 for bad arguments or files; 3 when the execution failed its check
+(the reasons on stderr).
 """
 
 from __future__ import annotations
@@ -12,6 +23,7 @@ import json
 import math
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
 from uarm_ros.planning.errors import NoPathError, PlanningError
@@ -48,7 +60,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress bar on stderr (default: when stderr is a terminal and the "
                         "search is large)")
+    ex = p.add_argument_group("closed-loop execution")
+    ex.add_argument("--execute", action="store_true",
+                    help="simulate the plan with the plant and the VSC and check the executed "
+                         "path")
+    ex.add_argument("--plant", metavar="ideal|uarm|FILE.yaml",
+                    help="the plant: 'ideal' (default) or 'uarm' (the testbed) or a plant file")
+    ex.add_argument("--sensor", choices=("true", "encoder"),
+                    help="what the controller reads: the plant's state (default) or the "
+                         "4096-count encoders")
+    ex.add_argument("--gains", metavar="FILE",
+                    help="gains file (config/gains/*.yaml; default: Table 4.4's VSC gains for "
+                         "every strategy)")
+    ex.add_argument("--tolerance", type=float, metavar="DEG",
+                    help="largest deviation from the planned surfaces the check accepts (deg, "
+                         "default 1)")
+    ex.add_argument("--dt", type=float, metavar="S", help="control cycle and plant step (s, "
+                                                            "default 0.001)")
     return p
+
+
+_EXEC_ONLY = ("plant", "sensor", "gains", "tolerance", "dt")
 
 
 def _inputs(args: argparse.Namespace) -> tuple[Arm, JointRoles, Obstacles, float]:
@@ -92,11 +124,63 @@ def _text(plan: Plan) -> str:
     return "\n".join(lines)
 
 
+def _execution_inputs(args: argparse.Namespace) -> dict[str, Any]:
+    """The keywords of simulate_plan from the execution flags (UsageError when bad)."""
+    if not args.execute:
+        given = [f"--{k}" for k in _EXEC_ONLY if getattr(args, k) is not None]
+        if given:
+            raise UsageError(f"{', '.join(given)}: only with --execute")
+        return {}
+    from uarm_ros.control.errors import GainsError
+    from uarm_ros.control.gains import load_gains
+    from uarm_ros.plant import PlantConfig, PlantConfigError
+
+    out: dict[str, Any] = {"sensor": args.sensor or "true"}
+    plant = args.plant or "ideal"
+    try:
+        out["plant"] = PlantConfig.from_yaml(plant) if plant.endswith((".yaml", ".yml")) \
+            else PlantConfig.preset(plant)
+    except PlantConfigError as exc:
+        raise UsageError(f"--plant {plant!r}: {exc}") from None
+    if args.gains:
+        try:
+            out["gains"] = load_gains(args.gains)
+        except GainsError as exc:
+            raise UsageError(str(exc)) from None
+    tol = 1.0 if args.tolerance is None else args.tolerance
+    if not (math.isfinite(tol) and tol >= 0):
+        raise UsageError(f"--tolerance {tol}: expected a deviation >= 0 deg")
+    out["tolerance"] = float(deg_to_rad(tol))
+    if args.dt is not None:
+        if not (math.isfinite(args.dt) and 0 < args.dt <= 0.01):
+            raise UsageError(f"--dt {args.dt}: expected a step in (0, 0.01] s")
+        out["dt"] = args.dt
+    return out
+
+
+def _execution_failures(run: Any) -> list[str]:
+    rep = run.report
+    why = []
+    if not run.completed:
+        why.append(f"the execution stopped: {run.execution.error}")
+    if rep.colliding.size:
+        why.append(f"{rep.colliding.size} executed samples touch an obstacle")
+    if rep.outside_limits.size:
+        why.append(f"{rep.outside_limits.size} executed samples leave the joint limits")
+    if run.slips:
+        why.append(f"the brake of joint(s) {list(run.slips)} slipped")
+    if rep.deviates:
+        why.append(f"the executed path deviates {float(rad_to_deg(rep.max_deviation)):.3f} deg "
+                   f"from the plan (tolerance {float(rad_to_deg(rep.tolerance)):g} deg)")
+    return why
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         arm, roles, obstacles, res = _inputs(args)
+        exec_kw = _execution_inputs(args)
         try:
             q0 = parse_degrees(args.start, arm.n, what="--from")
             qg = parse_degrees(args.goal, arm.n, what="--to")
@@ -114,16 +198,43 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UsageError as exc:
         print(f"plan: error: {exc}", file=sys.stderr)
         return 2
+    run = None
+    if args.execute:
+        from uarm_ros.planning.planner import _Progress
+        from uarm_ros.simulation.plan_execution import simulate_plan
+
+        show = args.progress if args.progress is not None else sys.stderr.isatty()
+        bar = _Progress(bool(show))
+        try:
+            run = simulate_plan(arm, roles, plan, obstacles=obstacles,
+                                progress=lambda k, total: bar.update(
+                                    k / total, f"executing step {k}/{total}", force=k == total),
+                                **exec_kw)
+        except ValueError as exc:          # gains that do not fit the motions, ...
+            print(f"plan: error: {exc}", file=sys.stderr)
+            return 2
+        finally:
+            bar.close()
     if args.json:
-        print(json.dumps(plan.to_json()))
+        out = plan.to_json()
+        if run is not None:
+            out["executed"] = run.to_json_dict()
+        print(json.dumps(out))
     else:
         print(_text(plan))
+        if run is not None:
+            print(run.describe())
     if args.plot:
         from uarm_ros.planning.plot import plot_plan
 
         try:
-            plot_plan(plan, args.plot)
+            plot_plan(plan, args.plot, executed=None if run is None else run.execution.q)
         except OSError as exc:
             print(f"plan: error: --plot {args.plot}: {exc.strerror}", file=sys.stderr)
             return 2
+    if run is not None:
+        why = _execution_failures(run)
+        if why:
+            print("plan: the execution failed its check: " + "; ".join(why), file=sys.stderr)
+            return 3
     return 0

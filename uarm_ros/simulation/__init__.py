@@ -1,8 +1,20 @@
 """Simulation of whole motions on the simulated plant (Appendix B's simulator): the loop
-(:mod:`.run`), Figure 4.5's plot (:mod:`.plot`), rosbag2 output (:mod:`.bag`, rosbags only)
-and the ``python -m uarm_ros.simulate`` CLI (:mod:`.cli`). Pure Python: no ROS.
+(:mod:`.run`), the closed-loop execution of chapter 5's plans (:mod:`.plan_execution`),
+Figure 4.5's plot (:mod:`.plot`), rosbag2 output (:mod:`.bag`, rosbags only) and the
+``python -m uarm_ros.simulate`` CLI (:mod:`.cli`). Pure Python: no ROS.
 """
 
+from uarm_ros.simulation.plan_execution import (
+    DEFAULT_PLAN_GAINS,
+    ClosedLoopRunner,
+    PlanRun,
+    PlanTimings,
+    RestCriterion,
+    StepEvent,
+    StepEventKind,
+    StepRecord,
+    simulate_plan,
+)
 from uarm_ros.simulation.run import (
     SETTLE_TIME,
     CartesianResult,
@@ -15,5 +27,7 @@ from uarm_ros.simulation.run import (
     simulate_ptp,
 )
 
-__all__ = ["SETTLE_TIME", "CartesianResult", "PhaseInfo", "SimulationError", "SimulationResult",
-           "Trace", "plant_config", "simulate_cartesian", "simulate_ptp"]
+__all__ = ["DEFAULT_PLAN_GAINS", "SETTLE_TIME", "CartesianResult", "ClosedLoopRunner",
+           "PhaseInfo", "PlanRun", "PlanTimings", "RestCriterion", "SimulationError",
+           "SimulationResult", "StepEvent", "StepEventKind", "StepRecord", "Trace",
+           "plant_config", "simulate_cartesian", "simulate_plan", "simulate_ptp"]
