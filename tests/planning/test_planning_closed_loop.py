@@ -198,6 +198,25 @@ def test_three_links_one_actuator_closed_loop(arm3):
     assert np.degrees(np.max(np.abs(ex.q[-1] - run.execution.q[-1]))) <= 0.1
 
 
+def test_ap_steps_with_two_actuators(arm3):
+    """Joints 1 and 2 active, joint 3 passive: AP segments control joint 3 with an active joint
+    (the other active joint is the remaining one); each locks joint 3 at its target and holds
+    both active joints; the path agrees with the exact dynamics (measured: max deviation
+    0.69 deg, the closed loop of ideal_runner ending within 0.1 deg of the VSC's)."""
+    roles = JointRoles.parse([1, 2], n=3)
+    plan = plan_path(arm3, roles, deg(0, 0, 0), deg(30, 20, 40), None, resolution=deg(10)[0])
+    assert "AP" in plan.strategies
+    run = simulate_plan(arm3, roles, plan, "ideal", "true")
+    assert run.completed and run.ok and all(r.settled for r in run.records)
+    locks = [e for e in run.events if e.kind is StepEventKind.LOCK]
+    assert {e.joint for e in locks} == {3}
+    assert len(locks) == sum(1 for s in run.steps if s.strategy is Strategy.AP)
+    assert np.degrees(run.report.max_deviation) <= 0.8
+    assert np.degrees(abs(run.report.final_error[2])) <= 0.02
+    ex = execute(run.steps, ideal_runner(arm3), plan.start)
+    assert np.degrees(np.max(np.abs(ex.q[-1] - run.execution.q[-1]))) <= 0.1
+
+
 # ------------------------------------------------------------------ events
 def test_a_weak_brake_slips_and_is_reported(arm2, roles2, plan2):
     """The A swing accelerates joint 1; the coupling torque on the braked joint 2 (about

@@ -41,9 +41,10 @@ runner with :func:`~uarm_ros.planning.execute` and checks the executed path with
 
 Gains: a :class:`~uarm_ros.control.GainSet` (``--gains FILE``); by default
 :data:`DEFAULT_PLAN_GAINS`, Table 4.4's VSC gains (gamma 10 1/s, P 20 rad/s^2, eps 0.2
-rad/s) for every strategy, as the ``simulate`` CLI defaults: with the exact model they
-track a 10 deg quintic within 1e-6 rad, and on the "uarm" plant with encoders within about
-one encoder count (tests/planning/test_planning_closed_loop.py).
+rad/s) for every strategy, as the ``simulate`` CLI defaults. On section 5.3's plan they track
+the quintics within 0.001 deg (P steps) with the exact model on the ideal plant, within
+0.1 deg on the "uarm" plant and 0.23 deg (2.6 counts) with its encoders
+(bench/bench_plan_execution.py; the tests check the outcome: deviation, clearance, goal).
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ from uarm_ros.control.gains import GainSet, gains_from_dict
 from uarm_ros.control.laws import TorqueLimiter
 from uarm_ros.control.ptp import DEFAULT_LOCK_TOL
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
-from uarm_ros.control.trajectories import QuinticTrajectory, SetPoint, Trajectory
+from uarm_ros.control.trajectories import QuinticTrajectory, Reference, SetPoint, Trajectory
 from uarm_ros.model import Arm, JointRoles, Motion
 from uarm_ros.planning.execution import (
     DeviationReport,
@@ -232,14 +233,13 @@ class _OncePerInstant(Encoder):
 
 
 class _Step:
-    """The cycle callback of one step (module docstring): move, settle, rest."""
+    """The cycle callback of one step (module docstring): move, lock, hold until at rest."""
 
     def __init__(self, runner: ClosedLoopRunner, index: int, step: ExecutionStep,
                  t0: float) -> None:
         self.r = runner
         self.index = index
         self.step = step
-        self.t0 = t0
         crit = runner.criterion
         self.t_motion_end = t0 + step.duration
         self.t_lock_timeout = self.t_motion_end + crit.lock_timeout
@@ -249,7 +249,6 @@ class _Step:
                                                      strict=True)}
         self.engaged = {j: j not in step.motion.unlocked for j in roles.passive}
         self.pending = list(step.motion.unlocked)     # passive joints still to lock
-        self.settling = False
         self.since: float | None = None               # rest criterion holding since
         self.done = False
         self.settled = False
@@ -261,6 +260,7 @@ class _Step:
         self._brakes = self._brake_array()
         self._seen = len(runner.plant.events)
         self._ref_row = np.full(roles.n, np.nan)
+        self._last_ref: Reference | None = None
 
     # -- helpers
     def _brake_array(self) -> NDArray[np.bool_]:
@@ -350,8 +350,9 @@ class _Step:
                 return self._safe()
         ctl = self.r.ctl
         assert ctl is not None and self.ref is not None
+        self._last_ref = ref = self.ref.sample(t)
         try:
-            out = ctl.compute(t, q, qd, self.ref.sample(t))
+            out = ctl.compute(t, q, qd, ref)
         except ControlError as exc:
             return self._abort(StepEventKind.REFUSED, t, f"{ctl.motion.describe()} refused: {exc}")
         return _Cycle(out.tau, self._brakes, self.index, out.rho_tau)
@@ -398,7 +399,7 @@ class _Step:
                 self.since = None
         if t >= self.t_timeout - 1e-12 and not self.done:
             err = {j + 1: round(math.degrees(self.targets[j] - q[j]), 4) for j in self.targets}
-            speed = round(float(np.max(np.abs(qd))) * 180.0 / math.pi, 3)
+            speed = round(math.degrees(float(np.max(np.abs(qd)))), 3)
             self._event(StepEventKind.TIMEOUT, t, None,
                         f"not at rest {crit.timeout:g} s after the hold began (errors "
                         f"{err} deg, max speed {speed} deg/s): next step")
@@ -416,10 +417,11 @@ class _Step:
         return motion, SetPoint(ref)
 
     def reference_row(self) -> Array:
+        """The last cycle's reference of the controlled joints (nan elsewhere), for the trace."""
         row = self._ref_row
         row[:] = np.nan
-        if self.ref is not None and self.r.plant is not None:
-            row[self.controlled] = self.ref.sample(self.r.plant.t).q
+        if self._last_ref is not None:
+            row[self.controlled] = self._last_ref.q
         return row
 
 
