@@ -133,10 +133,11 @@ def test_a_node_restarted_mid_run_and_the_loop_resumes(ctx):
                node_classes=STANDINS,
                overrides={"controller": {"setpoint_deg": 10.0, "follow_reference": False}}) as g:
         run_to(g, 0.3)
+        period = round(g.plant.p.rate_hz / g["encoder"].p.rate_hz)   # plant steps per cycle
         g.remove("encoder")
         k = g.plant.k
-        g.spin_for(0.3)                      # without its encoder the run waits
-        assert g.plant.k <= k + 1
+        g.spin_for(0.3)                      # without its encoder the run waits: at most
+        assert g.plant.k <= k + period       # until the encoder's next tick
         encoder = g.add("encoder")
         run_to(g, 0.9)
         assert encoder.published >= 0.5 * encoder.p.rate_hz        # 0.5 s of its cycles

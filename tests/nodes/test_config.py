@@ -97,6 +97,15 @@ def test_missing_file_and_relative_paths():
         resolve_path("config/arms/nothere.yaml")
 
 
+def test_a_replacement_class_takes_only_the_keys_it_declares(tmp_path):
+    p = write(tmp_path, "encoder:\n  ros__parameters:\n    rate_hz: 250.0\n    gains: x\n")
+    sections = load_parameter_file(p)
+    specs = node_class("encoder").PARAMS
+    assert node_overrides(sections, "encoder", specs, str(p), strict=False) == {"rate_hz": 250.0}
+    with pytest.raises(ConfigError, match=r"unknown parameter\(s\) \['gains'\]"):
+        node_overrides(sections, "encoder", specs, str(p))
+
+
 def test_bringup_section_names_nodes_and_replacement_classes(tmp_path):
     p = write(tmp_path, "bringup:\n  ros__parameters:\n    nodes: [plant, controller]\n"
                         "    node_classes: ['controller=tests.nodes.standin:StandInController']\n")
@@ -138,3 +147,23 @@ def test_parameter_table_documents_every_available_node():
     for name in ("plant", "encoder", "actuator", "trajectory"):
         for spec in node_class(name).PARAMS:
             assert f"| {name} | `{spec.name}` |" in table
+
+
+HARDWARE_SIDE = ["plant", "encoder", "actuator", "trajectory"]
+
+
+def test_the_documented_table_is_the_specs_table():
+    import uarm_ros.nodes as pkg
+
+    table = parameter_table(HARDWARE_SIDE)
+    assert "\n".join("    " + line for line in table.splitlines()) in (pkg.__doc__ or "")
+
+
+def test_uarm_yaml_values_are_the_hardware_side_nodes_defaults():
+    """One place for a default: what config/uarm.yaml sets equals the spec's default, so the
+    documented table and a node built without the file agree."""
+    sections = load_parameter_file(DEFAULT_CONFIG)
+    for name in HARDWARE_SIDE:
+        values = node_overrides(sections, name, node_class(name).PARAMS, str(DEFAULT_CONFIG))
+        defaults = {s.name: s.default for s in node_class(name).PARAMS}
+        assert {k: defaults[k] for k in values} == values, name

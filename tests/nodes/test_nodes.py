@@ -51,10 +51,10 @@ def make(ctx):
 
 # ------------------------------------------------------------------ base: parameters
 def test_a_bad_value_is_refused_with_its_reason_and_changes_nothing(make):
-    enc = make(EncoderNode)
+    enc = make(EncoderNode, rate_hz=400.0)
     [result] = enc.set_parameters([Parameter("rate_hz", value=-1.0)])
     assert not result.successful and result.reason == "rate_hz: -1.0 Hz; must be > 0"
-    assert enc.p.rate_hz == 1000.0 and enc.get_parameter("rate_hz").value == 1000.0
+    assert enc.p.rate_hz == 400.0 and enc.get_parameter("rate_hz").value == 400.0
     [result] = enc.set_parameters([Parameter("cutoff_hz", value=5.0)])
     assert not result.successful and "read-only parameter: cutoff_hz" in result.reason
 

@@ -11,7 +11,37 @@
 - Nodes: ``plant``, ``encoder``, ``actuator``, ``trajectory`` (modules of the same names).
 
 Importing this package imports no rclpy; its modules do.
-"""
+
+Parameters of the hardware-side nodes (the defaults are config/uarm.yaml's values; every
+one is validated on set, a bad value refused with the reason; ``python -m uarm_ros.bringup
+--list-parameters`` prints this table for every node, including the controller and the
+sequencer)::
+
+    | node | parameter | type | default | unit | meaning | allowed |
+    |---|---|---|---|---|---|---|
+    | plant | `rate_hz` | float | `1000.0` | Hz | simulation step rate (dt = 1 / rate_hz) | > 0; read-only (at start) |
+    | plant | `arm` | str | `'config/arms/uarm3.yaml'` |  | arm file (links, joint limits; config/arms/*.yaml) | read-only (at start) |
+    | plant | `roles` | str | `'3APP'` |  | joint roles as an Appendix B configuration: one letter per joint, A = motor, P = brake (the UARM: 3APP) | like 3APP; read-only (at start) |
+    | plant | `preset` | str | `'uarm'` |  | simulated hardware: a preset (uarm, ideal) or a plant file (config/plant/*.yaml) | read-only (at start) |
+    | plant | `q0_deg` | float[] | `[0.0]` | deg | initial joint angles: one for every joint or one per joint | read-only (at start) |
+    | plant | `encoder_seed` | int | `-1` |  | seed of the encoder noise (-1: the preset's) | >= -1; read-only (at start) |
+    | plant | `publish_true_state` | bool | `True` |  | publish /uarm/plant/true_state (diagnostics) |  |
+    | plant | `max_catchup_steps` | int | `10` |  | real time: most steps one late callback takes to catch up with the wall clock | >= 1 |
+    | plant | `lockstep_expect` | str | `''` |  | lockstep: the nodes to wait for before tick 0, comma-separated | comma-separated node names; read-only (at start) |
+    | plant | `lockstep_resend_s` | float | `1.0` | s | lockstep: wall time without progress after which the tick is published again | > 0 |
+    | encoder | `rate_hz` | float | `500.0` | Hz | cycle rate of the node | > 0 |
+    | encoder | `cutoff_hz` | float | `20.0` | Hz | -3 dB frequency of the low-pass filter on the differentiated angles | > 0; read-only (at start) |
+    | encoder | `counts_per_rev` | int | `4096` |  | encoder counts per joint revolution (HEDS 5540 x4 = 4096) | >= 1; read-only (at start) |
+    | actuator | `rate_hz` | float | `500.0` | Hz | cycle rate of the node | > 0 |
+    | actuator | `arm` | str | `'config/arms/uarm3.yaml'` |  | arm file (links, joint limits; config/arms/*.yaml) | read-only (at start) |
+    | actuator | `roles` | str | `'3APP'` |  | joint roles as an Appendix B configuration: one letter per joint, A = motor, P = brake (the UARM: 3APP) | like 3APP; read-only (at start) |
+    | actuator | `torque_limit` | float[] | `[15.0]` | N m | most torque sent to an active joint: one for every active joint or one per active joint (UARM: 0.25 N m stall x 60:1 gear) | > 0 |
+    | actuator | `watchdog_timeout_s` | float | `0.05` | s | age of the latest command at which every brake is engaged and the torque cut | > 0 |
+    | trajectory | `rate_hz` | float | `100.0` | Hz | cycle rate of the node | > 0 |
+    | trajectory | `arm` | str | `'config/arms/uarm3.yaml'` |  | arm file (links, joint limits; config/arms/*.yaml) | read-only (at start) |
+    | trajectory | `profile` | str | `'quintic'` |  | trajectory object of goals that name none | one of setpoint, linear, cubic, quintic |
+    | trajectory | `controlled` | int[] | `[1]` |  | joints (1-based) held where they are from the start | distinct joint numbers >= 1 |
+"""  # noqa: E501
 
 from uarm_ros.nodes.params import ParamError, ParamSpec
 from uarm_ros.nodes.registry import NODES, NodeEntry, RegistryError, node_class, register

@@ -46,7 +46,7 @@ class ActuatorNode(UarmNode):
 
     NAME = "actuator"
     PARAMS = (
-        rate_spec(1000.0),
+        rate_spec(500.0),
         arm_spec(),
         roles_spec(),
         ParamSpec("torque_limit", (15.0,), "most torque sent to an active joint: one for every "

@@ -86,9 +86,12 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
 
 
 def node_overrides(sections: Mapping[str, Mapping[str, Any]], node: str,
-                   specs: Sequence[ParamSpec] | None, source: str = "<config>") -> dict[str, Any]:
+                   specs: Sequence[ParamSpec] | None, source: str = "<config>",
+                   strict: bool = True) -> dict[str, Any]:
     """The overrides of ``node``: the ``/**`` values it declares, then its own section,
-    validated by ``specs`` (None: not validated, for a node whose class is not known)."""
+    validated by ``specs`` (None: not validated, for a node whose class is not known).
+    ``strict=False`` (a class standing in for the registry's, from ``node_classes``): keys
+    of its section it does not declare are left out instead of refused."""
     own = dict(sections.get(node, {}))
     wild = dict(sections.get(WILDCARD, {}))
     if specs is None:
@@ -96,6 +99,9 @@ def node_overrides(sections: Mapping[str, Mapping[str, Any]], node: str,
     by_name = {s.name: s for s in specs}
     declared = set(by_name) | {"use_sim_time"}
     unknown = sorted(set(own) - declared)
+    if not strict:
+        own = {k: v for k, v in own.items() if k in declared}
+        unknown = []
     if unknown:
         raise ConfigError(f"{source}: {node}: unknown parameter(s) {unknown}; {node} declares "
                           f"{sorted(by_name)}")

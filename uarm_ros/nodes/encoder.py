@@ -36,7 +36,7 @@ class EncoderNode(UarmNode):
 
     NAME = "encoder"
     PARAMS = (
-        rate_spec(1000.0),
+        rate_spec(500.0),
         ParamSpec("cutoff_hz", EncoderConfig.cutoff_hz, "-3 dB frequency of the low-pass "
                   "filter on the differentiated angles", "Hz", read_only=True, check=positive),
         ParamSpec("counts_per_rev", COUNTS_PER_REV, "encoder counts per joint revolution "

@@ -122,7 +122,8 @@ def build_node(name: str, *, context: Any, config: str | None = None, arm: str |
     path = str(config or DEFAULT_CONFIG)
     if sections is None:
         sections = load_parameter_file(path)
-    values = node_overrides(sections, name, cls.PARAMS, source=path)
+    replaced = bool(node_classes) and name in (node_classes or {})
+    values = node_overrides(sections, name, cls.PARAMS, source=path, strict=not replaced)
     declared = {s.name for s in cls.PARAMS}
     if arm is not None and "arm" in declared:
         values["arm"] = arm
