@@ -50,7 +50,7 @@ import time
 import uuid
 from collections import deque
 from collections.abc import Callable, Mapping
-from typing import Any, ClassVar, Generic, NamedTuple, TypeVar
+from typing import Any, ClassVar, Generic, NamedTuple, TypeVar, cast
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -61,7 +61,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, ROSClock
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -124,6 +124,9 @@ class Params:
 
     def __init__(self, values: Mapping[str, Any]) -> None:
         self.__dict__.update(values)
+
+    def __getattr__(self, name: str) -> Any:   # only for names not set (and for typing)
+        raise AttributeError(f"no parameter {name!r}; declared: {sorted(self.__dict__)}")
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -257,7 +260,7 @@ class Output:
             if node.lockstep and lockstep and not event and kind_qos is Q.STATE_QOS:
                 kind_qos = Q.LOCKSTEP_STATE_QOS
             qos = kind_qos
-        self.pub = node.create_publisher(msgtype, topic, qos)
+        self.pub: Any = node.create_publisher(msgtype, topic, qos)
         self.count = 0
         self.last: Any = None
 
@@ -577,10 +580,11 @@ class UarmNode(Node):
             return
         # The node's ROS clock follows the simulation: set to t_k before each cycle of tick
         # k (an rclpy TimeSource without a node subscribes to nothing).
+        self._ls_clock = cast(ROSClock, self.get_clock())
         self._ls_time_source = TimeSource()
-        self._ls_time_source.attach_clock(self.get_clock())
+        self._ls_time_source.attach_clock(self._ls_clock)
         self._ls_time_source.ros_time_is_active = True
-        self.get_clock().set_ros_time_override(RosTime(nanoseconds=0))
+        self._ls_clock.set_ros_time_override(RosTime(nanoseconds=0))
         if self.LOCKSTEP_MASTER:
             return
         self._ls_join_pub = self.create_publisher(String, LOCKSTEP_JOIN, Q.LATCHED_QOS)
@@ -752,7 +756,7 @@ class UarmNode(Node):
             for (ev, _), count in zip(plan.events, counts, strict=True):
                 ev._apply(count)
             t_ns = k * dt
-            self.get_clock().set_ros_time_override(RosTime(nanoseconds=t_ns))
+            self._ls_clock.set_ros_time_override(RosTime(nanoseconds=t_ns))
             self._run(Tick(k, t_ns, t_ns * 1e-9))
             self._ls_last = k
             if not sch.implied(name, k):

@@ -257,7 +257,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def parameter_table(names: Sequence[str] | None = None) -> str:
     """Every loadable node's parameters (Markdown; for the README)."""
-    rows = []
+    rows: list[tuple[str, Any]] = []
     for name in names or list(NODES):
         e = NODES[name]
         if not e.available():

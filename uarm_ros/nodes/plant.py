@@ -447,7 +447,7 @@ class PlantNode(UarmNode):
 
     def _publish_tick(self) -> None:
         t_ns = self.k * self.dt_ns
-        self.get_clock().set_ros_time_override(RosTime(nanoseconds=t_ns))
+        self._ls_clock.set_ros_time_override(RosTime(nanoseconds=t_ns))
         stamp = None
         if self._clock_pub.get_subscription_count():     # nobody listens: nothing to send
             stamp = self._clock_msg.clock = ns_to_stamp(t_ns)

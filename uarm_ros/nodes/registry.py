@@ -50,7 +50,7 @@ class NodeEntry:
         except ModuleNotFoundError as exc:
             raise RegistryError(f"{self.name}: module {module} not found ({exc.name})") from None
         try:
-            return getattr(mod, cls)  # type: ignore[no-any-return]
+            return getattr(mod, cls)
         except AttributeError:
             raise RegistryError(f"{self.name}: {module} has no class {cls}") from None
 
