@@ -41,7 +41,9 @@ driven by the ticks, which costs nothing per tick, where a /clock subscription p
 costs about 45 us). A node with no delay-0 input from a member due at its every tick
 (a sequencer) subscribes to ``/lockstep/tick`` to learn of its ticks.
 :meth:`UarmNode.lockstep_hold` and :meth:`UarmNode.lockstep_leave` are for nodes that
-pause the run (a sequencer with nothing to do) or stop taking part.
+pause the run (a sequencer with nothing to do) or stop taking part. An event output
+(``output(..., event=True)``) is published from ``cycle`` (or while holding the run, before
+releasing it): the Done that follows reports it to the plant.
 """
 
 from __future__ import annotations

@@ -224,6 +224,9 @@ class PlantNode(UarmNode):
         if due > self.p.max_catchup_steps:
             lost = due - self.p.max_catchup_steps
             self.overrun_steps += lost
+            self.warn_once("overrun", f"real time: a cycle came {due} steps late; the simulation "
+                           f"took {self.p.max_catchup_steps} and fell {lost} steps behind the "
+                           "wall clock (counted in overrun_steps)")
             self._rt_steps += lost
             due = self.p.max_catchup_steps
         self._apply(self.actuation.value, due)
