@@ -96,17 +96,21 @@ def one_process(executor: str, servo: float, warmup: float, window: float) -> di
 
 # ---------------------------------------------------------------- one process per node
 def config_file(servo: float, tmp: Path) -> Path:
+    """config/uarm.yaml with the servo nodes at ``servo`` Hz (and the stand-in controller)."""
+    import re
+
     base = DEFAULT_CONFIG.read_text().split("bringup:")[0]
     for node in ("encoder", "actuator", "controller"):
-        base = base.replace(f"{node}:\n  ros__parameters:\n    rate_hz: 1000.0",
-                            f"{node}:\n  ros__parameters:\n    rate_hz: {servo}")
-    extra = "" if REAL_CONTROLLER else "    setpoint_deg: 10.0\n    follow_reference: false\n"
-    base = base.replace(f"controller:\n  ros__parameters:\n    rate_hz: {servo}\n",
-                        f"controller:\n  ros__parameters:\n    rate_hz: {servo}\n{extra}")
+        base = re.sub(rf"(\n{node}:\n  ros__parameters:\n    rate_hz: )[0-9.]+",
+                      rf"\g<1>{servo}", base)
+    if not REAL_CONTROLLER:
+        base = re.sub(r"\ncontroller:\n  ros__parameters:\n(    .*\n)+",
+                      f"\ncontroller:\n  ros__parameters:\n    rate_hz: {servo}\n"
+                      "    setpoint_deg: 10.0\n    follow_reference: false\n", base)
     classes = "" if REAL_CONTROLLER else f'    node_classes: ["controller={STANDIN}"]\n'
-    text = base + f"bringup:\n  ros__parameters:\n    nodes: {NODES}\n{classes}"
+    nodes = ", ".join(NODES)
     p = tmp / f"graph_{int(servo)}.yaml"
-    p.write_text(text.replace("'", ""))
+    p.write_text(base + f"bringup:\n  ros__parameters:\n    nodes: [{nodes}]\n{classes}")
     return p
 
 
