@@ -62,9 +62,12 @@ sequencer:
     rate_hz: 50.0                    # the executor's fixed cycle
     obstacles: ""                    # plan(...) obstacles (config/obstacles/*.yaml); "" = none
     plan_resolution_deg: 1.0
+    plan_margin_m: 0.01              # links 1 cm thicker than the file's link_radius
     plan_step_deg: 10.0              # P/AP steps of at most 10 deg (section 5.3)
     plan_threshold: 0.001            # N m: |S| bound of the step speeds (Figure 5.1)
     plan_a_speed_deg_s: 20.0         # A steps (Example 5.3)
+    plan_goal_tol_deg: 0.5           # plan(...) ends this close to its goal, or plans again
+    plan_replans: 2
     ack_timeout_s: 1.0
     hold_when_idle: true             # lockstep: the run waits while nothing is to do
 

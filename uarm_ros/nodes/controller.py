@@ -32,8 +32,10 @@ What it does (one *task* at a time; a new goal replaces the running one, which f
   ``lock_timeout_s`` it is locked where it is, reported), then the active joints are held
   by the A motion at their target (or where they are); the goal succeeds once every joint
   is slower than ``rest_velocity_deg_s`` and the held targets are within the tolerance,
-  for 20 ms; it fails if that has not happened ``rest_timeout_s`` after the hold began,
-  or when the trajectory node rejects or replaces the trajectory goal.
+  for 20 ms. ``rest_timeout_s`` after the hold began it succeeds anyway when the held
+  targets are within the tolerance (the active joints hunting between two encoder counts,
+  said in the message) and fails otherwise; it fails too when the trajectory node rejects
+  or replaces the trajectory goal, or does not start or finish it in time.
 - ``cartesian`` (section 4.7): the tip coordinate tracks the trajectory node's tip
   reference (set-point form; succeeds ``settle_s`` after that reference ends) or a
   sinusoid of its own (Example 4.5; succeeds at the end of ``duration``); the result gives
@@ -232,6 +234,7 @@ class _Follow(_Joint):
         self.tid = goal.trajectory_goal
         self.follow_from_ns: int | None = None if self.tid is not None else -1
         self.finished_at: float | None = None
+        self.t_end: float | None = None
         self.targets: dict[int, float] = {}
         if goal.target:
             if len(goal.target) != len(self.c):
@@ -251,8 +254,8 @@ class _Follow(_Joint):
         if tid != self.tid or not self.active:
             return
         if state == "running" and self.follow_from_ns is None:
-            start = (t_end if t_end is not None else self.t0) - (self.goal.duration if
-                                                                 self.goal else 0.0)
+            self.t_end = t_end if t_end is not None else self.node.now
+            start = self.t_end - (self.goal.duration if self.goal else 0.0)
             self.follow_from_ns = round(start * _NS) - 1000
         elif state == "finished":
             if self.follow_from_ns is None:
@@ -288,8 +291,13 @@ class _Follow(_Joint):
         return f"{self.motion.describe()} follows {what}"
 
     def cycle(self, t: float, q: Array, qd: Array) -> _Command:
-        if self.active and self.finished_at is not None:
-            self._settle(t, q, qd)
+        if self.active:
+            if self.finished_at is not None:
+                self._settle(t, q, qd)
+            elif self.tid is not None:
+                _check_trajectory(self.node, self.tid, self.t0, self.t_end, t)
+            if self.node.task is not self:      # it failed: the next task computes the cycle
+                return self.node.task.cycle(t, q, qd)  # type: ignore[union-attr]
         return self.compute(t, q, qd)
 
     def _settle(self, t: float, q: Array, qd: Array) -> None:
@@ -335,11 +343,19 @@ class _Follow(_Joint):
             self.rest_since = None
             if t >= self.hold_since + node.p.rest_timeout_s - 1e-12:
                 err = {j + 1: self.targets[j] - float(q[j]) for j in self.targets}
-                node.fail_task(f"not at rest {node.p.rest_timeout_s:g} s after the hold began: "
-                               f"errors {_errors_deg(err)}, largest speed "
-                               f"{math.degrees(float(np.max(np.abs(qd)))):.3f} deg/s (tolerance "
-                               f"{math.degrees(tol):.4f} deg, "
-                               f"{math.degrees(node.rest_velocity):.3f} deg/s)", hold=True)
+                speed = math.degrees(float(np.max(np.abs(qd))))
+                why = (f"errors {_errors_deg(err)}, largest speed {speed:.3f} deg/s (tolerance "
+                       f"{math.degrees(tol):.4f} deg, {math.degrees(node.rest_velocity):.3f} "
+                       "deg/s)")
+                if all(abs(self.targets[j] - q[j]) <= tol for j in held):
+                    # at the targets, hunting between encoder counts: done, and said so
+                    for j in held:
+                        self.reach.setdefault(j + 1, t - self.t0)
+                    node.finish(f"at its target but not at rest {node.p.rest_timeout_s:g} s "
+                                f"after the hold began: {why}", reach=self.reach, errors=err)
+                else:
+                    node.fail_task(f"not at its target {node.p.rest_timeout_s:g} s after the "
+                                   f"hold began: {why}", hold=True)
 
     def _rest_motion(self, t: float, q: Array) -> None:
         """Lock what is locked; control the rest of the group with enough active joints, or
@@ -359,6 +375,19 @@ class _Follow(_Joint):
         node.publish_mode()
         if not self.pending:
             self.hold_since = t
+
+
+def _check_trajectory(node: ControllerNode, tid: int, t0: float, t_end: float | None,
+                      t: float) -> None:
+    """Fail the goal when the trajectory node does not start, or does not finish, its goal
+    ``tid`` in time (a trajectory node missing or restarted)."""
+    wait = node.p.rest_timeout_s
+    if t_end is None and t > t0 + wait:
+        node.fail_task(f"the trajectory node did not start trajectory goal {tid} within "
+                       f"{wait:g} s: is it running?", hold=True)
+    elif t_end is not None and t > t_end + wait:
+        node.fail_task(f"trajectory goal {tid} did not finish by {wait:g} s after its end at "
+                       f"{t_end:.3f} s: was the trajectory node restarted?", hold=True)
 
 
 def _errors_deg(errors: dict[int, float]) -> str:
@@ -470,6 +499,7 @@ class _Cartesian(_Task):
         self.tid = goal.trajectory_goal
         self.follow_from_ns: int | None = None
         self.end_at: float | None = None
+        self.t_end: float | None = None
         x0 = float(node.arm.tip(q)[self.coord])
         self.hold_ref: Trajectory = SetPoint([x0])
         if goal.sinusoid is not None:
@@ -500,7 +530,8 @@ class _Cartesian(_Task):
         if tid != self.tid or not self.active or self.goal is None:
             return
         if state == "running":
-            start = (t_end if t_end is not None else self.t0) - self.goal.duration
+            self.t_end = t_end if t_end is not None else self.node.now
+            start = self.t_end - self.goal.duration
             self.follow_from_ns = round(start * _NS) - 1000
         elif state == "finished":
             self.end_at = self.node.now + self.node.p.settle_s
@@ -519,6 +550,10 @@ class _Cartesian(_Task):
 
     def cycle(self, t: float, q: Array, qd: Array) -> _Command:
         node = self.node
+        if self.active and self.end_at is None and self.tid is not None:
+            _check_trajectory(node, self.tid, self.t0, self.t_end, t)
+            if node.task is not self:
+                return node.task.cycle(t, q, qd)  # type: ignore[union-attr]
         ref = self._reference(t)
         out = self.ctl.compute(t, q, qd, ref)
         err = float(ref.q[0] - out.x[0])
@@ -588,8 +623,8 @@ class ControllerNode(UarmNode):
                   "every joint reached (Appendix B)", "s", lo=0.0),
         ParamSpec("lock_timeout_s", 0.5, "follow goals: lock a passive joint where it is this "
                   "long after its reference ended", "s", check=positive),
-        ParamSpec("rest_timeout_s", 2.0, "follow goals: fail when not at rest this long after "
-                  "the hold began", "s", check=positive),
+        ParamSpec("rest_timeout_s", 2.0, "follow goals: end this long after the hold began "
+                  "when not at rest (failed unless at the targets)", "s", check=positive),
         ParamSpec("slip_threshold_deg", math.degrees(0.003), "a braked joint moving this far "
                   "from where its brake engaged has slipped", "deg", check=positive),
         ParamSpec("on_slip", "report", "a slip is reported, or fails the goal",
@@ -908,6 +943,7 @@ class ControllerNode(UarmNode):
                 else:
                     self.progress(why, slipped=tuple(sorted(j + 1 for j in self.slips.seen)))
                     self.get_logger().warning(why)
+            assert self.task is not None
             task = self.task
         try:
             cmd = task.cycle(t, q, qd)

@@ -84,6 +84,9 @@ class _Record:
     steps: tuple[ExecutionStep, ...] = ()
     step: int = -1
     step_done: bool = False
+    goal_q: Array | None = None
+    replans: int = 0
+    total_steps: int = 0
     result: ControllerStatus | None = None
     results: list[ControllerStatus] = field(default_factory=list)
 
@@ -99,11 +102,13 @@ class GraphRobot:
                  send_mode: Callable[[str], None], send_trajectory: Callable[[str], None],
                  joint_state: Callable[[], Array | None], clock: Callable[[], float],
                  planner: Planner | None = None, ack_timeout: float = 1.0,
+                 plan_tol: float = math.radians(0.5), plan_replans: int = 2,
                  log: Callable[[str], None] | None = None) -> None:
         self.arm, self.roles = arm, roles
         self._send_goal, self._send_mode, self._send_traj = send_goal, send_mode, send_trajectory
         self._q, self._clock, self._planner = joint_state, clock, planner
         self.ack_timeout = float(ack_timeout)
+        self.plan_tol, self.plan_replans = float(plan_tol), int(plan_replans)
         self._log = log or (lambda line: None)
         self._next_id = 1
         self._next_handle = 1
@@ -283,6 +288,7 @@ class GraphRobot:
         q = self._measured("plan")
         goal = np.array(target, dtype=float)
         h, rec = self._new("plan", f"plan to {_deg(goal)}")
+        rec.goal_q = goal
         rec.news.append(f"planning from {_deg(q)} to {_deg(goal)}")
         rec.future = self._planner(q, goal)
         return h
@@ -370,8 +376,9 @@ class GraphRobot:
                 self._end(rec, MotionState.FAILED, f"no plan: {exc}")
                 return
             rec.plan, rec.steps = plan, steps
+            rec.total_steps += len(steps)
             if not steps:
-                self._end(rec, MotionState.SUCCEEDED, "already at the goal: nothing to do")
+                self._finish_plan(rec)
                 return
             segs = ", ".join(f"{s.strategy.value} {s.motion.controlled_joints} to "
                              f"{_deg(s.to_q)}" for s in plan.segments)
@@ -391,11 +398,31 @@ class GraphRobot:
         if rec.step + 1 < len(rec.steps):
             self._start_step(rec, rec.step + 1)
             return
-        q = self._q()
-        err = "" if q is None else (
-            f"; final error {math.degrees(float(np.linalg.norm(rec.plan.goal - q))):.4f} deg")
-        self._end(rec, MotionState.SUCCEEDED, f"plan executed: {len(rec.plan.segments)} "
-                  f"segment(s), {len(rec.steps)} step(s){err}")
+        self._finish_plan(rec)
+
+    def _finish_plan(self, rec: _Record) -> None:
+        """Executed: done when every joint is within ``plan_tol`` of the goal; else plan
+        again from where the arm is (the passive joints' drift off the planned surfaces on
+        the testbed, section 5.4), at most ``plan_replans`` times."""
+        assert rec.goal_q is not None
+        q = self._measured("plan")
+        err = np.abs(rec.goal_q - q)
+        worst = math.degrees(float(err.max()))
+        errors = ", ".join(f"{j + 1}: {math.degrees(float(e)):+.3f}"
+                           for j, e in enumerate(rec.goal_q - q))
+        if worst <= math.degrees(self.plan_tol):
+            self._end(rec, MotionState.SUCCEEDED, f"plan executed: {rec.total_steps} step(s), "
+                      f"{rec.replans} re-plan(s); final errors {{{errors}}} deg")
+            return
+        if rec.replans >= self.plan_replans or self._planner is None:
+            self._end(rec, MotionState.FAILED, f"the arm ended {worst:.3f} deg from the goal "
+                      f"(errors {{{errors}}} deg, tolerance {math.degrees(self.plan_tol):g} "
+                      f"deg) after {rec.replans} re-plan(s)")
+            return
+        rec.replans += 1
+        rec.news.append(f"re-planning ({rec.replans}/{self.plan_replans}) from {_deg(q)}: "
+                        f"errors {{{errors}}} deg exceed {math.degrees(self.plan_tol):g} deg")
+        rec.future = self._planner(q, rec.goal_q)
 
     def _start_step(self, rec: _Record, i: int) -> None:
         assert rec.plan is not None

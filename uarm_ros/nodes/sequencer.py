@@ -85,12 +85,20 @@ class SequencerNode(UarmNode):
                   "'' = none)"),
         ParamSpec("plan_resolution_deg", 1.0, "planner's configuration-space cell", "deg",
                   check=positive),
+        ParamSpec("plan_margin_m", 0.01, "planner: links thickened by this beyond the obstacle "
+                  "file's link_radius (executed paths stray from the planned surfaces by "
+                  "degrees on the testbed)", "m", lo=0.0),
         ParamSpec("plan_step_deg", 10.0, "plan execution: largest step of a P/AP segment",
                   "deg", check=positive),
         ParamSpec("plan_threshold", 1e-3, "plan execution: a P/AP step is slow enough to keep "
                   "the sensitivity |S| below this (Figure 5.1)", "N m", check=positive),
         ParamSpec("plan_a_speed_deg_s", 20.0, "plan execution: speed of A steps", "deg/s",
                   check=positive),
+        ParamSpec("plan_goal_tol_deg", 0.5, "plan(...) succeeds when every joint ends this close "
+                  "to the goal; else it plans again from where the arm is", "deg",
+                  check=positive),
+        ParamSpec("plan_replans", 2, "plan(...): most re-plans after the first execution",
+                  lo=0),
         ParamSpec("ack_timeout_s", 1.0, "a motion fails when the controller does not answer "
                   "its goal within this time", "s", check=positive),
         ParamSpec("hold_when_idle", True, "lockstep: hold the run while there is nothing to do"),
@@ -104,6 +112,8 @@ class SequencerNode(UarmNode):
         self._planner_pool: ThreadPoolExecutor | None = None
         self._plan_timer: Any = None
         self._held = False
+        self._quiet = True
+        self._sent_before = 0
         self.now = 0.0
         self.events_out = 0
         self.joints = self.state_input(JOINT_STATES, JointState, self._convert, delay=0)
@@ -117,7 +127,8 @@ class SequencerNode(UarmNode):
             send_mode=lambda text: self.mode_out.publish(String(data=text)),
             send_trajectory=lambda text: self.traj_out.publish(String(data=text)),
             joint_state=self._q, clock=lambda: self.now, planner=self._plan,
-            ack_timeout=self.p.ack_timeout_s, log=lambda line: self.get_logger().warning(line))
+            ack_timeout=self.p.ack_timeout_s, plan_tol=math.radians(self.p.plan_goal_tol_deg),
+            plan_replans=self.p.plan_replans, log=self._warn)
         self.commands = Executor(self.robot, ArmSpec.from_arm(self.arm, self.roles),
                                  self._on_status)
         self.controller_in = self.event_input(CONTROLLER_STATUS, String, self._on_controller)
@@ -125,6 +136,9 @@ class SequencerNode(UarmNode):
         self.events.append(self.command_in)
         self.create_subscription(String, MODE, self._on_mode, Q.LATCHED_QOS)
         self.create_subscription(String, CONTROLLER_GAINS, self._on_gains, Q.LATCHED_QOS)
+
+    def _warn(self, line: str) -> None:
+        self.get_logger().warning(line)
 
     def _load_obstacles(self, path: str) -> Obstacles:
         if not path:
@@ -144,8 +158,9 @@ class SequencerNode(UarmNode):
     def on_parameters(self, changed: dict[str, Any]) -> None:
         if "obstacles" in changed:
             self.obstacles = self._load_obstacles(self.p.obstacles)
-        if "ack_timeout_s" in changed:
-            self.robot.ack_timeout = self.p.ack_timeout_s
+        self.robot.ack_timeout = self.p.ack_timeout_s
+        self.robot.plan_tol = math.radians(self.p.plan_goal_tol_deg)
+        self.robot.plan_replans = self.p.plan_replans
 
     def _convert(self, msg: JointState) -> JointStateArrays:
         return msg_to_joint_state(msg, self.n)
@@ -187,7 +202,8 @@ class SequencerNode(UarmNode):
 
         def work() -> PlanResult:
             plan = plan_path(arm, roles, q0, goal, obstacles,
-                             resolution=math.radians(p.plan_resolution_deg), progress=False)
+                             resolution=math.radians(p.plan_resolution_deg),
+                             margin=p.plan_margin_m, progress=False)
             steps = execution_steps(plan, step=math.radians(p.plan_step_deg),
                                     threshold=p.plan_threshold,
                                     a_speed=math.radians(p.plan_a_speed_deg_s))
@@ -208,19 +224,25 @@ class SequencerNode(UarmNode):
             self.update_hold(planning_done=True)
 
     # ------------------------------------------------------------ the cycle
+    def _sent(self) -> int:
+        return self.goal_out.count + self.mode_out.count + self.traj_out.count
+
     def cycle(self, tick: Tick) -> None:
         self.now = tick.t
         self.robot.update()
         self.commands.tick(tick.t)
         self.robot.update()          # a motion the tick started may end at once (a refusal)
+        sent = self._sent()          # since the last cycle: the event handlers' too (abort)
+        self._quiet, self._sent_before = sent == self._sent_before, sent
         self.update_hold()
 
     def update_hold(self, planning_done: bool = False) -> None:
-        """Lockstep: hold the run while planning, or while idle (``hold_when_idle``)."""
+        """Lockstep: hold the run while planning, or while idle (``hold_when_idle``) after a
+        cycle that sent nothing (what an ``abort()`` sent is applied before the run stops)."""
         if not self.lockstep or self._stopped:
             return
         planning = self.robot.planning and not planning_done
-        idle = self.commands.idle and self.command_in.pending == 0
+        idle = self.commands.idle and self.command_in.pending == 0 and self._quiet
         hold = planning or (self.p.hold_when_idle and idle)
         if hold != self._held:
             self._held = hold

@@ -1,0 +1,177 @@
+"""The real graph (plant, encoder, actuator, trajectory, controller, sequencer) in lockstep on
+one in-process executor, driven as a user drives it: command texts on
+/uarm/sequencer/command, statuses back on /uarm/sequencer/status.
+
+- Example 4.1 (uarm2, Table 4.4 gains, 0 -> [90, 90] deg) and Example 4.3 (uarm3, Table 4.11
+  gains, 0 -> [90, 90, 90] deg) through ``ptp``: done, the true final angles within one
+  encoder count of the set-point, the times to set-point within 5 % of the core simulation
+  (:func:`~uarm_ros.simulation.simulate_ptp` on the same "uarm" plant preset, with the
+  4096-count encoders and the same half-count lock criterion). Example 4.1 runs the servo
+  nodes at 1 kHz (the simulation's control rate) and records a bag, read back with rosbags;
+  Example 4.3 runs the shipped configuration (servo nodes at 500 Hz).
+- (test_sequencer_commands.py: parallel lists, rejected commands, a run-time failure.)
+- ``abort()`` mid-motion: the motion and the queued command aborted, every brake engaged
+  and zero torque at the actuator.
+- The encoder node restarted in the middle of a ``ptp``: the motion resumes and ends at its
+  set-point. (The watchdog, and a restart with a stand-in controller, are in
+  test_lockstep_graph.py.)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+
+from tests.integration.session import COUNT, Session, write_config
+from uarm_msgs_py.names import (
+    CONTROLLER_ACTUATION,
+    CONTROLLER_STATUS,
+    COUPLING,
+    JOINT_STATES,
+    MODE,
+    SEQUENCER_STATUS,
+)
+from uarm_msgs_py.status import State, parse_status
+from uarm_ros.control import LockCriterion, load_gains
+from uarm_ros.model import Arm
+from uarm_ros.recording.bagfile import typestore
+from uarm_ros.simulation import simulate_ptp
+
+UARM2 = "config/arms/uarm2.yaml"
+UARM3 = "config/arms/uarm3.yaml"
+TABLE_4_4 = "config/gains/table4_4.yaml"
+TABLE_4_11 = "config/gains/table4_11.yaml"
+HALF_COUNT = LockCriterion(tol=math.pi / 4096)     # the controller node's default, in rad
+
+
+def simulated(arm_file: str, roles: str, goal_deg: list[float], gains: str):
+    arm = Arm.from_yaml(arm_file)
+    return simulate_ptp(arm, roles, np.zeros(arm.n), np.radians(goal_deg), load_gains(gains),
+                        plant="uarm", sensor="encoder", criterion=HALF_COUNT, max_time=15.0,
+                        record=False)
+
+
+def ptp_result(s: Session):
+    """The controller's final status of the last ptp goal."""
+    done = [c for c in s.controller if c.kind == "ptp" and c.terminal]
+    assert done, [c.to_json() for c in s.controller]
+    return done[-1]
+
+
+# ---------------------------------------------------------------- Examples 4.1 and 4.3
+def test_example_4_1_through_ptp_matches_the_simulation_and_its_bag_reads_back(ctx, tmp_path):
+    """Example 4.1 at a 1 kHz servo rate, recorded. Observed: reach times {1: 3.292, 2: 1.398}
+    s against the simulation's {1: 3.292, 2: 1.403} s; final errors 0.033, 0.037 deg."""
+    cfg = write_config(tmp_path / "graph.yaml", arm=UARM2, roles="2AP", servo_hz=1000.0,
+                       controller={"gains": TABLE_4_4})
+    bag = tmp_path / "bag"
+    with Session(ctx, cfg, record=str(bag)) as s:
+        cid, end = s.run("ptp(90, 90)")
+        assert end.state is State.SUCCEEDED, end.message
+        q_final = s.graph.plant.plant.state.q.copy()
+        result = ptp_result(s)
+    sim = simulated(UARM2, "2AP", [90.0, 90.0], TABLE_4_4)
+    assert sim.done and sim.sequence_joints == [2, 1]
+    assert set(result.reach_times) == {1, 2}
+    for j in (1, 2):
+        assert result.reach_times[j] == pytest.approx(sim.reach_time[j], rel=0.05)
+    assert np.all(np.abs(np.radians([90.0, 90.0]) - q_final) <= COUNT)
+    # the bag, read with rosbags alone
+    store = typestore()
+    with Reader(bag) as reader:
+        topics = {c.topic for c in reader.connections}
+        assert {JOINT_STATES, CONTROLLER_ACTUATION, COUPLING, MODE, SEQUENCER_STATUS,
+                CONTROLLER_STATUS} <= topics
+        last_js = None
+        rho = []
+        statuses = []
+        for conn, _, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            if conn.topic == JOINT_STATES:
+                last_js = msg
+            elif conn.topic == COUPLING:
+                rho.append(float(msg.position[0]))
+            elif conn.topic == SEQUENCER_STATUS:
+                statuses.append(parse_status(msg.data))
+    assert last_js is not None and list(last_js.name) == ["joint1", "joint2"]
+    assert np.all(np.abs(np.radians([90.0, 90.0]) - np.asarray(last_js.position)) <= COUNT)
+    assert [e.state for e in statuses if e.id == cid and e.task is None] == [
+        State.ACCEPTED, State.RUNNING, State.SUCCEEDED]
+    # the coupling index of the P phase is a number, of the A phase NaN (3.37)
+    assert any(math.isfinite(r) and r > 0 for r in rho) and math.isnan(rho[-1])
+
+
+def test_example_4_3_through_ptp_matches_the_simulation(ctx, tmp_path):
+    """Example 4.3 with the shipped configuration (servo nodes at 500 Hz, the simulation's
+    controller at 1 kHz). Observed: sequence {3, 2, 1}; reach times {1: 8.382, 2: 4.356,
+    3: 2.162} s against {1: 8.395, 2: 4.354, 3: 2.161} s; true final errors 0.035-0.038 deg,
+    below one count (0.088 deg)."""
+    cfg = write_config(tmp_path / "graph.yaml")
+    with Session(ctx, cfg) as s:
+        cid, end = s.run("ptp(90, 90, 90)")
+        assert end.state is State.SUCCEEDED, end.message
+        q_final = s.graph.plant.plant.state.q.copy()
+        result = ptp_result(s)
+        progress = [e.message for e in s.of(cid) if e.task is not None]
+    sim = simulated(UARM3, "3APP", [90.0] * 3, TABLE_4_11)
+    assert sim.done and sim.sequence_joints == [3, 2, 1]
+    assert "sequence [3, 2, 1]" in progress[0]
+    for j in (1, 2, 3):
+        assert result.reach_times[j] == pytest.approx(sim.reach_time[j], rel=0.05), j
+    assert np.all(np.abs(np.radians([90.0] * 3) - q_final) <= COUNT)
+    assert result.slipped == ()
+    text = " ".join(progress)
+    for phase in ("P motion: controlled [3]", "P motion: controlled [2]",
+                  "A motion: controlled [1]", "joint 3 locked", "joint 2 locked",
+                  "joint 1 reached"):
+        assert phase in text
+
+
+# ---------------------------------------------------------------- abort
+def test_abort_mid_motion_stops_everything_and_holds_the_arm_on_its_brakes(ctx, tmp_path):
+    cfg = write_config(tmp_path / "graph.yaml")
+    with Session(ctx, cfg) as s:
+        first = s.send("ptp(90, 90, 90)")
+        second = s.send("ptp(0, 0, 0)")
+        assert "queued behind 1" in s.of(second)[0].message
+        assert s.graph.spin_until(lambda: s.t >= 1.0, timeout=60)     # phase 1 under way
+        moving = abs(s.graph.plant.plant.state.qd[2])
+        abort = s.send("abort()")
+        assert s.wait(abort).state is State.SUCCEEDED
+        assert s.end(first).state is State.ABORTED
+        assert s.end(second).state is State.ABORTED
+        assert "before it started" in s.end(second).message
+        actuator, plant = s.graph["actuator"], s.graph.plant
+        # the controller applies the hold at its next cycle, the actuator forwards it
+        assert s.graph.spin_until(lambda: plant.command.tau.tolist() == [0.0] * 3, timeout=30)
+        assert actuator.last_tau.tolist() == [0.0, 0.0, 0.0]
+        assert actuator.last_brakes.tolist() == [False, True, True]
+        assert plant.command.brakes[1:].all()
+        assert s.graph["controller"].task.name == "safe"
+        ptp = [c for c in s.controller if c.kind == "ptp" and c.terminal]
+        assert ptp[-1].state == "failed" and "cancelled" in ptp[-1].message
+    assert moving > 0.1                     # it was aborted mid-motion (rad/s)
+
+
+# ---------------------------------------------------------------- a node restarted
+def test_the_encoder_restarted_mid_ptp_and_the_motion_ends_at_its_set_point(ctx, tmp_path):
+    """Example 4.1; the encoder node is destroyed 0.5 s into the P phase (the run waits for
+    it) and started again: the controller goes on with the new node's joint states (its
+    velocity filter starts from rest) and the motion ends within a count of the set-point."""
+    cfg = write_config(tmp_path / "graph.yaml", arm=UARM2, roles="2AP",
+                       controller={"gains": TABLE_4_4})
+    with Session(ctx, cfg) as s:
+        cid = s.send("ptp(90, 90)")
+        assert s.graph.spin_until(lambda: s.t >= 0.5, timeout=60)
+        s.graph.remove("encoder")
+        k = s.graph.plant.k
+        s.graph.spin_for(0.2)
+        assert s.graph.plant.k <= k + 2          # without its encoder (500 Hz) the run waits
+        s.graph.add("encoder")
+        end = s.wait(cid)
+        assert end.state is State.SUCCEEDED, end.message
+        q = s.graph.plant.plant.state.q
+        assert np.all(np.abs(np.radians([90.0, 90.0]) - q) <= COUNT)
