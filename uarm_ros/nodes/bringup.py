@@ -4,7 +4,7 @@
 
     python -m uarm_ros.bringup [--config FILE] [--arm FILE] [--lockstep] [--processes]
                                [--nodes plant,encoder,...] [--record DIR [--storage mcap]]
-                               [--duration S] [--executor events|single|multi]
+                               [--duration S] [--executor events|single]
                                [--list-parameters]
 
 - The nodes are the config's ``bringup.nodes`` (default: every registered node), in that
@@ -34,7 +34,6 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 from uarm_ros.nodes.config import DEFAULT_CONFIG, ConfigError, load_parameter_file
@@ -411,7 +410,3 @@ def _stop_children(children: Mapping[str, subprocess.Popen[bytes]]) -> dict[str,
             os.killpg(p.pid, signal.SIGKILL)
             codes[name] = p.wait()
     return codes
-
-
-def default_bag_dir() -> Path:
-    return Path("bags") / time.strftime("uarm_%Y%m%d_%H%M%S")
