@@ -112,7 +112,7 @@ def test_execute_json_reports_the_closed_loop_and_plots_it(tmp_path, capsys):
     assert {"max_deviation_deg", "min_clearance_m", "collisions", "final_error_deg",
             "completed", "events", "simulated_s", "wall_s"} <= set(ex)
     assert ex["plant"] == "ideal" and ex["sensor"] == "true" and ex["completed"]
-    assert ex["steps_run"] == ex["steps"] == 19
+    assert ex["steps_run"] == ex["steps"] == 20   # 19 planned + the closing A step
     assert 0.0 < ex["max_deviation_deg"] <= 0.6                   # as the API test
     assert ex["min_clearance_m"] >= 0.01 and ex["collisions"] == 0
     assert len(ex["final_error_deg"]) == 2 and abs(ex["final_error_deg"][1]) <= 0.02
@@ -124,7 +124,7 @@ def test_execute_json_reports_the_closed_loop_and_plots_it(tmp_path, capsys):
 def test_execute_beyond_the_tolerance_exits_3(capsys):
     assert main(EXEC + ["--tolerance", "0.1"]) == 3
     captured = capsys.readouterr()
-    assert "executed 19 of 19 steps on the ideal plant (true sensor)" in captured.out
+    assert "executed 20 of 20 steps on the ideal plant (true sensor)" in captured.out
     assert "DEVIATES" in captured.out
     assert captured.err.startswith("plan: the execution failed its check: the executed path "
                                    "deviates")

@@ -88,7 +88,9 @@ def test_ideal_plant_executes_the_bins_plan_on_its_surfaces(ideal_run, arm2, bin
     assert np.degrees(run.report.max_deviation) <= 0.6
     err = np.degrees(run.report.final_error)
     assert abs(err[1]) <= 0.02                  # q2: the lock tolerance (0.02 deg)
-    assert abs(err[0]) <= 0.6                   # q1: the method's drift (module docstring)
+    # q1: the P motions' drift from (5.4) (0.54 deg here) is removed by the closing A step of
+    # execution_steps(close_at_goal=True); the A motion's VSC ends within the lock tolerance
+    assert abs(err[0]) <= 0.02
 
 
 def test_ideal_plant_closed_loop_agrees_with_the_exact_dynamics(ideal_run, arm2, plan2):
@@ -128,7 +130,7 @@ def test_uarm_plant_with_encoders_stays_clear_and_close(uarm_run, arm2, bins):
     assert np.degrees(run.report.max_deviation) <= 3.0       # measured 2.2
     err = np.degrees(run.report.final_error)
     assert abs(err[1]) <= 2 * math.degrees(COUNT)            # q2 within two counts
-    assert abs(err[0]) <= 3.0
+    assert abs(err[0]) <= 2 * math.degrees(COUNT)            # closing A step: measured 0.034
     assert run.report.deviates                               # beyond the default 1 deg: said
 
 
@@ -154,7 +156,8 @@ def test_uarm_faster_p_motions_drift_less(arm2, roles2, plan2, bins):
 def test_large_steps_deviate_and_check_path_flags_it(ideal_run, arm2, roles2, plan2, bins):
     """One step per P segment (about 80 deg) leaves the surface by several degrees: the
     report flags it at the 1 deg tolerance."""
-    big = execution_steps(plan2, step=deg(90)[0], threshold=1.0, max_speed=deg(30)[0])
+    big = execution_steps(plan2, step=deg(90)[0], threshold=1.0, max_speed=deg(30)[0],
+                          close_at_goal=False)
     assert len(big) == 3
     run = simulate_plan(arm2, roles2, plan2, "ideal", "true", steps=big, obstacles=bins)
     assert run.completed

@@ -31,7 +31,7 @@ def test_p_segments_are_cut_into_small_steps_below_the_threshold(plan):
     """Section 5.3: P motions in steps of at most 10 deg, each slow enough that the ideal
     closed loop keeps max |S| <= 1e-3 N m (checked by simulating each step again);
     A motions in one step at 20 deg/s (Example 5.3)."""
-    steps = execution_steps(plan, step=deg(10)[0], threshold=1e-3)
+    steps = execution_steps(plan, step=deg(10)[0], threshold=1e-3, close_at_goal=False)
     by_segment = [[s for s in steps if s.segment == k] for k in range(len(plan.segments))]
     for seg, group in zip(plan.segments, by_segment, strict=True):
         c = list(seg.controlled)
@@ -148,3 +148,25 @@ def test_check_path_per_segment_tolerance_and_obstacles(plan, bins):
     thick = check_path(plan, Q, obstacles=bins.with_radius(bins.link_radius + 0.005))
     assert thick.min_clearance == pytest.approx(whole.min_clearance - 0.005, abs=1e-12)
     assert whole.final_error == pytest.approx(plan.goal - Q[-1])
+
+
+def test_a_plan_ending_with_a_p_motion_gets_a_closing_a_step():
+    """execution_steps(close_at_goal=True) appends an A step onto the goal after a final P
+    segment (zero planned displacement), and nothing after a final A segment."""
+    from uarm_ros.model import Arm, JointRoles
+    from uarm_ros.planning import Obstacles, load_obstacles, plan_path
+
+    arm = Arm.from_yaml("config/arms/uarm2.yaml")
+    roles = JointRoles.parse("2AP")
+    plan = plan_path(arm, roles, deg(0, 0), deg(90, 0), load_obstacles("config/obstacles/bins.yaml"))
+    assert plan.segments[-1].strategy is Strategy.P
+    with_close = execution_steps(plan)
+    without = execution_steps(plan, close_at_goal=False)
+    assert len(with_close) == len(without) + 1
+    last = with_close[-1]
+    assert last.strategy is Strategy.A and last.motion.controlled == (0,)
+    np.testing.assert_array_equal(last.q_c_target, plan.goal[[0]])
+    np.testing.assert_allclose(last.start_q, last.end_q, atol=1e-9)   # the plan ends at the goal
+    swing = plan_path(arm, roles, deg(0, 0), deg(60, 0), Obstacles())
+    assert swing.segments[-1].strategy is Strategy.A
+    assert len(execution_steps(swing)) == len(execution_steps(swing, close_at_goal=False))

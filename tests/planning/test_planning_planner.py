@@ -6,7 +6,7 @@ import io
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from tests.planning.conftest import ENCLOSED, SHELF, deg
@@ -204,7 +204,11 @@ def test_progress_bar_format():
 @settings(max_examples=8, deadline=None)
 def test_free_space_needs_at_most_two_motions(arm2, roles2, q1, q2):
     """Without obstacles the P surface through any goal crosses the A surface through the
-    start (q2 = 0) inside Theta, so the fewest-switch plan has one switch at most."""
+    start (q2 = 0) inside Theta, so the fewest-switch plan has one switch at most. Fewest
+    switches is exact at the planner's resolution (1 deg): goals within two cells of the
+    start are left out (hypothesis found 0.5 deg needing three motions, and 6e-8 deg ending
+    1.04e-9 rad away)."""
+    assume(max(abs(q1), abs(q2)) >= 2.0)
     plan = plan_path(arm2, roles2, deg(0, 0), deg(q1, q2), Obstacles())
     assert len(plan.segments) <= 2
     assert_valid(plan)

@@ -79,12 +79,19 @@ class ExecutionStep:
 
 def execution_steps(plan: Plan, *, step: float = math.radians(10.0), threshold: float = 1e-3,
                     a_speed: float = math.radians(20.0), max_speed: float = math.radians(60.0),
-                    min_duration: float = 0.2) -> tuple[ExecutionStep, ...]:
+                    min_duration: float = 0.2, close_at_goal: bool = True
+                    ) -> tuple[ExecutionStep, ...]:
     """Cut ``plan`` into :class:`ExecutionStep` s (module docstring).
 
     P/AP steps go at the fastest average speed (<= ``max_speed``) for which the ideal
     closed loop keeps max |S| <= ``threshold`` N m from the step's planned start; A steps at
     ``a_speed``; every step lasts at least ``min_duration`` s. Speeds in rad/s.
+
+    ``close_at_goal``: when the plan ends with a P or AP motion, a last A step (planned
+    displacement zero, ``min_duration`` long) drives the active joints onto the goal. The
+    passive joints are then locked at their set-points, but the active ones carry what the
+    executed P motion drifted from its planned surface ((5.4) holds only as |S| -> 0, and
+    friction adds to it): the closing A motion removes that, as Figure 5.6's last swing does.
     """
     for name, value in (("step", step), ("threshold", threshold), ("a_speed", a_speed),
                         ("max_speed", max_speed), ("min_duration", min_duration)):
@@ -126,6 +133,14 @@ def execution_steps(plan: Plan, *, step: float = math.radians(10.0), threshold: 
             s_pred = float(s_ref[i] * v_eff * v_eff) if arm.friction.is_zero else float("nan")
             out.append(ExecutionStep(k, seg.motion, ends[i, c].copy(), dur, starts[i].copy(),
                                      ends[i].copy(), s_pred))
+    if close_at_goal and plan.segments and plan.segments[-1].strategy is not Strategy.A:
+        last = plan.segments[-1]
+        roles = last.motion.roles
+        a = list(roles.active)
+        end = last.to_q.copy()
+        end[a] = plan.goal[a]
+        out.append(ExecutionStep(len(plan.segments) - 1, roles.motion(controlled=roles.active),
+                                 end[a].copy(), min_duration, last.to_q.copy(), end, 0.0))
     return tuple(out)
 
 
