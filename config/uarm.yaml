@@ -31,7 +31,7 @@ encoder:
 
 actuator:
   ros__parameters:
-    rate_hz: 500.0                   # equal to the controller's (lockstep stamps)
+    rate_hz: 500.0                   # as the controller's: each command written once
     torque_limit: [15.0]             # N m at joint 1: 0.25 N m stall x 60:1 (an assumption)
     watchdog_timeout_s: 0.05         # brakes on, torque off after 50 ms without a command
 

@@ -158,3 +158,17 @@ def test_a_hold_pauses_the_run_until_released(ctx):
         assert g.plant.k == k
         seq.lockstep_hold(False)
         run_to(g, k * DT + 0.1)
+
+
+def test_mixed_rates_a_1khz_controller_on_500hz_joint_states(ctx):
+    """Every lockstep output is stamped with its own tick, so rates may differ: at odd ticks
+    the 1 kHz controller reads the joint state of the even tick before."""
+    over = {"encoder": {"rate_hz": 500.0}, "controller": {"rate_hz": 1000.0,
+            "setpoint_deg": 10.0, "follow_reference": False}, "actuator": {"rate_hz": 1000.0}}
+    with Graph(["plant", "encoder", "actuator", "controller"], lockstep=True, context=ctx,
+               node_classes=STANDINS, overrides=over) as g:
+        run_to(g, 0.8)
+        assert g["controller"].sent == g["actuator"].stats.cycles          # every tick
+        assert g["encoder"].published == pytest.approx(g["controller"].sent / 2, abs=1)
+        assert abs(g.plant.state.q[0] - math.radians(10.0)) <= 2 * COUNT
+        assert not [k for n in g.nodes.values() for k in n._warned if k.startswith("stamp:")]

@@ -44,7 +44,7 @@ def test_uarm_yaml_rates_are_the_issues():
                                          "trajectory", "sequencer")}
     assert rate["plant"] == 1000.0
     assert rate["encoder"] >= 500.0 and rate["controller"] >= 500.0
-    assert rate["actuator"] == rate["controller"]       # lockstep stamps (uarm_msgs_py.lockstep)
+    assert rate["actuator"] == rate["controller"]       # each command written once
     assert rate["trajectory"] < rate["controller"] and rate["sequencer"] < rate["trajectory"]
     for r in rate.values():                               # every rate divides the plant's
         assert (1000.0 / r).is_integer()

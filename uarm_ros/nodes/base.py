@@ -183,7 +183,7 @@ class StateInput(Generic[T]):
             buf[stamp] = value
             if len(buf) > 16:
                 del buf[min(buf)]
-            self.node._ls_on_input(stamp)
+            self.node._ls_on_input(stamp, self.topic)
         else:
             self._latest, self._latest_stamp = value, stamp
             self._latest_arrival = self.node._clock_ns()
@@ -678,11 +678,18 @@ class UarmNode(Node):
                 self._ls_current = k
             self._ls_try_run()
 
-    def _ls_on_input(self, stamp: int) -> None:
-        if self._ls_dt_ns:
-            k = stamp // self._ls_dt_ns
+    def _ls_on_input(self, stamp: int, topic: str) -> None:
+        dt = self._ls_dt_ns
+        if dt:
+            k = stamp // dt
             if k > self._ls_current:
                 self._ls_current = k
+            p = self._epochs[-1].schedule.producer.get(topic)
+            if p is not None and stamp % (dt * p.period):
+                self.warn_once(f"stamp:{topic}", f"lockstep: {topic} stamped {stamp} ns, not a tick "
+                               f"of its producer {p.name} (every {p.period} steps of {dt} ns): "
+                               "a lockstep node stamps its outputs with tick.stamp; this "
+                               "message is never the one a cycle waits for")
         self._ls_try_run()
 
     def _ls_plan(self, sch: Schedule) -> _Plan:

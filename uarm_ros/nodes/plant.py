@@ -320,7 +320,7 @@ class PlantNode(UarmNode):
             self._events_dirty = True
         self._maybe_advance()
 
-    def _ls_on_input(self, stamp: int) -> None:
+    def _ls_on_input(self, stamp: int, topic: str) -> None:
         self._maybe_advance()
 
     def _admit(self) -> bool:
