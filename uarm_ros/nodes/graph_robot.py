@@ -5,7 +5,9 @@ the functions that publish and the latest joint state), so it is tested without 
 What each call sends (JSON of :mod:`uarm_msgs_py.controller`, ``.goal`` and ``.mode``; one
 counter numbers every goal and request, so that the controller's status ids never collide)
 
-- ``start_ptp``: a controller ``ptp`` goal; the motion is the goal.
+- ``start_ptp``: a controller ``ptp`` goal (the motion is the goal), and a set-point
+  trajectory goal of every joint at the target, so that the reference topic shows the
+  PTP's set-point q^d (the controller's runner uses its own).
 - ``start_move``: the motion of :func:`~uarm_ros.nodes.motions.move_motion` as a controller
   ``follow`` goal (the mode change) and a trajectory goal for its controlled joints from
   their measured angles to the target (the joint's new angle, the others where they are).
@@ -238,8 +240,13 @@ class GraphRobot:
         h, rec = self._new("ptp", f"ptp to {_deg(target)}")
         gid = self._id()
         self._motion_id = gid
-        self._goal(rec, ControllerGoal(gid, "ptp", target=tuple(float(v) for v in target),
+        goal = tuple(float(v) for v in target)
+        self._goal(rec, ControllerGoal(gid, "ptp", target=goal,
                                        sequence=None if sequence is None else tuple(sequence)))
+        # the reference of a PTP is its set-point (section 4.1): the trajectory node shows it
+        # (the controller's runner holds its own; this one is for bags and users)
+        self._send_traj(Goal.for_joints(list(range(self.roles.n)), goal, 0.0, "setpoint",
+                                        id=self._id()).to_json())
         return h
 
     def start_move(self, joint: int, target: float, duration: float,
