@@ -8,8 +8,10 @@ Goals (every key but ``id`` and ``kind`` depends on the kind; joints 1-based, SI
      "sequence": [int, ...]}                                   #   optional: joints in control
                                                                #   order; absent = optimal
     {"id": int, "kind": "follow", "controlled": [int, ...],    # a motion (A, P or AP) whose
-     "trajectory_goal": int, "duration": s}                    #   controlled joints follow the
-                                                               #   trajectory node's goal
+     "trajectory_goal": int, "duration": s,                    #   controlled joints follow the
+     "target": [rad, ...]}                                     #   trajectory node's goal to
+                                                               #   target (optional: where the
+                                                               #   reference ends)
     {"id": int, "kind": "cartesian", "axis": "x" | "y",        # section 4.7: the tip coordinate
      "unlocked": [int, ...],                                   #   optional (default: the lowest
                                                                #   passive joints needed)
@@ -69,7 +71,7 @@ _STRATEGY_KEY = re.compile(r"A|AP|P|P[1-9][0-9]*")
 
 _GOAL_KEYS = {
     "ptp": {"target", "sequence"},
-    "follow": {"controlled", "trajectory_goal", "duration"},
+    "follow": {"controlled", "trajectory_goal", "duration", "target"},
     "cartesian": {"axis", "unlocked", "trajectory_goal", "duration", "sinusoid"},
     "cancel": {"goal"},
     "hold": set(),
@@ -212,6 +214,8 @@ class ControllerGoal:
         elif k in ("follow", "cartesian"):
             if k == "follow":
                 out["controlled"] = [j + 1 for j in self.controlled]
+                if self.target:
+                    out["target"] = list(self.target)
             else:
                 out["axis"] = self.axis
                 if self.unlocked is not None:

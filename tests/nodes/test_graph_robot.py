@@ -1,0 +1,244 @@
+"""The sequencer's Robot over the graph (uarm_ros.nodes.graph_robot), without ROS: what each
+call sends (goals, mode requests, trajectory goals as JSON), how the controller's statuses
+end the motions, the answer timeout, the mirrors of the controller's mode and gains, and a
+plan executed step by step with a re-plan when the arm ends off the goal."""
+
+from __future__ import annotations
+
+import json
+import math
+from concurrent.futures import Future
+
+import numpy as np
+import pytest
+
+from uarm_msgs_py.controller import ControllerStatus, parse_controller_goal
+from uarm_msgs_py.goal import parse_goal
+from uarm_msgs_py.mode import Mode, parse_mode
+from uarm_ros.model import Arm, JointRoles
+from uarm_ros.nodes.graph_robot import GraphRobot
+from uarm_ros.nodes.motions import GainsTable
+from uarm_ros.planning import NoPathError, execution_steps, plan_path
+from uarm_ros.sequencing import MotionState, RobotError
+from uarm_ros.sequencing.commands import Cartesian
+from uarm_ros.sequencing.syntax import Span
+
+ARM3 = Arm.from_yaml("config/arms/uarm3.yaml")
+ARM2 = Arm.from_yaml("config/arms/uarm2.yaml")
+
+
+class Wire:
+    """What the robot publishes, and a settable clock and joint state."""
+
+    def __init__(self, arm: Arm, roles: str, planner=None) -> None:
+        self.goals: list = []
+        self.modes: list = []
+        self.traj: list = []
+        self.t = 0.0
+        self.q = np.zeros(arm.n)
+        self.robot = GraphRobot(arm, JointRoles.parse(roles), send_goal=lambda s: self.goals.append(
+            parse_controller_goal(s)), send_mode=lambda s: self.modes.append(parse_mode(s)),
+            send_trajectory=lambda s: self.traj.append(parse_goal(s)),
+            joint_state=lambda: self.q, clock=lambda: self.t, planner=planner,
+            ack_timeout=1.0, plan_tol=math.radians(0.5), plan_replans=1)
+
+    def status(self, gid: int, state: str, message: str = "", kind: str = "follow") -> None:
+        self.robot.on_status(ControllerStatus(gid, kind, state, message, self.t))
+
+
+@pytest.fixture
+def w3():
+    return Wire(ARM3, "3APP")
+
+
+def test_ptp_sends_its_goal_and_the_set_point_reference_and_ends_with_the_status(w3):
+    h = w3.robot.start_ptp([0.1, 0.2, 0.3], [2, 1, 0])
+    (goal,) = w3.goals
+    assert goal.kind == "ptp" and goal.target == (0.1, 0.2, 0.3) and goal.sequence == (2, 1, 0)
+    (ref,) = w3.traj
+    assert ref.joints == (0, 1, 2) and ref.profile == "setpoint" and ref.target == (0.1, 0.2, 0.3)
+    r = w3.robot
+    assert r.motion_status(h).state is MotionState.RUNNING
+    w3.status(goal.id, "running", "phase 1 starts", "ptp")
+    w3.status(goal.id, "running", "joint 3 locked", "ptp")
+    st = r.motion_status(h)
+    assert st.state is MotionState.RUNNING and st.message == "phase 1 starts; joint 3 locked"
+    assert r.motion_status(h).message == "phase 1 starts; joint 3 locked"   # no news: same
+    w3.status(goal.id, "succeeded", "every joint reached", "ptp")
+    assert r.motion_status(h).state is MotionState.SUCCEEDED
+    w3.status(goal.id, "failed", "late", "ptp")                 # after the end: ignored
+    assert r.motion_status(h).message == "every joint reached"
+
+
+def test_a_goal_the_controller_does_not_answer_fails(w3):
+    h = w3.robot.start_ptp([0.0] * 3, None)
+    w3.t = 1.0
+    w3.robot.update()
+    assert w3.robot.motion_status(h).state is MotionState.RUNNING
+    w3.t = 1.01
+    w3.robot.update()
+    st = w3.robot.motion_status(h)
+    assert st.state is MotionState.FAILED and "did not answer goal 1 within 1 s" in st.message
+
+
+def test_move_sends_the_motion_as_a_follow_goal_and_a_trajectory_from_where_the_arm_is(w3):
+    w3.q = np.array([0.5, 0.1, -0.2])
+    w3.robot.start_move(1, 0.7, 2.0, "cubic")
+    (goal,), (traj,) = w3.goals, w3.traj
+    assert goal.kind == "follow" and goal.controlled == (1,) and goal.target == (0.7,)
+    assert goal.trajectory_goal == traj.id and goal.duration == 2.0
+    assert traj.joints == (1,) and traj.start == (0.1,) and traj.target == (0.7,)
+    assert traj.profile == "cubic" and traj.duration == 2.0
+    assert w3.robot.motion.controlled == (1,)
+
+
+def test_nothing_moves_without_a_joint_state(w3):
+    w3.q = None
+    with pytest.raises(RobotError, match=r"move: no joint state yet"):
+        w3.robot.start_move(0, 0.5, 1.0, None)
+    with pytest.raises(RobotError, match=r"plan: this sequencer has no planner"):
+        w3.robot.start_plan([0.0] * 3)
+
+
+def test_cartesian_set_point_and_sinusoid_goals(w3):
+    span = Span(1, 1, 1, 2)
+    w3.q = np.array([0.3, 0.6, 0.0])
+    w3.robot.start_cartesian(Cartesian(span, "c", "x", 2.0, target=0.5, profile="quintic"))
+    goal, traj = w3.goals[-1], w3.traj[-1]
+    assert goal.kind == "cartesian" and goal.axis == "x" and goal.trajectory_goal == traj.id
+    assert traj.names == ("x",) and traj.start == pytest.approx((ARM3.tip(w3.q)[0],))
+    w3.robot.start_cartesian(Cartesian(span, "c", "y", 3.0, amplitude=0.1, period=1.0))
+    goal = w3.goals[-1]
+    assert goal.sinusoid is not None and goal.sinusoid.amplitude == 0.1 and len(w3.traj) == 1
+
+
+def test_brake_commands_are_mode_requests_from_the_current_motion(w3):
+    r = w3.robot
+    r.unlock([1])
+    m = w3.modes[-1]
+    assert m.strategy == "P" and m.controlled == (1,) and m.locked == (2,)
+    with pytest.raises(RobotError, match=r"at most n_a = 1"):
+        r.unlock([2])
+    r.lock([1])
+    assert w3.modes[-1].controlled == (0,) and w3.modes[-1].locked == (1, 2)
+    # the controller's latched mode: an older one is ignored, a newer one followed
+    r.on_mode(Mode(id=0, strategy="P", controlled=(2,), locked=(1,)))
+    assert r.motion.controlled == (0,)
+    r.on_mode(Mode(id=99, strategy="P", controlled=(2,), locked=(1,)))
+    assert r.motion.controlled == (2,)
+    r.on_mode(Mode(id=100, controlled=(), locked=(1, 2)))        # the safe state
+    assert r.motion.controlled == (0,)
+
+
+def test_settings(w3):
+    r = w3.robot
+    r.set_controller("pid")
+    r.set_trajectory("linear")
+    assert (w3.modes[0].controller, w3.modes[1].trajectory) == ("pid", "linear")
+    with pytest.raises(RobotError, match=r"the controller's gains are not known yet"):
+        r.set_gains("A", {"gamma": 5.0})
+    table = GainsTable.from_files("config/gains/table4_11.yaml")
+    r.on_gains(table.to_json_table(), table.source)
+    r.set_gains("A", {"gamma": 5.0})
+    g = w3.goals[-1]
+    assert g.kind == "gains" and g.controller == "vsc" and g.strategy == "A"
+    assert g.values == {"gamma": 5.0, "p": 10.0, "eps": 0.2}
+    r.set_gains("A", {"kp": 50.0})
+    assert w3.goals[-1].values == {"kp": 50.0, "kd": 20.0, "ki": 0.0}
+    with pytest.raises(RobotError, match=r"no vsc entry for P yet"):
+        r.set_gains("P", {"gamma": 5.0})
+
+
+def test_cancel_and_hold(w3):
+    r = w3.robot
+    h1 = r.start_ptp([0.0] * 3, None)
+    r.cancel(h1)
+    assert w3.goals[-1].kind == "cancel" and w3.goals[-1].goal == w3.goals[0].id
+    assert r.motion_status(h1) .state is MotionState.FAILED
+    h2 = r.start_move(0, 0.2, 1.0, None)
+    r.hold()
+    assert w3.goals[-1].kind == "hold"
+    st = r.motion_status(h2)
+    assert st.state is MotionState.FAILED and "held on its brakes" in st.message
+    r.cancel(h2)                                      # ended already: nothing sent
+    assert w3.goals[-1].kind == "hold"
+
+
+def _plan_future(q0, goal):
+    fut: Future = Future()
+    roles = JointRoles.parse("2AP")
+    try:
+        plan = plan_path(ARM2, roles, q0, goal, resolution=math.radians(2.0))
+        fut.set_result((plan, execution_steps(plan)))
+    except NoPathError as exc:
+        fut.set_exception(exc)
+    return fut
+
+
+def test_a_plan_is_executed_step_by_step_and_re_planned_when_it_ends_off_the_goal():
+    """[0, 0] -> [0, 20] deg in free space: P (two 10 deg steps) then A. The fake arm ends
+    the first execution 1 deg off in q1: one re-plan, then within 0.5 deg: succeeded."""
+    w = Wire(ARM2, "2AP", planner=_plan_future)
+    r = w.robot
+    h = r.start_plan(np.radians([0.0, 20.0]))
+    assert r.planning
+    r.update()                                        # the plan is ready: its first step
+    assert not r.planning
+    steps = [g for g in w.goals if g.kind == "follow"]
+    assert len(steps) == 1 and steps[0].controlled == (1,)
+    msg = r.motion_status(h).message
+    assert "plan: 2 segment(s), 1 switch(es), 3 step(s)" in msg and "segment 1/2" in msg
+    targets = [(1, 10.0), (1, 20.0), (0, 0.0)]
+    for k, (joint, deg) in enumerate(targets):
+        goal = w.goals[-1]
+        assert goal.controlled == (joint,)
+        assert goal.target == pytest.approx((math.radians(deg),), abs=1e-9)
+        assert w.traj[-1].profile == "quintic" and w.traj[-1].id == goal.trajectory_goal
+        w.q = np.radians([1.0 if k == 2 else -5.0, min(20.0, 10.0 * (k + 1))])
+        w.status(goal.id, "succeeded", "at rest")
+        r.update()
+    assert r.planning                                 # 1 deg off in q1: planning again
+    assert "re-planning (1/1)" in r.motion_status(h).message
+    r.update()
+    goal = w.goals[-1]
+    assert goal.controlled == (0,)                    # the correction: an A step of joint 1
+    w.q = np.radians([0.1, 20.0])
+    w.status(goal.id, "succeeded", "at rest")
+    r.update()
+    st = r.motion_status(h)
+    assert st.state is MotionState.SUCCEEDED and "4 step(s), 1 re-plan(s)" in st.message
+
+
+def test_a_step_failing_fails_the_plan_and_an_impossible_plan_fails_before_moving():
+    w = Wire(ARM2, "2AP", planner=_plan_future)
+    r = w.robot
+    h = r.start_plan(np.radians([0.0, 20.0]))
+    r.update()
+    w.status(w.goals[-1].id, "failed", "refused: not controllable")
+    r.update()
+    st = r.motion_status(h)
+    assert st.state is MotionState.FAILED
+    assert st.message == "segment 1 step 1/3 failed: refused: not controllable"
+
+    def no_path(q0, goal):
+        fut: Future = Future()
+        fut.set_exception(NoPathError("goal [90, 0] deg is enclosed by obstacles"))
+        return fut
+
+    w = Wire(ARM2, "2AP", planner=no_path)
+    h = w.robot.start_plan(np.radians([90.0, 0.0]))
+    w.robot.update()
+    st = w.robot.motion_status(h)
+    assert st.state is MotionState.FAILED
+    assert st.message == "no plan: goal [90, 0] deg is enclosed by obstacles"
+    assert w.goals == [] and w.traj == []
+
+
+def test_ids_never_collide():
+    w = Wire(ARM3, "3APP")
+    w.robot.start_move(0, 0.1, 1.0, None)
+    w.robot.lock([1])
+    w.robot.start_ptp([0.0] * 3, None)
+    ids = [g.id for g in w.goals] + [m.id for m in w.modes] + [t.id for t in w.traj]
+    assert len(ids) == len(set(ids)) == 5         # move: 2, lock: 1, ptp: 2
+    assert json.loads(w.goals[0].to_json())["id"] == w.goals[0].id
