@@ -50,6 +50,7 @@ controller:
     du: [1.0]                        # estimated model arm.scaled(du) (B.1)
     torque_limit: [15.0]             # N m, the controller's torque limiter
     lock_tol_deg: 0.0439453125       # half an encoder count (360/4096/2)
+    rest_tol_deg: 0.087890625        # follow goals: held targets within one count
     rest_velocity_deg_s: 1.0         # follow goals: at rest below this speed
     settle_s: 0.3                    # ptp: succeed 0.3 s after every joint reached (App. B)
     lock_timeout_s: 0.5

@@ -1,7 +1,10 @@
 """Commands through the real graph in lockstep (one uarm3 graph shared by this module's
-tests, in order): every kind of rejected command with its line and column and nothing sent
-to the controller; a command failing at run time with the reason; a parallel list whose
-branches run together; a parallel list failing when a branch fails, stopping the other.
+tests, in order): a Cartesian motion refused at a singularity; every kind of rejected
+command with its line and column and nothing sent to the controller; a command failing at
+run time with the reason; a parallel list whose branches run together; a parallel list
+failing when a branch fails, stopping the other; the control object and the brakes switched
+at run time; a Cartesian sinusoid of the tip (section 4.7); the trajectory node restarted
+in the middle of a move (the move fails with the reason, the next one succeeds).
 (Graphs never overlap in time: this module's graph is gone before the next module starts.)
 """
 
@@ -21,6 +24,15 @@ def uarm3(ctx, tmp_path_factory):
     cfg = write_config(tmp_path_factory.mktemp("uarm3") / "graph.yaml")
     with Session(ctx, cfg) as s:
         yield s
+
+
+def test_a_cartesian_motion_at_a_kinematic_singularity_is_refused(uarm3):
+    """At q = 0 the arm is stretched along x: the free joints 1 and 2 cannot move the tip
+    along x (section 4.7's J is singular); refused before anything moves."""
+    cid, end = uarm3.run("cartesian(x, 0.6, 1)")
+    assert end.state is State.FAILED
+    assert "J is singular: a kinematic singularity of the free joints" in end.message
+    assert np.all(uarm3.graph.plant.plant.state.q == 0.0)
 
 
 REJECTED = [
@@ -86,3 +98,48 @@ def test_a_parallel_list_fails_when_a_branch_fails_and_stops_the_others(uarm3):
     assert "branch 2" in aborted[0].message
 
 
+
+
+def test_the_control_object_and_the_brakes_switch_at_run_time(uarm3):
+    """PID for one move, VSC again, joint 2 unlocked (a P motion holding it) and locked, then
+    a move of the passive joint 2 driven through joint 1 (P motion). Every motion ends with
+    its held targets within one encoder count (the rest tolerance)."""
+    ctl = uarm3.graph["controller"]
+    cid, end = uarm3.run("controller(pid); move(1, -20, 1)")
+    assert end.state is State.SUCCEEDED, end.message
+    assert ctl.kind == "pid"
+    assert abs(uarm3.graph.plant.plant.state.q[0] - math.radians(-20.0)) <= 2 * COUNT
+    cid, end = uarm3.run("controller(vsc); unlock(2); lock(2); move(2, 20, 1)")
+    assert end.state is State.SUCCEEDED, end.message
+    assert ctl.kind == "vsc"
+    modes = [c for c in uarm3.controller if c.kind == "mode"]
+    assert [c.state for c in modes[-3:]] == ["succeeded"] * 3
+    q = uarm3.graph.plant.plant.state.q
+    assert abs(q[1] - math.radians(20.0)) <= 2 * COUNT and abs(q[2]) <= 2 * COUNT
+    assert ctl.task.motion.strategy.value == "A"     # joint 2 locked again, joint 1 held
+
+
+def test_a_cartesian_sinusoid_of_the_tip(uarm3):
+    """Section 4.7 with joint 2 unlocked and joint 3 locked: the tip's y follows
+    3 cm at 1 s for 2 s. Observed: largest tracking error 2.5 mm."""
+    cid, end = uarm3.run("ptp(0, 60, 0); cartesian(y, amplitude=0.03, period=1, duration=2)")
+    assert end.state is State.SUCCEEDED, end.message
+    done = [e for e in uarm3.of(cid) if e.task and "cartesian" in e.task
+            and e.state is State.SUCCEEDED]
+    largest = float(done[0].message.split("largest ")[1].split(" mm")[0])
+    assert largest < 5.0
+
+
+def test_the_trajectory_node_restarted_mid_move_fails_the_move_and_the_next_one_runs(uarm3):
+    g = uarm3.graph
+    cid = uarm3.send("move(1, 40, 3)")
+    t0 = uarm3.t
+    assert g.spin_until(lambda: uarm3.t >= t0 + 0.5, timeout=60)
+    g.remove("trajectory")
+    g.add("trajectory")
+    end = uarm3.wait(cid)
+    assert end.state is State.FAILED
+    assert "did not finish by 2 s after its end" in end.message
+    assert "was the trajectory node restarted?" in end.message
+    cid, end = uarm3.run("move(1, 0, 1)")
+    assert end.state is State.SUCCEEDED, end.message

@@ -31,7 +31,8 @@ What it does (one *task* at a time; a new goal replaces the running one, which f
   is locked at the first cycle its error is within ``lock_tol_deg`` (after
   ``lock_timeout_s`` it is locked where it is, reported), then the active joints are held
   by the A motion at their target (or where they are); the goal succeeds once every joint
-  is slower than ``rest_velocity_deg_s`` and the held targets are within the tolerance,
+  is slower than ``rest_velocity_deg_s`` and the held targets are within ``rest_tol_deg``
+  (one count: the encoder reads an angle between two counts up to a count low),
   for 20 ms. ``rest_timeout_s`` after the hold began it succeeds anyway when the held
   targets are within the tolerance (the active joints hunting between two encoder counts,
   said in the message) and fails otherwise; it fails too when the trajectory node rejects
@@ -328,8 +329,9 @@ class _Follow(_Joint):
             self._rest_motion(t, q)
             return
         held = [int(j) for j in self.c if int(j) in self.targets]
+        rtol = node.rest_tol
         ok = bool(np.all(np.abs(qd) <= node.rest_velocity)) and all(
-            abs(self.targets[j] - q[j]) <= tol for j in held)
+            abs(self.targets[j] - q[j]) <= rtol for j in held)
         if ok:
             if self.rest_since is None:
                 self.rest_since = t
@@ -345,9 +347,9 @@ class _Follow(_Joint):
                 err = {j + 1: self.targets[j] - float(q[j]) for j in self.targets}
                 speed = math.degrees(float(np.max(np.abs(qd))))
                 why = (f"errors {_errors_deg(err)}, largest speed {speed:.3f} deg/s (tolerance "
-                       f"{math.degrees(tol):.4f} deg, {math.degrees(node.rest_velocity):.3f} "
+                       f"{math.degrees(rtol):.4f} deg, {math.degrees(node.rest_velocity):.3f} "
                        "deg/s)")
-                if all(abs(self.targets[j] - q[j]) <= tol for j in held):
+                if all(abs(self.targets[j] - q[j]) <= rtol for j in held):
                     # at the targets, hunting between encoder counts: done, and said so
                     for j in held:
                         self.reach.setdefault(j + 1, t - self.t0)
@@ -487,7 +489,7 @@ class _Cartesian(_Task):
                  t: float) -> None:
         super().__init__(node, goal)
         self.motion = cartesian_motion(node.roles, goal.axis, goal.unlocked)
-        vsc = node.gains.gain_set("vsc").gains_for("P") if node.kind == "vsc" else None
+        vsc = node.gains.gain_set("vsc").gains_for("P", phase=1) if node.kind == "vsc" else None
         if vsc is None or not isinstance(vsc, VSCGains):
             raise GainsError("Cartesian control uses the VSC gains of the P entry (Example 4.5; "
                              "m, m/s and m/s^2 units); select controller(vsc) and set them")
@@ -617,6 +619,9 @@ class ControllerNode(UarmNode):
         ParamSpec("lock_tol_deg", HALF_COUNT_DEG, "lock criterion |q^d - q| <= tol on the "
                   "measured (encoder) angles; default half an encoder count", "deg",
                   check=positive),
+        ParamSpec("rest_tol_deg", 2 * HALF_COUNT_DEG, "follow goals: the held joints are at "
+                  "their targets within this (one encoder count: an angle between two counts "
+                  "reads up to a count low)", "deg", check=positive),
         ParamSpec("rest_velocity_deg_s", 1.0, "follow goals: at rest when every joint is "
                   "slower", "deg/s", check=positive),
         ParamSpec("settle_s", 0.3, "ptp and Cartesian set-point goals succeed this long after "
@@ -685,6 +690,7 @@ class ControllerNode(UarmNode):
         self.tol = math.radians(values["lock_tol_deg"])
         self.criterion = LockCriterion(tol=self.tol)
         self.rest_velocity = math.radians(values["rest_velocity_deg_s"])
+        self.rest_tol = math.radians(values["rest_tol_deg"])
         self.slip_threshold = math.radians(values["slip_threshold_deg"])
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
