@@ -139,9 +139,12 @@ def test_a_node_restarted_mid_run_and_the_loop_resumes(ctx):
         g.spin_for(0.3)                      # without its encoder the run waits: at most
         assert g.plant.k <= k + period       # until the encoder's next tick
         encoder = g.add("encoder")
-        run_to(g, 0.9)
-        assert encoder.published >= 0.5 * encoder.p.rate_hz        # 0.5 s of its cycles
+        t_back = g.plant.plant.t
+        run_to(g, t_back + 0.5)
+        # every cycle of the 0.5 s since it came back (its first at the tick the run waited at)
+        assert encoder.published >= round(0.5 * encoder.p.rate_hz)
         assert abs(g.plant.state.q[0] - math.radians(10.0)) <= 2 * COUNT
+        assert g.plant.k >= round((t_back + 0.5) / DT)
 
 
 def test_a_hold_pauses_the_run_until_released(ctx):
@@ -168,7 +171,8 @@ def test_mixed_rates_a_1khz_controller_on_500hz_joint_states(ctx):
     with Graph(["plant", "encoder", "actuator", "controller"], lockstep=True, context=ctx,
                node_classes=STANDINS, overrides=over) as g:
         run_to(g, 0.8)
-        assert g["controller"].sent == g["actuator"].stats.cycles          # every tick
-        assert g["encoder"].published == pytest.approx(g["controller"].sent / 2, abs=1)
+        sent = g["controller"].sent                  # (a tick may be under way: +-1)
+        assert abs(sent - g["actuator"].stats.cycles) <= 1 and sent >= 800       # every tick
+        assert g["encoder"].published == pytest.approx(sent / 2, abs=1)          # every other
         assert abs(g.plant.state.q[0] - math.radians(10.0)) <= 2 * COUNT
         assert not [k for n in g.nodes.values() for k in n._warned if k.startswith("stamp:")]

@@ -171,10 +171,11 @@ class Graph:
 
     # ------------------------------------------------------------ spinning
     def spin_until(self, done: Callable[[], bool], timeout: float | None = None) -> bool:
-        return _spin_until(self.executor, done, timeout)
+        """Spin until ``done()`` (checked every 20 ms of wall time) or ``timeout`` s."""
+        return _spin_until(self.executor, done, timeout, slice_s=0.02)
 
     def spin_for(self, seconds: float) -> None:
-        _spin_until(self.executor, lambda: False, timeout=seconds)
+        _spin_until(self.executor, lambda: False, timeout=seconds, slice_s=0.02)
 
     # ------------------------------------------------------------ stopping
     def close(self) -> dict[str, Any]:
