@@ -53,6 +53,7 @@ controller:
     rest_tol_deg: 0.087890625        # follow goals: held targets within one count
     rest_velocity_deg_s: 1.0         # follow goals: at rest below this speed
     settle_s: 0.3                    # ptp: succeed 0.3 s after every joint reached (App. B)
+    ptp_timeout_s: 60.0              # ptp fails when a joint has not reached by then
     lock_timeout_s: 0.5
     rest_timeout_s: 2.0
     slip_threshold_deg: 0.171887338539  # 0.003 rad, about two encoder counts

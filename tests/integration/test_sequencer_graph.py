@@ -175,3 +175,38 @@ def test_the_encoder_restarted_mid_ptp_and_the_motion_ends_at_its_set_point(ctx,
         assert end.state is State.SUCCEEDED, end.message
         q = s.graph.plant.plant.state.q
         assert np.all(np.abs(np.radians([90.0, 90.0]) - q) <= COUNT)
+
+
+# ---------------------------------------------------------------- determinism
+def test_the_same_command_gives_the_same_run_twice(ctx, tmp_path):
+    """In lockstep the sequencer holds the run while it is idle, so a command sent from
+    outside lands at the same tick whatever the wall-clock timing: two runs of the same
+    command end in the same state bit for bit, with the same controller statuses (their
+    times included)."""
+    runs = []
+    for k in range(2):
+        with Session(ctx, write_config(tmp_path / f"graph{k}.yaml")) as s:
+            cid, end = s.run("ptp(0, 0, 45)")
+            assert end.state is State.SUCCEEDED, end.message
+            runs.append((s.graph.plant.plant.state.q.tolist(), s.t,
+                         [c.to_json() for c in s.controller]))
+    (q1, t1, c1), (q2, t2, c2) = runs
+    assert q1 == q2 and t1 == t2
+    assert c1 == c2 and len(c1) >= 3
+
+
+def test_a_ptp_that_stalls_fails_with_the_joint_and_its_error(ctx, tmp_path):
+    """ptp(10, 0, 20) on the "uarm" plant: 20 deg is 227.56 counts, so joint 3 must reach
+    count 228 (0.039 deg past) to be within half a count; its P motion stops short, where
+    the VSC's torque no longer overcomes the dry friction (the graph at 500 Hz: read
+    19.951 deg, count 227; the core simulation at 1 kHz stalls too, at 19.863 deg, and never
+    reports done). With ptp_timeout_s = 3 s the goal fails and says which joints, by how
+    much."""
+    cfg = write_config(tmp_path / "graph.yaml", controller={"ptp_timeout_s": 3.0})
+    with Session(ctx, cfg) as s:
+        cid, end = s.run("ptp(10, 0, 20)")
+    assert end.state is State.FAILED
+    assert end.message.startswith("not every joint reached its set-point within 3 s: joints "
+                                  "[1, 3] short by {1: +")
+    short3 = float(end.message.split("3: ")[1].split("}")[0])
+    assert math.degrees(COUNT) / 2 < short3 < 0.2

@@ -21,7 +21,9 @@ What it does (one *task* at a time; a new goal replaces the running one, which f
   on the measured angles with the criterion |q^d - q| <= ``lock_tol_deg`` (default half an
   encoder count). Its phases, locks, reaches and slips are ``running`` statuses; it
   succeeds ``settle_s`` after every joint reached (Appendix B runs 0.3 s more), with the
-  reach times (from the goal's start) and the final errors, and then goes on holding.
+  reach times (from the goal's start) and the final errors, and then goes on holding; it
+  fails when that has not happened within ``ptp_timeout_s`` (a joint stalled short of its
+  set-point: dry friction can hold one a count or two away).
 - ``follow``: the motion of the goal (its controlled joints; every other passive joint
   braked) tracks the trajectory node's reference of those joints from the cycle at which
   that node started the goal's trajectory goal (until then, and whenever the reference
@@ -464,6 +466,14 @@ class _Ptp(_Task):
                     break
                 if ev.kind is not PTPEventKind.DONE:
                     node.progress(str(ev), slipped=r.slipped)
+            if self.active and r.status is PTPStatus.RUNNING and \
+                    t - self.t0 > node.p.ptp_timeout_s:
+                errs = {j + 1: float(r.q_goal[j] - q[j]) for j in range(node.n)
+                        if j not in r.reach_times}
+                node.fail_task(f"not every joint reached its set-point within "
+                               f"{node.p.ptp_timeout_s:g} s: joints {sorted(errs)} short by "
+                               f"{_errors_deg(errs)} (tolerance {math.degrees(node.tol):.4f} "
+                               "deg): stalled (dry friction against the last counts?)")
             if self.active and r.status is PTPStatus.DONE:
                 if self.done_at is None:
                     self.done_at = t
@@ -626,6 +636,8 @@ class ControllerNode(UarmNode):
                   "slower", "deg/s", check=positive),
         ParamSpec("settle_s", 0.3, "ptp and Cartesian set-point goals succeed this long after "
                   "every joint reached (Appendix B)", "s", lo=0.0),
+        ParamSpec("ptp_timeout_s", 60.0, "a ptp goal fails when not every joint reached its "
+                  "set-point this long after its start", "s", check=positive),
         ParamSpec("lock_timeout_s", 0.5, "follow goals: lock a passive joint where it is this "
                   "long after its reference ended", "s", check=positive),
         ParamSpec("rest_timeout_s", 2.0, "follow goals: end this long after the hold began "
