@@ -29,8 +29,7 @@ lint: $(STAMP)
 	$(PY) -m mypy uarm_ros uarm_msgs_py
 
 bench: $(STAMP)
-	$(PY) bench/bench_model.py
-	$(PY) bench/bench_analysis.py
+	for b in bench/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache
