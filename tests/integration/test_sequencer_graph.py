@@ -63,8 +63,11 @@ def ptp_result(s: Session):
 
 # ---------------------------------------------------------------- Examples 4.1 and 4.3
 def test_example_4_1_through_ptp_matches_the_simulation_and_its_bag_reads_back(ctx, tmp_path):
-    """Example 4.1 at a 1 kHz servo rate, recorded. Observed: reach times {1: 3.292, 2: 1.398}
-    s against the simulation's {1: 3.292, 2: 1.403} s; final errors 0.033, 0.037 deg."""
+    """Example 4.1 with the servo nodes at the simulation's 1 kHz, recorded. At the same rate
+    the graph is the simulation loop (counts -> encoder -> controller -> actuator -> plant in
+    one tick): observed reach times {1: 3.292, 2: 1.403} s and true final errors 0.0425,
+    0.0376 deg, the simulation's to the last digit shown. Asserted: within one control cycle
+    and 0.001 deg (and within 5 %, the issue's bound)."""
     cfg = write_config(tmp_path / "graph.yaml", arm=UARM2, roles="2AP", servo_hz=1000.0,
                        controller={"gains": TABLE_4_4})
     bag = tmp_path / "bag"
@@ -78,7 +81,9 @@ def test_example_4_1_through_ptp_matches_the_simulation_and_its_bag_reads_back(c
     assert set(result.reach_times) == {1, 2}
     for j in (1, 2):
         assert result.reach_times[j] == pytest.approx(sim.reach_time[j], rel=0.05)
+        assert result.reach_times[j] == pytest.approx(sim.reach_time[j], abs=1.5e-3)
     assert np.all(np.abs(np.radians([90.0, 90.0]) - q_final) <= COUNT)
+    assert np.degrees(q_final) == pytest.approx(np.degrees(sim.q_final), abs=1e-3)
     # the bag, read with rosbags alone
     store = typestore()
     with Reader(bag) as reader:
@@ -107,8 +112,9 @@ def test_example_4_1_through_ptp_matches_the_simulation_and_its_bag_reads_back(c
 def test_example_4_3_through_ptp_matches_the_simulation(ctx, tmp_path):
     """Example 4.3 with the shipped configuration (servo nodes at 500 Hz, the simulation's
     controller at 1 kHz). Observed: sequence {3, 2, 1}; reach times {1: 8.382, 2: 4.356,
-    3: 2.162} s against {1: 8.395, 2: 4.354, 3: 2.161} s; true final errors 0.035-0.038 deg,
-    below one count (0.088 deg)."""
+    3: 2.162} s against {1: 8.395, 2: 4.354, 3: 2.161} s (0.15 % at most); true final errors
+    0.035, 0.036, 0.038 deg, below one count (0.088 deg). (At 1 kHz the graph gives the
+    simulation's numbers exactly: 8.395, 4.354, 2.161 s, 0.0423, 0.0396, 0.0408 deg.)"""
     cfg = write_config(tmp_path / "graph.yaml")
     with Session(ctx, cfg) as s:
         cid, end = s.run("ptp(90, 90, 90)")

@@ -1,0 +1,43 @@
+"""``make demo`` (uarm_ros.demo): Example 4.3 through the graph in lockstep, as a user runs it
+(the command text to the sequencer), a new bag with its plot, the table of times to
+set-point and final errors; ``--report`` keeps the design report."""
+
+from __future__ import annotations
+
+import os
+import re
+
+import pytest
+
+from tests.msgs.ros_env import ros_env
+from uarm_ros import demo
+
+
+@pytest.mark.slow
+def test_the_demo_runs_example_4_3_through_the_graph(tmp_path, capfd):
+    """Observed: about 9 s of wall time; times to set-point 8.382, 4.356, 2.162 s (the
+    shipped 500 Hz servo rate); true final errors 0.035-0.038 deg."""
+    os.environ.update(ros_env({}))
+    assert demo.main(["--bags", str(tmp_path / "bags")]) == 0
+    out = capfd.readouterr().out
+    (bag,) = (tmp_path / "bags").iterdir()
+    assert re.fullmatch(r"uarm_\d{8}_\d{6}", bag.name)
+    assert (bag / "metadata.yaml").exists() and (bag / "plot.png").stat().st_size > 10_000
+    assert f"plot: {bag / 'plot.png'}" in out
+    assert "[succeeded] command 1: every joint reached its set-point" in out
+    rows = re.findall(r"^\s+(\d)\s+90\.0 deg\s+([\d.]+) s\s+([+-][\d.]+) deg\s+([+-][\d.]+) deg$",
+                      out, re.M)
+    assert [r[0] for r in rows] == ["1", "2", "3"]
+    times = [float(r[1]) for r in rows]
+    assert times[2] < times[1] < times[0] < 9.0              # sequence {3, 2, 1}
+    assert all(abs(float(r[2])) <= 360 / 4096 for r in rows)   # within one encoder count
+
+
+def test_the_design_report_is_still_there(tmp_path, capsys):
+    assert demo.main(["--report", "--grid", "8", "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.startswith("Design report of uarm3 with 1 actuator(s)")
+
+
+def test_a_bad_timeout_is_refused(capsys):
+    assert demo.main(["--timeout", "0"]) == 2
+    assert "--timeout 0.0: must be > 0 s" in capsys.readouterr().err
