@@ -608,6 +608,22 @@ class _Slips:
 
 
 # ---------------------------------------------------------------- the node
+def _gains_table(values: dict[str, Any]) -> GainsTable:
+    """The gains of the ``gains`` and ``pid_gains`` files; ConfigError naming the parameter."""
+    try:
+        vsc = str(resolve_path(values["gains"]))
+    except ConfigError as exc:
+        raise ConfigError(f"gains: {exc}") from None
+    try:
+        pid = str(resolve_path(values["pid_gains"])) if values["pid_gains"] else ""
+    except ConfigError as exc:
+        raise ConfigError(f"pid_gains: {exc}") from None
+    try:
+        return GainsTable.from_files(vsc, pid)
+    except GainsError as exc:
+        raise ConfigError(f"gains: {exc}") from None
+
+
 class ControllerNode(UarmNode):
     """Control objects chosen at run time -> motor torques, brakes, coupling index."""
 
@@ -688,12 +704,7 @@ class ControllerNode(UarmNode):
 
     def _configure(self, values: dict[str, Any]) -> None:
         """Everything made from parameters (setup and changes); ConfigError on a bad file."""
-        try:
-            self.gains = GainsTable.from_files(str(resolve_path(values["gains"])),
-                                               str(resolve_path(values["pid_gains"]))
-                                               if values["pid_gains"] else "")
-        except GainsError as exc:
-            raise ConfigError(f"gains: {exc}") from None
+        self.gains = _gains_table(values)
         du = per_joint(values["du"], 4, "du", "uncertainty factor (m, l, lc, I)")
         self.du = tuple(float(v) for v in du)
         self.estimate: Arm = self.arm if self.du == (1.0,) * 4 else self.arm.scaled(self.du)
@@ -707,9 +718,7 @@ class ControllerNode(UarmNode):
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         try:
-            GainsTable.from_files(str(resolve_path(values["gains"])),
-                                  str(resolve_path(values["pid_gains"]))
-                                  if values["pid_gains"] else "")
+            _gains_table(values)
             per_joint(values["du"], 4, "du", "uncertainty factor (m, l, lc, I)")
             per_joint(values["torque_limit"], self.roles.n_a, "torque_limit", "active joint")
         except (ConfigError, GainsError) as exc:
@@ -989,7 +998,8 @@ class ControllerNode(UarmNode):
 
     def on_stop(self) -> None:
         """A last safe command before the node goes (the actuator's watchdog would too)."""
-        if self.task is not None and self.task.active:
+        task = getattr(self, "task", None)        # None: stopped before its setup ended
+        if task is not None and task.active:
             self.fail_task("the controller node stopped", safe=True)
 
     def diagnostics(self) -> dict[str, Any]:

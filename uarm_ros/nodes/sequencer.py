@@ -145,7 +145,7 @@ class SequencerNode(UarmNode):
             return Obstacles()
         try:
             return load_obstacles(resolve_path(path))
-        except ObstacleConfigError as exc:
+        except (ObstacleConfigError, ConfigError) as exc:
             raise ConfigError(f"obstacles: {exc}") from None
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
@@ -250,7 +250,9 @@ class SequencerNode(UarmNode):
 
     def on_stop(self) -> None:
         """Stop what runs: the arm is held on its brakes."""
-        if hasattr(self, "commands") and not self.commands.idle:
+        if not hasattr(self, "commands"):        # stopped before its setup ended
+            return
+        if not self.commands.idle:
             self.commands.abort("the sequencer node stopped")
         if self._held and self.lockstep:
             self._held = False

@@ -1,0 +1,228 @@
+"""The controller and sequencer nodes cycle by cycle, without spinning: messages handed to
+their inputs, ``run_cycle`` at chosen times, what they publish captured. Parameter
+validation as the base does it (a refused value says why and changes nothing)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from std_msgs.msg import String
+
+from uarm_msgs_py.controller import ControllerGoal, parse_controller_goal, parse_controller_status
+from uarm_msgs_py.convert import joint_state_to_msg, msg_to_actuation, stamp_from_seconds
+from uarm_msgs_py.goal import GoalStatus, parse_goal
+from uarm_msgs_py.mode import Mode, parse_mode
+from uarm_msgs_py.status import parse_status
+from uarm_ros.control import PIDController, VariableStructureController
+from uarm_ros.nodes.config import ConfigError
+from uarm_ros.nodes.controller import ControllerNode
+from uarm_ros.nodes.params import ParamError
+from uarm_ros.nodes.sequencer import SequencerNode
+
+
+class Capture:
+    """Stands in for an Output's publisher: keeps what is published."""
+
+    def __init__(self) -> None:
+        self.msgs: list = []
+
+    def publish(self, msg) -> None:
+        self.msgs.append(msg)
+
+    def get_subscription_count(self) -> int:
+        return 1
+
+
+@pytest.fixture
+def make(ctx):
+    made = []
+
+    def build(cls, **overrides):
+        node = cls(context=ctx, overrides=overrides)
+        made.append(node)
+        return node
+
+    yield build
+    for node in made:
+        node.destroy_node()
+
+
+def joint_state(q, t, qd=None):
+    q = np.asarray(q, dtype=float)
+    return joint_state_to_msg(q, np.zeros_like(q) if qd is None else qd, np.zeros_like(q),
+                              stamp_from_seconds(t))
+
+
+def controller(make, **overrides):
+    node = make(ControllerNode, rate_hz=1000.0, **overrides)
+    node.status.pub = Capture()
+    node.mode_out.pub = Capture()
+    return node
+
+
+def statuses(node):
+    return [parse_controller_status(m.data) for m in node.status.pub.msgs]
+
+
+def actuation(node):
+    return msg_to_actuation(node.actuation.last, node.n)
+
+
+# ---------------------------------------------------------------- controller
+def test_controller_parameters_are_validated(make):
+    with pytest.raises(ParamError, match=r"lock_tol_deg: -1.0 deg; must be > 0"):
+        make(ControllerNode, lock_tol_deg=-1.0)
+    with pytest.raises(ParamError, match=r"controller: 'lqr' ; allowed: vsc, pid|"
+                                         r"controller: 'lqr'; allowed: vsc, pid"):
+        make(ControllerNode, controller="lqr")
+    with pytest.raises(ConfigError, match=r"du: 3 values; give one for every uncertainty "
+                                          r"factor"):
+        make(ControllerNode, du=[1.0, 1.0, 1.0])
+    node = make(ControllerNode)
+    [r] = node.set_parameters([Parameter("gains", value="config/gains/none.yaml")])
+    assert not r.successful and "config/gains/none.yaml: no such file" in r.reason
+    [r] = node.set_parameters([Parameter("torque_limit", value=[1.0, 2.0])])
+    assert not r.successful and "torque_limit: 2 values; give one for every active joint" \
+        in r.reason
+    [r] = node.set_parameters([Parameter("lock_tol_deg", value=0.1)])
+    assert r.successful and node.tol == pytest.approx(math.radians(0.1))
+
+
+def test_at_rest_the_passive_joints_are_braked_and_nothing_moves(make):
+    c = controller(make)
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    act = actuation(c)
+    assert act.brakes.tolist() == [False, True, True] and act.tau.tolist() == [0.0, 0.0, 0.0]
+    mode = parse_mode(c.mode_out.pub.msgs[-1].data)
+    assert (mode.strategy, mode.controlled, mode.locked) == ("A", (0,), (1, 2))
+
+
+def test_a_ptp_goal_starts_in_the_cycle_it_arrives(make):
+    """Example 4.3's first phase: P motion of joint 3 (its brake released) at once."""
+    c = controller(make)
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    c.goal_in._callback(String(data=ControllerGoal(7, "ptp", target=(math.pi / 2,) * 3)
+                               .to_json()))
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.001))
+    c.run_cycle(0.001)
+    st = statuses(c)
+    assert st[0].id == 7 and st[0].state == "running" and "sequence [3, 2, 1]" in st[0].message
+    assert any("P motion: controlled [3], locked [2] starts" in s.message for s in st)
+    act = actuation(c)
+    assert act.brakes.tolist() == [False, True, False] and act.tau[0] != 0.0
+    assert math.isfinite(c.coupling.last.position[0])       # rho_tau of the P motion
+
+
+def test_the_control_object_switches_in_the_same_cycle(make):
+    c = controller(make)
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    assert isinstance(c.ctl.law, VariableStructureController)
+    c.mode_in._callback(String(data=Mode(id=3, controller="pid").to_json()))
+    c.joints._callback(joint_state([0.01, 0.0, 0.0], 0.001))
+    c.run_cycle(0.001)
+    assert isinstance(c.ctl.law, PIDController) and c.kind == "pid"
+    # this very cycle's torque is the PID's: u = kp (0 - 0.01) = -1 rad/s^2 (Kd e' = 0)
+    M = c.estimate.inertia(np.array([0.01, 0.0, 0.0]))
+    assert actuation(c).tau[0] == pytest.approx(M[0, 0] * -1.0, rel=1e-9)
+    [st] = [s for s in statuses(c) if s.kind == "mode"]
+    assert (st.id, st.state) == (3, "succeeded")
+
+
+def test_a_follow_goal_waits_for_its_trajectory_then_follows_and_rests(make):
+    c = controller(make)
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    goal = ControllerGoal(4, "follow", controlled=(0,), trajectory_goal=9, duration=0.5,
+                          target=(0.1,))
+    c.goal_in._callback(String(data=goal.to_json()))
+    c.run_cycle(0.001)
+    assert statuses(c)[-1].state == "running"
+    c.traj_in._callback(String(data=GoalStatus(9, "running", "", ("joint1",), 0.502).to_json()))
+    c.traj_in._callback(String(data=GoalStatus(9, "finished", "", ("joint1",), 0.502).to_json()))
+    c.joints._callback(joint_state([0.1, 0.0, 0.0], 0.51))
+    c.run_cycle(0.51)
+    c.joints._callback(joint_state([0.1, 0.0, 0.0], 0.54))
+    c.run_cycle(0.54)                                      # the hold began at 0.51
+    assert statuses(c)[-1].state == "running"
+    c.run_cycle(0.561)                                     # at rest for 20 ms: done
+    st = statuses(c)[-1]
+    assert (st.id, st.state) == (4, "succeeded") and st.errors == {1: 0.0}
+
+
+def test_a_joint_leaving_its_power_range_fails_the_goal_and_commands_the_safe_state(make):
+    c = controller(make)
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    c.goal_in._callback(String(data=ControllerGoal(1, "ptp", target=(0.5,) * 3).to_json()))
+    c.run_cycle(0.001)
+    c.joints._callback(joint_state([math.radians(121.0), 0.0, 0.0], 0.002))
+    c.run_cycle(0.002)
+    st = statuses(c)[-1]
+    assert st.state == "failed" and "joint 1 at +121.000 deg left its power range" in st.message
+    act = actuation(c)
+    assert act.tau.tolist() == [0.0] * 3 and act.brakes.tolist() == [False, True, True]
+
+
+def test_bad_goals_are_refused_with_a_failed_status(make):
+    c = controller(make)
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.goal_in._callback(String(data=ControllerGoal(2, "ptp", target=(0.0, 0.0, 3.0))
+                               .to_json()))
+    c.goal_in._callback(String(data=ControllerGoal(3, "follow", controlled=(1, 2)).to_json()))
+    c.goal_in._callback(String(data='{"id": 4, "kind": "jump"}'))      # dropped: no id known
+    c.run_cycle(0.0)
+    st = statuses(c)
+    assert [(s.id, s.state) for s in st] == [(2, "failed"), (3, "failed")]
+    assert "joint 3 target 171.887 deg is outside its limits [-120.0, 120.0] deg" in \
+        st[0].message
+    assert "at most n_a passive joints may be unlocked" in st[1].message
+    assert c.task.name == "rest"
+
+
+# ---------------------------------------------------------------- sequencer
+def sequencer(make, **overrides):
+    node = make(SequencerNode, **overrides)
+    for out in (node.goal_out, node.mode_out, node.traj_out, node.status_out):
+        out.pub = Capture()
+    return node
+
+
+def test_sequencer_parameters_are_validated(make):
+    with pytest.raises(ConfigError, match=r"obstacles: .*none.yaml: no such file"):
+        make(SequencerNode, obstacles="config/obstacles/none.yaml")
+    node = make(SequencerNode)
+    [r] = node.set_parameters([Parameter("obstacles", value="config/obstacles/none.yaml")])
+    assert not r.successful and "no such file" in r.reason
+    [r] = node.set_parameters([Parameter("plan_replans", value=-1)])
+    assert not r.successful and r.reason == "plan_replans: -1; must be >= 0"
+    [r] = node.set_parameters([Parameter("obstacles", value="config/obstacles/bins.yaml")])
+    assert r.successful and len(node.obstacles) == 2
+
+
+def test_a_command_becomes_goals_and_statuses(make):
+    s = sequencer(make)
+    s.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    s.command_in._callback(String(data="ptp(90, 90, 90)"))
+    s.command_in._callback(String(data="ptp(90, 90)"))
+    s.run_cycle(0.0)
+    events = [parse_status(m.data) for m in s.status_out.pub.msgs]
+    assert [(e.id, e.state.value) for e in events] == [(1, "accepted"), (2, "rejected"),
+                                                       (1, "running")]
+    assert events[1].message.startswith("line 1, column 11: ptp: expected 3 angles")
+    [goal] = [parse_controller_goal(m.data) for m in s.goal_out.pub.msgs]
+    assert goal.kind == "ptp" and goal.target == pytest.approx((math.pi / 2,) * 3)
+    [ref] = [parse_goal(m.data) for m in s.traj_out.pub.msgs]
+    assert ref.profile == "setpoint" and ref.joints == (0, 1, 2)
+    s.controller_in._callback(String(data=json.dumps(
+        {"id": goal.id, "kind": "ptp", "state": "succeeded", "message": "done"})))
+    s.run_cycle(0.02)
+    end = parse_status(s.status_out.pub.msgs[-1].data)
+    assert (end.id, end.state.value, end.message) == (1, "succeeded", "done")
+    assert s.commands.idle
