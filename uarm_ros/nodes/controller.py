@@ -204,7 +204,7 @@ class _Joint(_Task):
         self.c = np.asarray(motion.controlled, dtype=np.intp)
         self.hold_ref = SetPoint(q[self.c])
         self.brakes = node.brakes_for(motion.locked)
-        node.slips.engage(self.brakes, q)
+        node.slips.restart(self.brakes, q)
 
     def motion_mode(self) -> tuple[str | None, tuple[int, ...] | None, tuple[int, ...] | None]:
         m = self.motion
@@ -465,7 +465,8 @@ class _Ptp(_Task):
                     node.fail_task(ev.message)
                     break
                 if ev.kind is not PTPEventKind.DONE:
-                    node.progress(str(ev), slipped=r.slipped)
+                    node.progress(f"t={ev.t - self.t0:.3f} s phase {ev.phase + 1}: "
+                                  f"{ev.message}", slipped=r.slipped)
             if self.active and r.status is PTPStatus.RUNNING and \
                     t - self.t0 > node.p.ptp_timeout_s:
                 errs = {j + 1: float(r.q_goal[j] - q[j]) for j in range(node.n)
@@ -523,7 +524,7 @@ class _Cartesian(_Task):
             self.own = None
         self.brakes = node.brakes_for(tuple(j for j in node.roles.passive
                                             if j not in self.motion.unlocked))
-        node.slips.engage(self.brakes, q)
+        node.slips.restart(self.brakes, q)
         self.max_error = 0.0
         self.last_error = 0.0
         self.ctl.open_loop(q, qd)          # refused here (singular) rather than at a cycle
@@ -584,6 +585,11 @@ class _Slips:
         self.node = node
         self.q_lock: dict[int, float] = {}
         self.seen: set[int] = set()
+
+    def restart(self, brakes: NDArray[np.bool_], q: Array) -> None:
+        """A new task: its engaged brakes hold from where the joints are now."""
+        self.q_lock.clear()
+        self.engage(brakes, q)
 
     def engage(self, brakes: NDArray[np.bool_], q: Array) -> None:
         for j in self.node.roles.passive:
