@@ -226,3 +226,22 @@ def test_a_command_becomes_goals_and_statuses(make):
     end = parse_status(s.status_out.pub.msgs[-1].data)
     assert (end.id, end.state.value, end.message) == (1, "succeeded", "done")
     assert s.commands.idle
+
+
+def test_brakes_hold_from_where_a_new_task_finds_the_joints(make):
+    """Joint 3 moves during a ptp (its own motion); the next goal brakes it where it is:
+    no slip is reported for the 0.3 rad it travelled before."""
+    c = controller(make)
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    c.goal_in._callback(String(data=ControllerGoal(1, "ptp", target=(0.5,) * 3).to_json()))
+    c.run_cycle(0.001)
+    c.goal_in._callback(String(data=ControllerGoal(2, "follow", controlled=(0,)).to_json()))
+    c.joints._callback(joint_state([0.0, 0.0, 0.3], 0.002))
+    c.run_cycle(0.002)
+    c.joints._callback(joint_state([0.0, 0.0, 0.3], 0.003))
+    c.run_cycle(0.003)
+    assert not any("slipped" in s.message for s in statuses(c))
+    c.joints._callback(joint_state([0.0, 0.0, 0.31], 0.004))        # now it does slip
+    c.run_cycle(0.004)
+    assert "joint 3 slipped" in statuses(c)[-1].message and statuses(c)[-1].slipped == (3,)
