@@ -59,6 +59,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from uarm_msgs_py.errors import MessageError
+from uarm_msgs_py.errors import json_object as _object
 from uarm_msgs_py.mode import CONTROLLERS
 
 GOAL_KINDS = ("ptp", "follow", "cartesian", "cancel", "hold", "gains")
@@ -79,14 +80,6 @@ _GOAL_KEYS = {
 }
 
 
-def _object(text: str, what: str) -> dict[str, Any]:
-    try:
-        data = json.loads(text)
-    except (TypeError, json.JSONDecodeError) as exc:
-        raise MessageError(f"{what}: not JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise MessageError(f"{what}: expected a JSON object")
-    return data
 
 
 def _id(value: Any, what: str) -> int:

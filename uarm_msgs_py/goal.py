@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from uarm_msgs_py.errors import MessageError
+from uarm_msgs_py.errors import json_object as _object
 from uarm_msgs_py.mode import PROFILES
 from uarm_msgs_py.names import CARTESIAN_NAMES
 
@@ -204,11 +205,3 @@ def parse_goal_status(text: str) -> GoalStatus:
         raise MessageError(f"goal status: missing key {exc}") from None
 
 
-def _object(text: str, what: str) -> dict[str, Any]:
-    try:
-        data = json.loads(text)
-    except (TypeError, json.JSONDecodeError) as exc:
-        raise MessageError(f"{what}: not JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise MessageError(f"{what}: expected a JSON object")
-    return data

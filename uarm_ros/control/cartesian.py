@@ -240,9 +240,7 @@ class CartesianController:
         applied = tau_a
         limited: tuple[int, ...] = ()
         if self.limiter is not None:
-            applied, mask = self.limiter.apply(tau_a, self._active_joints)
-            if mask is not None:
-                limited = tuple(j for j, m in zip(self._active_joints, mask, strict=True) if m)
+            applied, limited = self.limiter.limit(tau_a, self._active_joints)
         tau = np.zeros(self.n)
         tau[self._a] = applied
         return CartesianOutput(tau, tau_a, u, self.law.surface, x, xd, cond, limited)

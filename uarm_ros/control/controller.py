@@ -142,9 +142,7 @@ class JointController:
         applied = tau_a
         limited: tuple[int, ...] = ()
         if self.limiter is not None:
-            applied, mask = self.limiter.apply(tau_a, self._active_joints)
-            if mask is not None:
-                limited = tuple(j for j, m in zip(self._active_joints, mask, strict=True) if m)
+            applied, limited = self.limiter.limit(tau_a, self._active_joints)
         tau = np.zeros(self.n)
         tau[self._active_idx] = applied
         return ControlOutput(tau, tau_a, u, st.law.surface, ol.rho_tau, ol.condition, limited,

@@ -175,6 +175,13 @@ class TorqueLimiter:
         self.count += 1
         return np.clip(tau_a, -self.limits, self.limits), over
 
+    def limit(self, tau_a: Array, joints: Sequence[int]) -> tuple[Array, tuple[int, ...]]:
+        """(limited tau_a, the 1-based ``joints`` it limited): :meth:`apply` for controllers."""
+        applied, mask = self.apply(tau_a, joints)
+        if mask is None:
+            return applied, ()
+        return applied, tuple(j for j, m in zip(joints, mask, strict=True) if m)
+
     def reset(self) -> None:
         self.count = 0
 
