@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -138,7 +138,7 @@ def run_figures(args: argparse.Namespace) -> dict[str, Any]:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     arm = _load_arm(args.arm)   # Table 3.1 / Example 2.1: 0.3 m links
-    drawn = {
+    drawn: dict[str, tuple[Callable[..., Any], tuple[Any, ...]]] = {
         "2.2": (figures_dexterity.figure_2_2, (arm,)),
         "2.4": (figures_dexterity.figure_2_4, (arm,)),
         "2.5": (figures_dexterity.figure_2_5, (arm,)),
