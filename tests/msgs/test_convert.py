@@ -239,7 +239,7 @@ def test_every_topic_is_unique_typed_and_recordable():
 
     from uarm_msgs_py.qos import PROFILES
 
-    store = get_typestore(Stores.ROS2_KILTED)
+    store = get_typestore(Stores.ROS2_JAZZY)
     names = [t.name for t in um.TOPICS]
     assert len(set(names)) == len(names)
     for spec in um.TOPICS:

@@ -12,7 +12,7 @@ from uarm_msgs_py import names as N
 from uarm_ros.model import Arm
 from uarm_ros.recording import BagWriter
 
-STORE = get_typestore(Stores.ROS2_KILTED)
+STORE = get_typestore(Stores.ROS2_JAZZY)
 JS = STORE.types["sensor_msgs/msg/JointState"]
 HEADER = STORE.types["std_msgs/msg/Header"]
 TIME = STORE.types["builtin_interfaces/msg/Time"]

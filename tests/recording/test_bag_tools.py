@@ -50,7 +50,7 @@ def test_the_writer_refuses_what_it_cannot_write(tmp_path):
         w.add_topic("/a", "std_msgs/msg/String")
         with pytest.raises(BagError, match="/a: already in the bag"):
             w.add_topic("/a", "std_msgs/msg/String")
-        with pytest.raises(BagError, match="my_msgs/msg/Thing is not in the Kilted typestore"):
+        with pytest.raises(BagError, match="my_msgs/msg/Thing is not in the Jazzy typestore"):
             w.add_topic("/b", "my_msgs/msg/Thing")
     w.close()                                         # idempotent
     assert (tmp_path / "b/metadata.yaml").exists()

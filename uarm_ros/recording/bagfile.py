@@ -1,7 +1,7 @@
 """rosbag2 files through rosbags: writing raw CDR messages, reading them back. No rclpy.
 
 Bags are rosbag2 version 9 (the format of Jazzy and Kilted), mcap by default or sqlite3,
-with the message definitions of the Kilted typestore (common_interfaces), so ``ros2 bag``
+with the message definitions of the Jazzy typestore (common_interfaces), so ``ros2 bag``
 and any rosbags reader open them.
 """
 
@@ -28,8 +28,8 @@ class BagError(RuntimeError):
 
 @cache
 def typestore() -> Typestore:
-    """The message types a bag here may hold (ROS 2 Kilted's common_interfaces)."""
-    return get_typestore(Stores.ROS2_KILTED)
+    """The message types a bag here may hold (ROS 2 Jazzy's common_interfaces)."""
+    return get_typestore(Stores.ROS2_JAZZY)
 
 
 def known_type(msgtype: str) -> bool:
@@ -71,7 +71,7 @@ class BagWriter:
         if topic in self._connections:
             raise BagError(f"{topic}: already in the bag")
         if not known_type(msgtype):
-            raise BagError(f"{topic}: type {msgtype} is not in the Kilted typestore")
+            raise BagError(f"{topic}: type {msgtype} is not in the Jazzy typestore")
         self._connections[topic] = self._writer.add_connection(
             topic, msgtype, typestore=typestore(), offered_qos_profiles=list(qos))
         self.counts[topic] = 0
