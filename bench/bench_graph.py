@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from uarm_ros.nodes.bringup import Graph  # noqa: E402
-from uarm_ros.nodes.config import DEFAULT_CONFIG  # noqa: E402
+from uarm_ros.nodes.param_file import DEFAULT_CONFIG  # noqa: E402
 from uarm_ros.nodes.registry import available  # noqa: E402
 from uarm_ros.nodes.run import make_executor, spin_until  # noqa: E402
 

@@ -1,6 +1,6 @@
 # The UARM graph's parameters, one section per node, in the ROS 2 parameter file format
 # (what `--ros-args --params-file` reads). Read by `python -m uarm_ros.bringup` and by every
-# `python -m uarm_ros.<node>` (uarm_ros.nodes.config): a node takes the `/**` values of the
+# `python -m uarm_ros.<node>` (uarm_ros.nodes.param_file): a node takes the `/**` values of the
 # parameters it declares, then its own section; an unknown key in a node's section is an
 # error. SI units and radians unless a name says otherwise (`_deg`, `_hz`, `_s`).
 # Every parameter, its unit and what is allowed: `python -m uarm_ros.bringup --list-parameters`.

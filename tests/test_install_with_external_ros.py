@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from tests.msgs.ros_env import ros_env
-from uarm_ros.nodes.config import ROOT
+from uarm_ros.nodes.param_file import ROOT
 
 pytestmark = pytest.mark.slow
 

@@ -6,8 +6,8 @@
   ``build_status``, ``parse_status``).
 - :mod:`uarm_msgs_py.mode`: the controller's mode JSON and the vocabularies of
   controllers, strategies and trajectory profiles.
-- :mod:`uarm_msgs_py.goal`: the trajectory node's goal and goal-status JSON.
-- :mod:`uarm_msgs_py.controller`: the controller node's goal, goal-status and gains JSON.
+- :mod:`uarm_msgs_py.trajectory_goal`: the trajectory node's goal and goal-status JSON.
+- :mod:`uarm_msgs_py.controller_msgs`: the controller node's goal, goal-status and gains JSON.
 - :mod:`uarm_msgs_py.lockstep`: the lockstep protocol (schemas and scheduling rules).
 - :mod:`uarm_msgs_py.qos`: the rclpy QoS profiles (imports rclpy).
 - :mod:`uarm_msgs_py.convert`: numpy <-> message converters (imports the ROS messages).
@@ -23,7 +23,6 @@ import importlib
 from typing import Any
 
 from uarm_msgs_py.errors import MessageError
-from uarm_msgs_py.goal import GOAL_STATES, Goal, GoalStatus, parse_goal, parse_goal_status
 from uarm_msgs_py.mode import CONTROLLERS, PROFILES, STRATEGIES, Mode, parse_mode
 from uarm_msgs_py.names import (
     ACTUATOR_ACTUATION,
@@ -64,6 +63,7 @@ from uarm_msgs_py.status import (
     build_status,
     parse_status,
 )
+from uarm_msgs_py.trajectory_goal import GOAL_STATES, Goal, GoalStatus, parse_goal, parse_goal_status
 
 _LAZY = {
     "qos": ("STATE_QOS", "STATE_LOG_QOS", "COMMAND_QOS", "STATUS_QOS", "LATCHED_QOS",

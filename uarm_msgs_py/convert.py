@@ -26,10 +26,10 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from uarm_msgs_py.errors import MessageError
-from uarm_msgs_py.goal import Goal, GoalStatus, parse_goal, parse_goal_status
 from uarm_msgs_py.mode import Mode, parse_mode
 from uarm_msgs_py.names import CARTESIAN_NAMES, COUPLING_NAME, joint_names
 from uarm_msgs_py.status import StatusEvent, parse_status
+from uarm_msgs_py.trajectory_goal import Goal, GoalStatus, parse_goal, parse_goal_status
 
 Array = NDArray[np.float64]
 _NS = 1_000_000_000

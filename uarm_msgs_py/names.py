@@ -134,28 +134,28 @@ TOPICS: tuple[TopicSpec, ...] = (
               'data = JSON mode `{"controller", "strategy", "controlled", "locked", '
               '"trajectory"}` (1-based joints): the motion running now'),
     TopicSpec(CONTROLLER_GOAL, "std_msgs/msg/String", "command", "sequencer", "controller",
-              "data = JSON controller goal (uarm_msgs_py.controller.ControllerGoal): ptp "
+              "data = JSON controller goal (uarm_msgs_py.controller_msgs.ControllerGoal): ptp "
               "(target rad, sequence), follow (controlled joints, the trajectory goal they "
               "follow), cartesian, cancel, hold, gains"),
     TopicSpec(CONTROLLER_STATUS, "std_msgs/msg/String", "status", "controller", "sequencer",
               'data = JSON `{"id", "kind", "state": running/succeeded/failed, "message", "t", '
-              '"reach_times", "errors", "slipped"}` (uarm_msgs_py.controller.ControllerStatus)'),
+              '"reach_times", "errors", "slipped"}` (uarm_msgs_py.controller_msgs.ControllerStatus)'),
     TopicSpec(CONTROLLER_GAINS, "std_msgs/msg/String", "latched", "controller",
               "sequencer, users, bags",
               'data = JSON `{"vsc": {strategy: {gamma, p, eps}}, "pid": {strategy: {kp, kd, '
-              'ki}}, "source"}`: the gains in use (uarm_msgs_py.controller)'),
+              'ki}}, "source"}`: the gains in use (uarm_msgs_py.controller_msgs)'),
     TopicSpec(ROBOT_DESCRIPTION, "std_msgs/msg/String", "latched", "plant (or bringup)",
               "`bag plot`, users", "data = the arm as URDF (Arm.to_urdf())"),
     TopicSpec(TRAJECTORY_GOAL, "std_msgs/msg/String", "command", "sequencer", "trajectory",
-              "data = JSON goal (uarm_msgs_py.goal.Goal): coordinates, target (rad or m), "
+              "data = JSON goal (uarm_msgs_py.trajectory_goal.Goal): coordinates, target (rad or m), "
               "duration s, profile, optional start and via points"),
     TopicSpec(TRAJECTORY_STATUS, "std_msgs/msg/String", "status", "trajectory", "sequencer",
               'data = JSON `{"id", "state": running/finished/replaced/rejected, "message", '
-              '"names", "t_end"}` (uarm_msgs_py.goal.GoalStatus)'),
+              '"names", "t_end"}` (uarm_msgs_py.trajectory_goal.GoalStatus)'),
     TopicSpec(ACTUATOR_STATUS, "std_msgs/msg/String", "latched", "actuator",
               "sequencer, users, bags",
               'data = JSON `{"watchdog": ok/tripped/stopped, "limited": [joints], "limited_cycles", '
-              '"ignored_cycles", "message"}` on every change (uarm_ros.nodes.actuator)'),
+              '"ignored_cycles", "message"}` on every change (uarm_ros.nodes.actuator_node)'),
     TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "state", "every node (1 Hz)",
               "bench, users",
               "one DiagnosticStatus per node: name = node, values rate_hz, achieved_hz, "

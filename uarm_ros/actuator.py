@@ -1,4 +1,4 @@
-"""`python -m uarm_ros.actuator`: the actuator node (:mod:`uarm_ros.nodes.actuator`).
+"""`python -m uarm_ros.actuator`: the actuator node (:mod:`uarm_ros.nodes.actuator_node`).
 
 Options: ``--config FILE``, ``--arm FILE``, ``--lockstep``, ``--ros-args ...``
 (:func:`uarm_ros.nodes.run.run_node`).

@@ -1,4 +1,4 @@
-"""`python -m uarm_ros.controller`: the controller node (:mod:`uarm_ros.nodes.controller`).
+"""`python -m uarm_ros.controller`: the controller node (:mod:`uarm_ros.nodes.controller_node`).
 
 Options: ``--config FILE``, ``--arm FILE``, ``--lockstep``, ``--ros-args ...``
 (:func:`uarm_ros.nodes.run.run_node`).

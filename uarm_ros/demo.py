@@ -105,12 +105,12 @@ def run_graph(command: str, bag: Path, config: str | None, timeout: float
     from rclpy.node import Node
     from std_msgs.msg import String
 
-    from uarm_msgs_py.controller import parse_controller_status
+    from uarm_msgs_py.controller_msgs import parse_controller_status
     from uarm_msgs_py.names import CONTROLLER_STATUS, SEQUENCER_COMMAND, SEQUENCER_STATUS
     from uarm_msgs_py.qos import COMMAND_QOS, STATUS_QOS
     from uarm_msgs_py.status import parse_status
     from uarm_ros.nodes.bringup import Graph
-    from uarm_ros.nodes.config import ConfigError
+    from uarm_ros.nodes.param_file import ConfigError
     from uarm_ros.nodes.params import ParamError
     from uarm_ros.recording.send import format_event
 
@@ -137,7 +137,7 @@ def run_graph(command: str, bag: Path, config: str | None, timeout: float
 
         user.create_subscription(String, SEQUENCER_STATUS, on_status, STATUS_QOS)
         user.create_subscription(String, CONTROLLER_STATUS, lambda m: results.append(
-            parse_controller_status(m.data)), STATUS_QOS)
+            parse_controller_status(m.data)), STATUS_QOS)  # type: ignore[attr-defined]
         pub = user.create_publisher(String, SEQUENCER_COMMAND, COMMAND_QOS)
         left = max(deadline - time.monotonic(), 0.1)
         if not graph.spin_until(lambda: pub.get_subscription_count() > 0, timeout=left):

@@ -1,4 +1,4 @@
-"""`python -m uarm_ros.encoder`: the encoder node (:mod:`uarm_ros.nodes.encoder`).
+"""`python -m uarm_ros.encoder`: the encoder node (:mod:`uarm_ros.nodes.encoder_node`).
 
 Options: ``--config FILE``, ``--arm FILE``, ``--lockstep``, ``--ros-args ...``
 (:func:`uarm_ros.nodes.run.run_node`).

@@ -1,4 +1,4 @@
-"""`python -m uarm_ros.sequencer`: the sequencer node (:mod:`uarm_ros.nodes.sequencer`).
+"""`python -m uarm_ros.sequencer`: the sequencer node (:mod:`uarm_ros.nodes.sequencer_node`).
 
 Options: ``--config FILE``, ``--arm FILE``, ``--lockstep``, ``--ros-args ...``
 (:func:`uarm_ros.nodes.run.run_node`).

@@ -1,4 +1,4 @@
-"""`python -m uarm_ros.trajectory`: the trajectory node (:mod:`uarm_ros.nodes.trajectory`).
+"""`python -m uarm_ros.trajectory`: the trajectory node (:mod:`uarm_ros.nodes.trajectory_node`).
 
 Options: ``--config FILE``, ``--arm FILE``, ``--lockstep``, ``--ros-args ...``
 (:func:`uarm_ros.nodes.run.run_node`).

@@ -15,13 +15,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from uarm_msgs_py.controller import ControllerStatus, parse_controller_status
+from uarm_msgs_py.controller_msgs import ControllerStatus, parse_controller_status
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state
 from uarm_msgs_py.names import CONTROLLER_STATUS, SEQUENCER_COMMAND, SEQUENCER_STATUS, TRUE_STATE
 from uarm_msgs_py.qos import COMMAND_QOS, STATE_LOG_QOS, STATUS_QOS
 from uarm_msgs_py.status import StatusEvent, parse_status
 from uarm_ros.nodes.bringup import Graph
-from uarm_ros.nodes.config import DEFAULT_CONFIG
+from uarm_ros.nodes.param_file import DEFAULT_CONFIG
 
 COUNT = 2 * math.pi / 4096            # one encoder count, rad (section 4.8.1)
 TIMEOUT = 120.0                        # wall seconds any single wait may take

@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 from tests.msgs.ros_env import ros_context, ros_env, spin_until
 from uarm_msgs_py.names import JOINT_STATES
 from uarm_msgs_py.qos import STATE_LOG_QOS
-from uarm_ros.nodes.config import DEFAULT_CONFIG, ROOT
+from uarm_ros.nodes.param_file import DEFAULT_CONFIG, ROOT
 from uarm_ros.nodes.run import make_executor
 
 CONFIG = DEFAULT_CONFIG.read_text().split("bringup:")[0] + """bringup:

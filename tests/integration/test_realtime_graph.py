@@ -10,7 +10,7 @@ import sys
 from tests.msgs.ros_env import ros_env
 from uarm_msgs_py.names import DIAGNOSTICS, ENCODER_COUNTS, JOINT_STATES, ROBOT_DESCRIPTION
 from uarm_ros.nodes.bringup import Graph
-from uarm_ros.nodes.config import ROOT
+from uarm_ros.nodes.param_file import ROOT
 from uarm_ros.recording.bagfile import read_messages
 
 STANDIN = {"controller": "tests.nodes.standin:StandInController"}

@@ -10,7 +10,7 @@ import sys
 from tests.integration.session import write_config
 from tests.integration.test_processes import start, stop
 from tests.msgs.ros_env import ros_env
-from uarm_ros.nodes.config import ROOT
+from uarm_ros.nodes.param_file import ROOT
 
 
 def test_send_a_ptp_to_the_graph_in_one_process_per_node(tmp_path):

@@ -1,4 +1,4 @@
-"""The controller node's goal, status and gains-table JSON (uarm_msgs_py.controller): every
+"""The controller node's goal, status and gains-table JSON (uarm_msgs_py.controller_msgs): every
 kind round-trips (1-based joints on the wire, 0-based inside), every refusal names the key
 and what is allowed."""
 
@@ -11,10 +11,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from uarm_msgs_py.controller import (
+from uarm_msgs_py.controller_msgs import (
     ControllerGoal,
     ControllerStatus,
-    Sinusoid,
+    SinusoidSpec,
     check_gain_entry,
     gains_table_to_json,
     parse_controller_goal,
@@ -31,7 +31,7 @@ GOALS = [
     ControllerGoal(4, "follow", controlled=(0,)),
     ControllerGoal(5, "cartesian", axis="x", trajectory_goal=8, duration=2.0),
     ControllerGoal(6, "cartesian", axis="y", unlocked=(1,), duration=3.0,
-                   sinusoid=Sinusoid(0.13, 1.0, None)),
+                   sinusoid=SinusoidSpec(0.13, 1.0, None)),
     ControllerGoal(7, "cancel", goal=3),
     ControllerGoal(8, "hold"),
     ControllerGoal(9, "gains", controller="vsc", strategy="P2",

@@ -84,8 +84,8 @@ class GoalSender(UarmNode):
     def setup(self) -> None:
         from std_msgs.msg import String
 
-        from uarm_msgs_py.goal import parse_goal_status
         from uarm_msgs_py.names import MODE_REQUEST, TRAJECTORY_GOAL, TRAJECTORY_STATUS
+        from uarm_msgs_py.trajectory_goal import parse_goal_status
 
         self._String = String
         self.statuses: list = []

@@ -12,16 +12,16 @@ import pytest
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
-from uarm_msgs_py.controller import ControllerGoal, parse_controller_goal, parse_controller_status
+from uarm_msgs_py.controller_msgs import ControllerGoal, parse_controller_goal, parse_controller_status
 from uarm_msgs_py.convert import joint_state_to_msg, msg_to_actuation, stamp_from_seconds
-from uarm_msgs_py.goal import GoalStatus, parse_goal
 from uarm_msgs_py.mode import Mode, parse_mode
 from uarm_msgs_py.status import parse_status
+from uarm_msgs_py.trajectory_goal import GoalStatus, parse_goal
 from uarm_ros.control import PIDController, VariableStructureController
-from uarm_ros.nodes.config import ConfigError
-from uarm_ros.nodes.controller import ControllerNode
+from uarm_ros.nodes.controller_node import ControllerNode
+from uarm_ros.nodes.param_file import ConfigError
 from uarm_ros.nodes.params import ParamError
-from uarm_ros.nodes.sequencer import SequencerNode
+from uarm_ros.nodes.sequencer_node import SequencerNode
 
 
 class Capture:

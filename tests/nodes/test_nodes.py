@@ -22,14 +22,14 @@ from uarm_msgs_py.convert import (
     msg_to_reference,
     stamp_from_seconds,
 )
-from uarm_msgs_py.goal import parse_goal_status
+from uarm_msgs_py.trajectory_goal import parse_goal_status
 from uarm_ros.model import Arm
-from uarm_ros.nodes.actuator import ActuatorNode
+from uarm_ros.nodes.actuator_node import ActuatorNode
 from uarm_ros.nodes.base import Tick
-from uarm_ros.nodes.encoder import EncoderNode
+from uarm_ros.nodes.encoder_node import EncoderNode
 from uarm_ros.nodes.params import ParamError
-from uarm_ros.nodes.plant import PlantNode
-from uarm_ros.nodes.trajectory import TrajectoryNode
+from uarm_ros.nodes.plant_node import PlantNode
+from uarm_ros.nodes.trajectory_node import TrajectoryNode
 from uarm_ros.sensing import VelocityEstimator
 
 RES = 2 * math.pi / 4096          # one encoder count (section 4.8.1)

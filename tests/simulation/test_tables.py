@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from uarm_ros.control import VariableStructureController, load_gains, optimal_sequence
-from uarm_ros.control.controller import JointController
+from uarm_ros.control.joint_control import JointController
 from uarm_ros.control.ptp import LockCriterion, PTPStatus
 from uarm_ros.control.trajectories import SetPoint, Sinusoid
 from uarm_ros.model import Arm, JointRoles

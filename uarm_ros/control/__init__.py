@@ -7,7 +7,6 @@ every message and result a user reads.
 """
 
 from uarm_ros.control.cartesian import CartesianController, CartesianMotion, CartesianOutput
-from uarm_ros.control.controller import ControlOutput, JointController
 from uarm_ros.control.errors import (
     ControlError,
     GainsError,
@@ -17,6 +16,7 @@ from uarm_ros.control.errors import (
     TrajectoryError,
 )
 from uarm_ros.control.gains import GainSet, PIDGains, VSCGains, gains_from_dict, load_gains
+from uarm_ros.control.joint_control import ControlOutput, JointController
 from uarm_ros.control.laws import (
     ControlLaw,
     PIDController,

@@ -66,9 +66,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.analysis.controllability import NotControllableError, require_controllable
-from uarm_ros.control.controller import ControlOutput, JointController, Precheck
 from uarm_ros.control.errors import ControlError, GainsError
 from uarm_ros.control.gains import GainSet
+from uarm_ros.control.joint_control import ControlOutput, JointController, Precheck
 from uarm_ros.control.laws import ControlLaw, TorqueLimiter
 from uarm_ros.control.optimal_sequence import (
     ControlSequence,

@@ -298,7 +298,7 @@ class Arm:
 
     # ----------------------------------------------------------- description
     def to_dict(self) -> dict[str, Any]:
-        """The arm as the YAML schema of :func:`uarm_ros.model.config.arm_from_dict`."""
+        """The arm as the YAML schema of :func:`uarm_ros.model.arm_file.arm_from_dict`."""
         out: dict[str, Any] = {
             "name": self.name,
             "links": [dataclasses.asdict(k) for k in self.links],
@@ -316,13 +316,13 @@ class Arm:
     @classmethod
     def from_yaml(cls, path: str) -> Arm:
         """Load an arm from a YAML file (schema in config/arms/README)."""
-        from uarm_ros.model.config import arm_from_yaml
+        from uarm_ros.model.arm_file import arm_from_yaml
 
         return arm_from_yaml(path)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<dict>") -> Arm:
-        from uarm_ros.model.config import arm_from_dict
+        from uarm_ros.model.arm_file import arm_from_dict
 
         return arm_from_dict(data, source)
 

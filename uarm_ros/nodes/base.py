@@ -305,7 +305,7 @@ class _CycleStats:
         return 1e6 * d[min(len(d) - 1, int(q * len(d)))]
 
 
-class _Plan(NamedTuple):
+class _EpochView(NamedTuple):
     """A lockstep node's view of one epoch: its member record, the inputs it waits for
     (input, producer period, producer since, delay), the inputs it takes as they are, its
     event inputs (counted or not) and its event outputs with their member readers."""
@@ -433,7 +433,7 @@ class UarmNode(Node):
             self.get_logger().warning(text + " (reported once)")
 
     # ------------------------------------------------------------ parameters
-    def _on_set_parameters(self, params: list[Parameter[Any]]) -> SetParametersResult:
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         merged = dict(self.p.as_dict()) if hasattr(self, "p") else {}
         for param in params:
             spec = self._specs.get(param.name)
@@ -456,7 +456,7 @@ class UarmNode(Node):
                 return SetParametersResult(successful=False, reason=why)
         return SetParametersResult(successful=True)
 
-    def _after_set_parameters(self, params: list[Parameter[Any]]) -> None:
+    def _after_set_parameters(self, params: list[Parameter]) -> None:
         for param in params:
             if param.name == USE_SIM_TIME and not self.lockstep:
                 self._system_clock = not param.value
@@ -567,7 +567,7 @@ class UarmNode(Node):
     # ------------------------------------------------------------ lockstep (member side)
     def _ls_init(self) -> None:
         self.session = uuid.uuid4().hex[:12]
-        self._epochs: list[_Plan] = []             # known epochs, oldest first
+        self._epochs: list[_EpochView] = []             # known epochs, oldest first
         self._ls_current = -1                      # the latest tick known to have started
         self._ls_last = -1                         # the last tick this node ran
         self._ls_acked = 0
@@ -692,7 +692,7 @@ class UarmNode(Node):
                                "message is never the one a cycle waits for")
         self._ls_try_run()
 
-    def _ls_plan(self, sch: Schedule) -> _Plan:
+    def _ls_plan(self, sch: Schedule) -> _EpochView:
         """What this node waits for under one epoch (built once per epoch)."""
         me = sch.members.get(self._name)
         waits, latest = [], []
@@ -705,9 +705,9 @@ class UarmNode(Node):
         events = [(ev, ev.topic in sch.event_topics) for ev in self.events]
         outs = [(o, sum(1 for m in sch.members.values() if o.topic in m.events_in))
                 for o in self.outputs if o.event and o.lockstep]
-        return _Plan(sch, me, waits, latest, events, [x for x in outs if x[1] > 0])
+        return _EpochView(sch, me, waits, latest, events, [x for x in outs if x[1] > 0])
 
-    def _ls_at(self, k: int) -> _Plan:
+    def _ls_at(self, k: int) -> _EpochView:
         for plan in reversed(self._epochs):
             if plan.schedule.epoch.from_tick <= k:
                 return plan

@@ -36,7 +36,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from uarm_ros.nodes.config import DEFAULT_CONFIG, ConfigError, load_parameter_file
+from uarm_ros.nodes.param_file import DEFAULT_CONFIG, ConfigError, load_parameter_file
 from uarm_ros.nodes.params import ParamError, spec_table_markdown
 from uarm_ros.nodes.registry import NODES, RegistryError
 from uarm_ros.nodes.run import EXECUTORS, StopSignals, build_node, make_executor, node_entry

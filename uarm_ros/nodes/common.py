@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
-from uarm_ros.nodes.config import ConfigError, resolve_path
+from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec
 
 ARM_FILE = "config/arms/uarm3.yaml"

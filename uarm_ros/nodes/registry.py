@@ -84,16 +84,16 @@ def available(name: str) -> bool:
     return name in NODES and NODES[name].available()
 
 
-register("plant", "uarm_ros.nodes.plant:PlantNode",
+register("plant", "uarm_ros.nodes.plant_node:PlantNode",
          "the simulated UARM (MuJoCo): actuation in, encoder counts out; /clock in lockstep")
-register("encoder", "uarm_ros.nodes.encoder:EncoderNode",
+register("encoder", "uarm_ros.nodes.encoder_node:EncoderNode",
          "counts -> joint angles, differentiated and low-pass filtered velocities")
-register("actuator", "uarm_ros.nodes.actuator:ActuatorNode",
+register("actuator", "uarm_ros.nodes.actuator_node:ActuatorNode",
          "controller torques and brakes -> hardware, through the torque limiter and a watchdog")
-register("trajectory", "uarm_ros.nodes.trajectory:TrajectoryNode",
+register("trajectory", "uarm_ros.nodes.trajectory_node:TrajectoryNode",
          "trajectory objects (set-point, linear, cubic, quintic) -> the reference")
-register("controller", "uarm_ros.nodes.controller:ControllerNode",
+register("controller", "uarm_ros.nodes.controller_node:ControllerNode",
          "VSC/PID control objects, strategies A/P/AP, ptp/follow/Cartesian goals -> "
          "torques, brakes and the coupling index")
-register("sequencer", "uarm_ros.nodes.sequencer:SequencerNode",
+register("sequencer", "uarm_ros.nodes.sequencer_node:SequencerNode",
          "the command language: parser, task tree, executor at a fixed rate; plan(...)")

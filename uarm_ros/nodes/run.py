@@ -24,7 +24,7 @@ from collections.abc import Callable, Mapping, Sequence
 from types import FrameType
 from typing import Any
 
-from uarm_ros.nodes.config import DEFAULT_CONFIG, ConfigError, load_parameter_file, node_overrides
+from uarm_ros.nodes.param_file import DEFAULT_CONFIG, ConfigError, load_parameter_file, node_overrides
 from uarm_ros.nodes.params import ParamError
 from uarm_ros.nodes.registry import NODES, NodeEntry, RegistryError, entry
 
@@ -60,7 +60,7 @@ def spin_until(executor: Any, done: Callable[[], bool], timeout: float | None = 
     from rclpy.clock import Clock, ClockType
     from rclpy.task import Future
 
-    stop: Future[bool] = Future()
+    stop: Future = Future()
     deadline = None if timeout is None else time.monotonic() + timeout
 
     def check() -> None:

@@ -1,12 +1,5 @@
 """The simulated UARM plant on MuJoCo (section 4.8): ``Plant.step(torque, brakes)``."""
 
-from uarm_ros.plant.config import (
-    ACTIVE_LIMIT_MODES,
-    FB22_RATED_TORQUE,
-    PASSIVE_LIMIT_MODES,
-    PlantConfig,
-    PlantConfigError,
-)
 from uarm_ros.plant.mjcf import MIN_INERTIA, arm_to_mjcf, build_model
 from uarm_ros.plant.plant import (
     EventKind,
@@ -15,6 +8,13 @@ from uarm_ros.plant.plant import (
     PlantEvent,
     PlantState,
     make_plant,
+)
+from uarm_ros.plant.plant_config import (
+    ACTIVE_LIMIT_MODES,
+    FB22_RATED_TORQUE,
+    PASSIVE_LIMIT_MODES,
+    PlantConfig,
+    PlantConfigError,
 )
 
 __all__ = [

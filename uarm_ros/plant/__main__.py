@@ -1,4 +1,4 @@
-"""`python -m uarm_ros.plant`: the plant node (:mod:`uarm_ros.nodes.plant`).
+"""`python -m uarm_ros.plant`: the plant node (:mod:`uarm_ros.nodes.plant_node`).
 
 ``uarm_ros.plant`` is the simulation core (no ROS); only this entry point starts the node.
 Options: ``--config FILE``, ``--arm FILE``, ``--lockstep``, ``--ros-args ...``

@@ -10,7 +10,7 @@ Each body's frame is placed at its link's centre of mass, with the joint ``pos``
 compiler treats a centre of mass closer than ~1e-6 m to the joint as coincident with it
 (``body_sameframe``) and M differs from the model's by m l com, 1e-8 in the tests.)
 
-Per joint (see :class:`~uarm_ros.plant.config.PlantConfig`):
+Per joint (see :class:`~uarm_ros.plant.plant_config.PlantConfig`):
 
 - ``damping`` = the arm's viscous friction (+ ``motor_viscous`` on active joints);
 - ``frictionloss`` (MuJoCo's Coulomb friction) = the arm's Coulomb friction
@@ -35,7 +35,7 @@ from __future__ import annotations
 import mujoco
 
 from uarm_ros.model import Arm, JointRoles
-from uarm_ros.plant.config import PlantConfig
+from uarm_ros.plant.plant_config import PlantConfig
 
 MIN_INERTIA = 1e-12
 """kg m^2: the inertia given to a link described as a point mass (MuJoCo needs > 0)."""

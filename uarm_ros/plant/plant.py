@@ -46,8 +46,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.model import Arm, JointRoles
-from uarm_ros.plant.config import PlantConfig
 from uarm_ros.plant.mjcf import arm_to_mjcf, base_friction, power_cut_joints, stop_joints
+from uarm_ros.plant.plant_config import PlantConfig
 from uarm_ros.sensing.encoder import rad_to_counts
 
 Array = NDArray[np.float64]

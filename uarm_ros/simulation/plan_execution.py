@@ -60,9 +60,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.analysis.controllability import NotControllableError, require_controllable
-from uarm_ros.control.controller import JointController, Precheck
 from uarm_ros.control.errors import ControlError, GainsError
 from uarm_ros.control.gains import GainSet, gains_from_dict
+from uarm_ros.control.joint_control import JointController, Precheck
 from uarm_ros.control.laws import TorqueLimiter
 from uarm_ros.control.ptp import DEFAULT_LOCK_TOL
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
@@ -140,7 +140,7 @@ class RestCriterion:
         """The default for a plant and sensor. Read exactly (sensor "true"): ``tol`` 0.02 deg
         on a frictionless plant, one encoder count (0.088 deg) with dry friction (the "uarm"
         preset's friction stops the VSC within a count, not within 0.02 deg:
-        :mod:`uarm_ros.plant.config`). With encoders: ``tol`` one count (an angle between
+        :mod:`uarm_ros.plant.plant_config`). With encoders: ``tol`` one count (an angle between
         two counts is read up to half a count off) and ``hold`` 0.1 s: a joint creeping at
         v changes count only every 1.5e-3 rad / v, and the filtered speed falls below
         ``velocity`` between counts, so a short hold would call a creeping arm at rest (the

@@ -27,7 +27,7 @@ import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from uarm_msgs_py.controller import GAIN_NAMES
+from uarm_msgs_py.controller_msgs import GAIN_NAMES
 from uarm_ros.control.cartesian import CartesianMotion
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.gains import GainSet, VSCGains, gains_from_dict, load_gains

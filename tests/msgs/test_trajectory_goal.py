@@ -1,4 +1,4 @@
-"""The trajectory goal and goal-status JSON (uarm_msgs_py.goal): round trips and refusals."""
+"""The trajectory goal and goal-status JSON (uarm_msgs_py.trajectory_goal): round trips and refusals."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 import pytest
 
 from uarm_msgs_py.errors import MessageError
-from uarm_msgs_py.goal import Goal, GoalStatus, parse_goal, parse_goal_status
+from uarm_msgs_py.trajectory_goal import Goal, GoalStatus, parse_goal, parse_goal_status
 
 
 def test_joint_goal_round_trip_is_1_based_on_the_wire():

@@ -1,4 +1,4 @@
-"""The sequencer's Robot over the graph (uarm_ros.nodes.graph_robot), without ROS: what each
+"""The sequencer's Robot over the graph (uarm_ros.sequencing.graph_robot), without ROS: what each
 call sends (goals, mode requests, trajectory goals as JSON), how the controller's statuses
 end the motions, the answer timeout, the mirrors of the controller's mode and gains, and a
 plan executed step by step with a re-plan when the arm ends off the goal."""
@@ -12,15 +12,15 @@ from concurrent.futures import Future
 import numpy as np
 import pytest
 
-from uarm_msgs_py.controller import ControllerStatus, parse_controller_goal
-from uarm_msgs_py.goal import parse_goal
+from uarm_msgs_py.controller_msgs import ControllerStatus, parse_controller_goal
 from uarm_msgs_py.mode import Mode, parse_mode
+from uarm_msgs_py.trajectory_goal import parse_goal
+from uarm_ros.control.motions import GainsTable
 from uarm_ros.model import Arm, JointRoles
-from uarm_ros.nodes.graph_robot import GraphRobot
-from uarm_ros.nodes.motions import GainsTable
 from uarm_ros.planning import NoPathError, execution_steps, plan_path
 from uarm_ros.sequencing import MotionState, RobotError
 from uarm_ros.sequencing.commands import Cartesian
+from uarm_ros.sequencing.graph_robot import GraphRobot
 from uarm_ros.sequencing.syntax import Span
 
 ARM3 = Arm.from_yaml("config/arms/uarm3.yaml")

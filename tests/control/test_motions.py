@@ -1,4 +1,4 @@
-"""What the controller and sequencer nodes agree on (uarm_ros.nodes.motions): the motion of a
+"""What the controller and sequencer nodes agree on (uarm_ros.control.motions): the motion of a
 move and of a brake command (section 4.2: unlocked passive joints are controlled, the others
 locked), Cartesian control's free joints (section 4.7), and the gains table with partial
 updates."""
@@ -8,14 +8,14 @@ from __future__ import annotations
 import pytest
 
 from uarm_ros.control import GainsError, PIDController, VariableStructureController
-from uarm_ros.model import JointRoles, JointRolesError, Strategy
-from uarm_ros.nodes.motions import (
+from uarm_ros.control.motions import (
     DEFAULT_PID,
     GainsTable,
     brake_motion,
     cartesian_motion,
     move_motion,
 )
+from uarm_ros.model import JointRoles, JointRolesError, Strategy
 
 UARM = JointRoles.parse("3APP")
 TWO = JointRoles.parse("3AAP")

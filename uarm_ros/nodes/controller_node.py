@@ -6,7 +6,7 @@ current motion (strategy A, P or AP, Table 4.1) on the estimated model ``arm.sca
 (B.1), the VSC (4.38)-(4.41) or PID (4.9) outer loop, the torque limiter -- and publishes
 the actuation (motor torques and brake commands) and the torque coupling index rho_tau
 (3.37) of the current motion. What it runs is chosen at run time by goals and mode
-requests (:mod:`uarm_msgs_py.controller`, :mod:`uarm_msgs_py.mode`), applied at the start
+requests (:mod:`uarm_msgs_py.controller_msgs`, :mod:`uarm_msgs_py.mode`), applied at the start
 of the next cycle, so the switch costs no cycle (:meth:`JointController.switch`).
 
 What it does (one *task* at a time; a new goal replaces the running one, which fails
@@ -74,7 +74,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from uarm_msgs_py.controller import (
+from uarm_msgs_py.controller_msgs import (
     ControllerGoal,
     ControllerStatus,
     gains_table_to_json,
@@ -88,7 +88,6 @@ from uarm_msgs_py.convert import (
     msg_to_joint_state,
     msg_to_reference,
 )
-from uarm_msgs_py.goal import parse_goal_status
 from uarm_msgs_py.mode import CONTROLLERS, Mode, parse_mode
 from uarm_msgs_py.names import (
     CONTROLLER_ACTUATION,
@@ -102,6 +101,7 @@ from uarm_msgs_py.names import (
     REFERENCE,
     TRAJECTORY_STATUS,
 )
+from uarm_msgs_py.trajectory_goal import parse_goal_status
 from uarm_ros.analysis.controllability import NotControllableError
 from uarm_ros.control import (
     CartesianController,
@@ -121,11 +121,11 @@ from uarm_ros.control import (
     VariableStructureController,
 )
 from uarm_ros.control.gains import VSCGains
+from uarm_ros.control.motions import GainsTable, cartesian_motion
 from uarm_ros.model import Arm, JointRolesError, Motion
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
-from uarm_ros.nodes.config import ConfigError, resolve_path
-from uarm_ros.nodes.motions import GainsTable, cartesian_motion
+from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
 from uarm_ros.units import rad_to_deg
 

@@ -9,7 +9,7 @@ at a fixed cycle rate".
   with line and column, accepted, running, progress (``running`` with ``task``),
   succeeded, failed with the reason, aborted.
 - Ticks the executor every cycle (``rate_hz``, 50 Hz) at the node's clock.
-- The robot the executor drives is :class:`~uarm_ros.nodes.graph_robot.GraphRobot`: goals
+- The robot the executor drives is :class:`~uarm_ros.sequencing.graph_robot.GraphRobot`: goals
   to the controller (``/uarm/controller/goal``) and the trajectory node
   (``/uarm/trajectory/goal``), mode requests (``/uarm/controller/mode_request``), the
   controller's statuses (``/uarm/controller/status``) back; the measured configuration
@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from uarm_msgs_py import qos as Q
-from uarm_msgs_py.controller import parse_controller_status, parse_gains_table
+from uarm_msgs_py.controller_msgs import parse_controller_status, parse_gains_table
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.mode import parse_mode
@@ -53,11 +53,11 @@ from uarm_msgs_py.names import (
 from uarm_msgs_py.status import StatusEvent
 from uarm_ros.nodes.base import EventInput, Tick, UarmNode
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, roles_spec
-from uarm_ros.nodes.config import ConfigError, resolve_path
-from uarm_ros.nodes.graph_robot import GraphRobot, PlanResult
+from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
 from uarm_ros.planning import ObstacleConfigError, Obstacles, execution_steps, load_obstacles, plan_path
 from uarm_ros.sequencing import ArmSpec, Executor
+from uarm_ros.sequencing.graph_robot import GraphRobot, PlanResult
 
 PLAN_POLL_S = 0.01
 """Wall-clock period at which a held lockstep run checks whether the planner is done."""

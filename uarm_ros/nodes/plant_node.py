@@ -67,7 +67,7 @@ from uarm_msgs_py.names import (
 )
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
-from uarm_ros.nodes.config import ConfigError, resolve_path
+from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec, positive
 from uarm_ros.plant import Plant, PlantConfig, PlantConfigError, PlantError
 from uarm_ros.units import deg_to_rad

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from uarm_ros.nodes.bringup import bringup_section, parameter_table
-from uarm_ros.nodes.config import (
+from uarm_ros.nodes.param_file import (
     DEFAULT_CONFIG,
     ROOT,
     ConfigError,

@@ -138,7 +138,7 @@ def check_gain_entry(controller: str, values: Any, what: str) -> dict[str, Any]:
 
 # ------------------------------------------------------------------ goals
 @dataclass(frozen=True)
-class Sinusoid:
+class SinusoidSpec:
     """The reference x = center + amplitude sin(2 pi t / period) (Example 4.5); ``center``
     None: the coordinate's value when the goal starts."""
 
@@ -160,7 +160,7 @@ class ControllerGoal:
     duration: float = 0.0
     axis: str = ""
     unlocked: tuple[int, ...] | None = None
-    sinusoid: Sinusoid | None = None
+    sinusoid: SinusoidSpec | None = None
     goal: int | None = None
     controller: str = ""
     strategy: str = ""
@@ -265,7 +265,7 @@ def parse_controller_goal(text: str) -> ControllerGoal:
             raise MessageError(f"controller goal sinusoid: {s!r}; expected keys amplitude, "
                                "period and optionally center")
         c = s.get("center")
-        kw["sinusoid"] = Sinusoid(_number(s["amplitude"], "sinusoid amplitude", positive=True),
+        kw["sinusoid"] = SinusoidSpec(_number(s["amplitude"], "sinusoid amplitude", positive=True),
                                   _number(s["period"], "sinusoid period", positive=True),
                                   None if c is None else _number(c, "sinusoid center"))
     if "goal" in d:

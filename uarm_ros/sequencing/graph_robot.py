@@ -2,13 +2,13 @@
 to the controller and trajectory nodes, their statuses back. Pure Python (the node gives it
 the functions that publish and the latest joint state), so it is tested without ROS.
 
-What each call sends (JSON of :mod:`uarm_msgs_py.controller`, ``.goal`` and ``.mode``; one
+What each call sends (JSON of :mod:`uarm_msgs_py.controller_msgs`, ``.goal`` and ``.mode``; one
 counter numbers every goal and request, so that the controller's status ids never collide)
 
 - ``start_ptp``: a controller ``ptp`` goal (the motion is the goal), and a set-point
   trajectory goal of every joint at the target, so that the reference topic shows the
   PTP's set-point q^d (the controller's runner uses its own).
-- ``start_move``: the motion of :func:`~uarm_ros.nodes.motions.move_motion` as a controller
+- ``start_move``: the motion of :func:`~uarm_ros.control.motions.move_motion` as a controller
   ``follow`` goal (the mode change) and a trajectory goal for its controlled joints from
   their measured angles to the target (the joint's new angle, the others where they are).
 - ``start_cartesian``: a trajectory goal of the tip coordinate and a ``cartesian`` goal
@@ -22,7 +22,7 @@ counter numbers every goal and request, so that the controller's status ids neve
 - ``cancel``: a controller ``cancel`` of the motion's current goal; ``hold``: a controller
   ``hold`` (every brake engaged, zero torque).
 - ``lock``/``unlock``: a mode request with the motion of
-  :func:`~uarm_ros.nodes.motions.brake_motion` from the controller's current one (its
+  :func:`~uarm_ros.control.motions.brake_motion` from the controller's current one (its
   latched ``/uarm/controller/mode``, or what was last requested).
 - ``set_controller``/``set_trajectory``: a mode request; ``set_gains``: the entry completed
   from the controller's latched gains table (refused when it cannot be), sent whole.
@@ -42,12 +42,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uarm_msgs_py.controller import ControllerGoal, ControllerStatus, Sinusoid
-from uarm_msgs_py.goal import Goal
+from uarm_msgs_py.controller_msgs import ControllerGoal, ControllerStatus, SinusoidSpec
 from uarm_msgs_py.mode import Mode
+from uarm_msgs_py.trajectory_goal import Goal
 from uarm_ros.control.errors import GainsError
+from uarm_ros.control.motions import GainsTable, brake_motion, move_motion
 from uarm_ros.model import Arm, JointRoles, JointRolesError, Motion
-from uarm_ros.nodes.motions import GainsTable, brake_motion, move_motion
 from uarm_ros.planning import ExecutionStep, Plan
 from uarm_ros.sequencing.commands import Cartesian, GainValue
 from uarm_ros.sequencing.errors import RobotError
@@ -273,7 +273,7 @@ class GraphRobot:
         if command.sinusoid:
             assert command.amplitude is not None and command.period is not None
             goal = ControllerGoal(gid, "cartesian", axis=command.axis, duration=command.duration,
-                                  sinusoid=Sinusoid(command.amplitude, command.period,
+                                  sinusoid=SinusoidSpec(command.amplitude, command.period,
                                                     command.center))
             self._goal(rec, goal)
             return h

@@ -9,7 +9,7 @@ controlled coordinates on ``/uarm/trajectory/reference`` every cycle (``rate_hz`
 stamped with the cycle's time (the time the reference is for).
 
 What it reads
-- ``/uarm/trajectory/goal`` (:class:`uarm_msgs_py.goal.Goal`): a new reference from the
+- ``/uarm/trajectory/goal`` (:class:`uarm_msgs_py.trajectory_goal.Goal`): a new reference from the
   current cycle on, from ``start`` (default: the current reference of the same
   coordinates, else where the arm is) to ``target`` in ``duration`` with ``profile``
   (default: the node's current one). Replies on ``/uarm/trajectory/status``: ``running``
@@ -36,7 +36,6 @@ from trajectory_msgs.msg import JointTrajectory
 
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state, reference_to_msg
 from uarm_msgs_py.errors import MessageError
-from uarm_msgs_py.goal import Goal, GoalStatus, parse_goal
 from uarm_msgs_py.mode import PROFILES, parse_mode
 from uarm_msgs_py.names import (
     CARTESIAN_NAMES,
@@ -46,6 +45,7 @@ from uarm_msgs_py.names import (
     TRAJECTORY_GOAL,
     TRAJECTORY_STATUS,
 )
+from uarm_msgs_py.trajectory_goal import Goal, GoalStatus, parse_goal
 from uarm_ros.control import (
     CubicSplineTrajectory,
     LinearInterpolation,
