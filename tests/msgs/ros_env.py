@@ -8,7 +8,9 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-DOMAIN_ID = str(1 + os.getpid() % 100)
+DOMAIN_ID = os.environ.get("UARM_TEST_DOMAIN_ID") or str(1 + os.getpid() % 100)
+"""This test process's ROS domain: from the pid, or UARM_TEST_DOMAIN_ID where several test
+runs share a machine (each its own id, 0-101; a pid-derived id can collide)."""
 
 
 def ros_env(base: dict[str, str] | None = None) -> dict[str, str]:
