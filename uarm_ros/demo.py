@@ -32,13 +32,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from uarm_ros.command_line import CommandLineParser
+
 COMMAND = "ptp(90, 90, 90)"
 COUNT_DEG = 360.0 / 4096
 WALL_TIMEOUT_S = 50.0
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m uarm_ros.demo",
+    p = CommandLineParser(prog="python -m uarm_ros.demo",
                                 description="Run Example 4.3 through the UARM graph (lockstep), "
                                             "record a bag, plot it, print the results.")
     p.add_argument("--command", default=COMMAND, help=f"command text (default {COMMAND!r})")

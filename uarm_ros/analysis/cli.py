@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from uarm_ros.command_line import CommandLineParser
 from uarm_ros.model import Arm, ArmConfigError, JointRolesError
 from uarm_ros.units import parse_degrees, parse_joint_list, rad_to_deg
 
@@ -157,7 +158,7 @@ def run_figures(args: argparse.Namespace) -> dict[str, Any]:
 
 # -------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m uarm_ros.analysis", description=__doc__)
+    parser = CommandLineParser(prog="python -m uarm_ros.analysis", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     c = sub.add_parser("coupling", help="acceleration/torque coupling index (3.27), (3.37)")

@@ -25,6 +25,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from uarm_ros.command_line import CommandLineParser
 from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
 from uarm_ros.planning.errors import NoPathError, PlanningError
 from uarm_ros.planning.obstacles import Obstacles, load_obstacles
@@ -37,7 +38,7 @@ class UsageError(ValueError):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = CommandLineParser(
         prog="python -m uarm_ros.plan",
         description="Plan a collision-free path of A, P and AP motions with the fewest switches "
                     "(Bergerman 1996, chapter 5). Angles in degrees, joints numbered from 1.")

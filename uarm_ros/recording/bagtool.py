@@ -12,11 +12,12 @@ import json
 import sys
 from collections.abc import Sequence
 
+from uarm_ros.command_line import CommandLineParser
 from uarm_ros.recording.bagfile import BagError
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m uarm_ros.bag",
+    p = CommandLineParser(prog="python -m uarm_ros.bag",
                                 description="Inspect, export and plot rosbag2 bags.")
     sub = p.add_subparsers(dest="action", required=True)
     info = sub.add_parser("info", help="what ros2 bag info prints")

@@ -31,6 +31,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
+from uarm_ros.command_line import CommandLineParser
 from uarm_ros.recording.bagfile import STORAGES, BagError, BagWriter, known_type
 
 DEFAULT_PATTERNS = ("/uarm/*",)
@@ -179,7 +180,7 @@ def drain(executor: Any, count: Callable[[], int], budget: float = 1.0) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = CommandLineParser(
         prog="python -m uarm_ros.record",
         description="Record topics of the UARM graph into a rosbag2 bag (rosbags). "
                     "Stop with Ctrl-C or SIGTERM: the bag is closed cleanly.")

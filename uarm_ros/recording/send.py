@@ -26,6 +26,7 @@ from types import FrameType
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.names import SEQUENCER_COMMAND, SEQUENCER_STATUS
 from uarm_msgs_py.status import State, StatusEvent, parse_status
+from uarm_ros.command_line import CommandLineParser
 
 EXIT = {State.SUCCEEDED: 0, State.FAILED: 1, State.REJECTED: 2, State.ABORTED: 3}
 EXIT_TIMEOUT, EXIT_NO_SEQUENCER, EXIT_INTERRUPTED = 4, 5, 130
@@ -47,7 +48,7 @@ def format_event(event: StatusEvent) -> str:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = CommandLineParser(
         prog="python -m uarm_ros.send",
         description="Send one command to the UARM sequencer and print its statuses.")
     p.add_argument("command", help='the command text, e.g. "ptp(90, 90, 90)"')

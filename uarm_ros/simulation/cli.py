@@ -31,6 +31,7 @@ import time
 from collections.abc import Sequence
 from typing import IO, Any
 
+from uarm_ros.command_line import CommandLineParser
 from uarm_ros.control.errors import GainsError, SequenceError
 from uarm_ros.control.gains import GainSet, gains_from_dict, load_gains
 from uarm_ros.control.laws import VariableStructureController
@@ -88,7 +89,7 @@ class ProgressBar:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = CommandLineParser(
         prog="python -m uarm_ros.simulate",
         description="Simulate a point-to-point motion of an underactuated arm with the "
                     "sequential P...P-(AP)-A control of Bergerman (1996), chapter 4, on the "
