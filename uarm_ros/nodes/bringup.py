@@ -5,7 +5,7 @@
     python -m uarm_ros.bringup [--config FILE] [--arm FILE] [--lockstep] [--processes]
                                [--nodes plant,encoder,...] [--record DIR [--storage mcap]]
                                [--duration S] [--executor events|single]
-                               [--list-parameters]
+                               [--list-parameters] [--ros-args -p [node:]name:=value ...]
 
 - The nodes are the config's ``bringup.nodes`` (default: every registered node), in that
   order; a node whose module is not written yet is skipped with a note. ``node_classes``
@@ -21,6 +21,9 @@
   ``uarm_ros.record``); the bag is closed on the way out.
 - ``--duration S``: stop by itself after S seconds (lockstep in one process: simulated
   seconds of the plant; otherwise wall seconds).
+- ``--ros-args``: ``--params-file FILE`` and ``-p name:=value`` (every node that declares
+  it) or ``-p node:name:=value`` override the config, the later winning
+  (:func:`~uarm_ros.nodes.run.ros_arg_parameters`); ``--processes`` passes them to each child.
 - Ctrl-C (SIGINT) or SIGTERM: the nodes stop (the actuator sends every brake engaged and
   zero torque, the plant powers off with its brakes engaged), the bag is closed, exit 0.
 """
@@ -36,10 +39,20 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from uarm_ros.command_line import CommandLineParser
 from uarm_ros.nodes.param_file import DEFAULT_CONFIG, ConfigError, load_parameter_file
 from uarm_ros.nodes.params import ParamError, spec_table_markdown
 from uarm_ros.nodes.registry import NODES, RegistryError
-from uarm_ros.nodes.run import EXECUTORS, StopSignals, build_node, make_executor, node_entry
+from uarm_ros.nodes.run import (
+    EXECUTORS,
+    ROS_ARGS_HELP,
+    StopSignals,
+    build_node,
+    make_executor,
+    node_entry,
+    parse_node_args,
+    ros_arg_parameters,
+)
 from uarm_ros.nodes.run import spin_until as _spin_until
 
 BRINGUP_KEYS = ("nodes", "node_classes")
@@ -233,9 +246,12 @@ class Graph:
 
 # ---------------------------------------------------------------- command line
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m uarm_ros.bringup",
-                                description="Start the UARM graph (Chimera's modules as ROS 2 "
-                                            "nodes). Ctrl-C stops it cleanly.")
+    example = ("python -m uarm_ros.bringup --lockstep --ros-args -p controller:rate_hz:=250 "
+               "--params-file my_params.yaml")
+    p = CommandLineParser(prog="python -m uarm_ros.bringup",
+                          description="Start the UARM graph (Chimera's modules as ROS 2 "
+                                      "nodes). Ctrl-C stops it cleanly.",
+                          epilog=ROS_ARGS_HELP.format(example=example))
     p.add_argument("--config", help=f"ROS 2 parameter file (default {DEFAULT_CONFIG})")
     p.add_argument("--arm", help="arm file for every node that has an 'arm' parameter")
     p.add_argument("--lockstep", action="store_true",
@@ -267,11 +283,14 @@ def parameter_table(names: Sequence[str] | None = None) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    args, ros_args = parse_node_args(_parser(), sys.argv[1:] if argv is None else argv)
     say = _say
     if args.list_parameters:
         print(parameter_table())
         return 0
+    if args.duration is not None and not args.duration > 0:
+        print(f"bringup: --duration {args.duration}: must be > 0 s", file=sys.stderr)
+        return 2
     try:
         config = str(args.config or DEFAULT_CONFIG)
         sections = load_parameter_file(config)
@@ -286,22 +305,25 @@ def main(argv: Sequence[str] | None = None) -> int:
                 loadable.append(n)
             else:
                 say(f"bringup: skipping {n}: its module is not available yet")
+        only = [args.only] if args.only else loadable
+        overrides = ros_arg_parameters(ros_args, {n: node_entry(n, classes).load().PARAMS
+                                                  for n in only})
     except (ConfigError, RegistryError) as exc:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2
     if args.processes and not args.only:
-        return _run_processes(args, loadable)
-    only = [args.only] if args.only else loadable
+        return _run_processes(args, loadable, ros_args)
     expect = ([n for n in args.expect.split(",") if n] if args.expect is not None
               else [n for n in loadable if n != "plant"])
-    return _run_in_process(args, only, expect)
+    return _run_in_process(args, only, expect, overrides)
 
 
 def _say(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def _run_in_process(args: argparse.Namespace, names: list[str], expect: list[str]) -> int:
+def _run_in_process(args: argparse.Namespace, names: list[str], expect: list[str],
+                    overrides: Mapping[str, Mapping[str, Any]]) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -313,6 +335,7 @@ def _run_in_process(args: argparse.Namespace, names: list[str], expect: list[str
         try:
             graph = Graph(names, config=args.config, arm=args.arm, lockstep=args.lockstep,
                           executor=args.executor, context=context, expect=expect,
+                          overrides=overrides,
                           record=None if args.only else args.record, storage=args.storage,
                           log=_say)
         except (ConfigError, ParamError, RegistryError) as exc:
@@ -350,7 +373,7 @@ def _run_in_process(args: argparse.Namespace, names: list[str], expect: list[str
         stop.restore()
 
 
-def _run_processes(args: argparse.Namespace, names: list[str]) -> int:
+def _run_processes(args: argparse.Namespace, names: list[str], ros_args: list[str]) -> int:
     stop = StopSignals()
     base = [sys.executable, "-m", "uarm_ros.bringup"]
     common: list[str] = []
@@ -364,7 +387,7 @@ def _run_processes(args: argparse.Namespace, names: list[str]) -> int:
     children: dict[str, subprocess.Popen[bytes]] = {}
     try:
         for name in names:
-            children[name] = subprocess.Popen([*base, *common, "--only", name],
+            children[name] = subprocess.Popen([*base, *common, "--only", name, *ros_args],
                                               start_new_session=True)
         if args.record:
             rec = [sys.executable, "-m", "uarm_ros.record", args.record, "--storage", args.storage]

@@ -85,6 +85,11 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
     return out
 
 
+def declared_names(specs: Sequence[ParamSpec]) -> set[str]:
+    """The parameters a node with ``specs`` declares: its own and rclpy's ``use_sim_time``."""
+    return {s.name for s in specs} | {"use_sim_time"}
+
+
 def node_overrides(sections: Mapping[str, Mapping[str, Any]], node: str,
                    specs: Sequence[ParamSpec] | None, source: str = "<config>",
                    strict: bool = True) -> dict[str, Any]:
@@ -97,7 +102,7 @@ def node_overrides(sections: Mapping[str, Mapping[str, Any]], node: str,
     if specs is None:
         return {**wild, **own}
     by_name = {s.name: s for s in specs}
-    declared = set(by_name) | {"use_sim_time"}
+    declared = declared_names(specs)
     unknown = sorted(set(own) - declared)
     if not strict:
         own = {k: v for k, v in own.items() if k in declared}

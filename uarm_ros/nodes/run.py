@@ -6,8 +6,10 @@ starts one node (ros2/examples style: ``rclpy.init``, spin, then ``destroy_node`
 ``rclpy.try_shutdown``); Ctrl-C or SIGTERM stop it cleanly with exit status 0 (the node's
 ``on_stop`` runs first: the actuator engages the brakes), a configuration error exits 2
 with a one-line message. ``--ros-args`` are rclpy's own (``-r __node:=other`` renames the
-node); their ``-p name:=value`` pairs override the parameter file and are validated like
-any other value.
+node); their ``--params-file FILE`` and ``-p [node:]name:=value`` override ``--config``,
+the later winning as in rcl (:func:`ros_arg_parameters`), and are validated like any other
+value. ROS arguments written before ``--ros-args`` fail with how to write them
+(:func:`parse_node_args`); every node's ``--help`` shows the ROS way (:data:`ROS_ARGS_HELP`).
 
 Executors: the EventsExecutor (rclpy.experimental) by default, 2-5x cheaper per callback
 than the SingleThreadedExecutor. Python signal handlers only set a flag;
@@ -24,8 +26,16 @@ from collections.abc import Callable, Mapping, Sequence
 from types import FrameType
 from typing import Any
 
-from uarm_ros.nodes.param_file import DEFAULT_CONFIG, ConfigError, load_parameter_file, node_overrides
-from uarm_ros.nodes.params import ParamError
+from uarm_ros.command_line import CommandLineParser
+from uarm_ros.nodes.param_file import (
+    DEFAULT_CONFIG,
+    WILDCARD,
+    ConfigError,
+    declared_names,
+    load_parameter_file,
+    node_overrides,
+)
+from uarm_ros.nodes.params import ParamError, ParamSpec
 from uarm_ros.nodes.registry import NODES, NodeEntry, RegistryError, entry
 
 EXECUTORS = ("events", "single")
@@ -131,10 +141,27 @@ def build_node(name: str, *, context: Any, config: str | None = None, arm: str |
     return cls(context=context, overrides=values, lockstep=lockstep)
 
 
+ROS_ARGS_HELP = """\
+parameters, the ROS 2 way (after --ros-args; each overrides --config, the later wins):
+  -p [NODE:]NAME:=VALUE   one parameter; the value is YAML (250, [1.0, 2.0], true, text)
+  --params-file FILE      a ROS 2 parameter file (sections /** and one per node)
+  -r __node:=NAME         another node name
+example:
+  {example}
+every node's parameters, units and allowed values: python -m uarm_ros.bringup --list-parameters
+"""
+"""The epilog of every node's ``--help`` (and bringup's), formatted with one ``example``."""
+
+ROS_FLAGS = ("-p", "--param", "--params-file", "-r", "--remap", "--log-level", "-e", "--enclave")
+"""Arguments that belong after ``--ros-args``."""
+
+
 def _parser(name: str) -> argparse.ArgumentParser:
     desc = NODES[name].description if name in NODES else ""
-    p = argparse.ArgumentParser(prog=f"python -m uarm_ros.{name}",
-                                description=f"The {name} node: {desc}. Ctrl-C stops it.")
+    example = f"python -m uarm_ros.{name} --ros-args -p rate_hz:=250 --params-file my_params.yaml"
+    p = CommandLineParser(prog=f"python -m uarm_ros.{name}",
+                          description=f"The {name} node: {desc}. Ctrl-C stops it.",
+                          epilog=ROS_ARGS_HELP.format(example=example))
     p.add_argument("--config", help=f"ROS 2 parameter file (default {DEFAULT_CONFIG})")
     p.add_argument("--arm", help="arm file for every node that has an 'arm' parameter")
     p.add_argument("--lockstep", action="store_true",
@@ -143,20 +170,35 @@ def _parser(name: str) -> argparse.ArgumentParser:
     return p
 
 
+def parse_node_args(parser: argparse.ArgumentParser, argv: Sequence[str]
+                    ) -> tuple[argparse.Namespace, list[str]]:
+    """(the options before ``--ros-args``, the ROS arguments from ``--ros-args`` on). ROS
+    arguments written without ``--ros-args`` exit 2 saying how to write them."""
+    args_in = list(argv)
+    ros_args: list[str] = []
+    if "--ros-args" in args_in:
+        i = args_in.index("--ros-args")
+        args_in, ros_args = args_in[:i], args_in[i:]
+    args, extra = parser.parse_known_args(args_in)
+    if extra:
+        hint = ""
+        first = next((i for i, a in enumerate(extra) if a in ROS_FLAGS or ":=" in a), None)
+        if first is not None:
+            hint = (f"; ROS 2 arguments go after --ros-args: {parser.prog} [options] --ros-args "
+                    f"{' '.join(extra[first:])}")
+        parser.error(f"unrecognized arguments: {' '.join(extra)}{hint}")
+    return args, ros_args
+
+
 def run_node(name: str, argv: Sequence[str] | None = None) -> int:
     """``main`` of ``python -m uarm_ros.<name>``."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    args_in = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if "--ros-args" in args_in:
-        i = args_in.index("--ros-args")
-        args_in, ros_args = args_in[:i], args_in[i:]
-    args = _parser(name).parse_args(args_in)
+    args, ros_args = parse_node_args(_parser(name), sys.argv[1:] if argv is None else argv)
     try:
-        cli = ros_arg_parameters(ros_args)
-    except ConfigError as exc:
+        cli = ros_arg_parameters(ros_args, {name: entry(name).load().PARAMS})[name]
+    except (ConfigError, RegistryError) as exc:
         print(f"{name}: {exc}", file=sys.stderr)
         return 2
     stop = StopSignals()
@@ -192,22 +234,45 @@ def run_node(name: str, argv: Sequence[str] | None = None) -> int:
         stop.restore()
 
 
-def ros_arg_parameters(ros_args: Sequence[str]) -> dict[str, Any]:
-    """The ``-p name:=value`` (``--param``) pairs of ``--ros-args``, values read as YAML
-    (they override the parameter file, as on the ROS 2 command line)."""
+def ros_arg_parameters(ros_args: Sequence[str], nodes: Mapping[str, Sequence[ParamSpec]]
+                       ) -> dict[str, dict[str, Any]]:
+    """The parameter values ``--ros-args`` give each of ``nodes`` (name -> its specs), in
+    the order written, the later winning as in rcl: every ``--params-file FILE`` (its
+    ``/**`` section and the node's, read as :func:`load_parameter_file` reads ``--config``)
+    and every ``-p name:=value`` (``--param``; every node that declares ``name``) or
+    ``-p node:name:=value`` (that node only). Values are YAML and validated; ConfigError
+    names the argument when a file is bad, a value is refused, a name is declared by no
+    node here or a ``node:`` prefix names a node that is not here."""
     import yaml
 
-    out: dict[str, Any] = {}
+    out: dict[str, dict[str, Any]] = {n: {} for n in nodes}
     items = list(ros_args)
-    for i, item in enumerate(items):
-        if item in ("-p", "--param") and i + 1 < len(items):
-            key, sep, text = items[i + 1].partition(":=")
-            if not sep:
-                raise ConfigError(f"--ros-args -p {items[i + 1]!r}; expected name:=value")
+    for flag, arg in zip(items, items[1:], strict=False):
+        if flag == "--params-file":
+            sections, source = load_parameter_file(arg), arg
+        elif flag in ("-p", "--param"):
+            source = f"--ros-args -p {arg}"
+            key, sep, text = arg.partition(":=")
+            node, _, key = key.rpartition(":")
+            if not sep or not key:
+                raise ConfigError(f"{source}; expected name:=value or node:name:=value")
+            if node and node not in nodes:
+                raise ConfigError(f"{source}: no node {node!r} here; here: {', '.join(nodes)}")
+            declared = {n: declared_names(specs) for n, specs in nodes.items()}
+            name = next(iter(nodes), "")
+            if not node and not any(key in names for names in declared.values()):
+                listed = (f"{name} declares {sorted(declared[name])}" if len(nodes) == 1 else
+                          "python -m uarm_ros.bringup --list-parameters lists them")
+                raise ConfigError(f"{source}: no node here declares {key!r}; {listed}")
             try:
-                out[key.split(".")[-1] if key.startswith("__") else key] = yaml.safe_load(text)
+                value = yaml.safe_load(text)
             except yaml.YAMLError as exc:
-                raise ConfigError(f"--ros-args -p {items[i + 1]!r}: {exc}") from None
+                raise ConfigError(f"{source}: not a YAML value ({exc})") from None
+            sections = {node or WILDCARD: {key: value}}
+        else:
+            continue
+        for name, specs in nodes.items():
+            out[name].update(node_overrides(sections, name, specs, source=source))
     return out
 
 
