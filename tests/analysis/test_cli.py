@@ -45,9 +45,16 @@ def test_coupling_at_one_configuration(capsys):
 
 
 def test_torque_kind_with_a_locked_joint(capsys):
+    """--kind torque with joint 3 locked is rho_tau (3.37) between joint 1 and joint 2 alone:
+    the API's statistics of that pair (to 1e-12)."""
     out = run_json(capsys, "coupling", "--arm", "config/arms/uarm3.yaml", "--active", "1",
                    "--locked", "3", "--kind", "torque", "--grid", "30")
-    assert out["unlocked"] == [2] and out["min"] <= out["avg"] <= out["max"]
+    assert out["unlocked"] == [2]
+    stats = coupling.coupling_stats(Arm.from_yaml("config/arms/uarm3.yaml"), (0,), (1,),
+                                    kind="torque", grid=30)
+    for key, value in (("max", stats.max), ("min", stats.min), ("avg", stats.avg),
+                       ("global", stats.global_index)):
+        assert out[key] == pytest.approx(value, rel=1e-12), key
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -70,7 +77,8 @@ def test_the_module_runs_as_a_program():
     out = subprocess.run([sys.executable, "-m", "uarm_ros.analysis", "coupling", "--arm", TABLE31,
                           "--active", "1,2", "--grid", "20", "--json"],
                          capture_output=True, text=True, check=True)
-    assert json.loads(out.stdout)["grid"] == 20
+    stats = coupling.coupling_stats(Arm.from_yaml(TABLE31), (0, 1), (2,), grid=20)
+    assert json.loads(out.stdout)["global"] == pytest.approx(stats.global_index, rel=1e-12)
 
 
 def test_dexterity_workspace_of_example_2_1(capsys):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from uarm_ros.analysis import dexterity as D
@@ -508,8 +508,7 @@ def test_a_single_point_of_the_full_workspace_is_always_reachable(ls, p, q):
     the reachable ranges are never empty and contain q_p (to the 0.5 deg scan)."""
     arm = arm_of(ls)
     x = arm.tip(q)
-    if D.full_workspace(arm).signed_distance(x[None, :])[0] <= 1e-9:
-        return   # on the full boundary: d = 0, (2.10) undefined
+    assume(D.full_workspace(arm).signed_distance(x[None, :])[0] > 1e-9)   # d = 0: (2.10) undefined
     ranges = D.reachable_ranges(arm, (p,), [x])
     assert any(lo - 1e-9 <= q[p] <= hi + 1e-9 for lo, hi in ranges)
 

@@ -143,7 +143,8 @@ def test_limiter_and_outputs():
     out = ctl.compute(0.0, q, np.zeros(2), SetPoint([0.0]).sample(0.0))
     assert out.limited == (1,) and abs(out.tau[0]) == 0.01 and out.tau[1] == 0.0
     np.testing.assert_allclose(out.x, UARM2.tip(q)[[0]])
-    assert out.s is not None and out.xd[0] == 0.0
+    assert out.xd[0] == 0.0                                      # at rest
+    np.testing.assert_allclose(out.s, 10.0 * (0.0 - out.x), rtol=1e-12)   # (4.47), Gamma = 10
 
 
 @pytest.mark.parametrize("spec, coords, unlocked, match", [

@@ -7,6 +7,7 @@ import pytest
 
 from tests.control.ideal_plant import simulate
 from uarm_ros.analysis.controllability import NotControllableError
+from uarm_ros.analysis.coupling import rho_tau
 from uarm_ros.control import (
     ControlError,
     JointController,
@@ -26,7 +27,7 @@ UARM2 = Arm.from_yaml("config/arms/uarm2.yaml")
 UARM3 = Arm.from_yaml("config/arms/uarm3.yaml")
 ROLES2 = JointRoles.parse("2AP")
 ROLES3 = JointRoles.parse("3APP")
-LOCK_DEG = 0.02      # SEED-NOTES: Tables 4.5-4.14 lock a passive joint within 0.02 deg
+LOCK_DEG = 0.02      # docs/errata.md, lock criterion: Tables 4.5-4.14 lock within 0.02 deg
 
 
 def vsc(n=1):
@@ -47,7 +48,9 @@ def test_compute_returns_torques_for_the_active_joints_only():
     tau_a = feedback_linearisation(open_loop(UARM3, q, qd, motion), u)
     np.testing.assert_allclose(out.tau[0], tau_a[0], rtol=1e-14)
     np.testing.assert_array_equal(out.tau_a, out.tau[[0]])
-    assert out.rho_tau > 0 and out.condition > 1
+    # rho_tau (3.37) of joint 1 on joint 2 with joint 3 locked, from uarm_ros.analysis
+    assert out.rho_tau == pytest.approx(rho_tau(UARM3, q, (0,), (1,)), rel=1e-9)
+    assert out.condition == open_loop(UARM3, q, qd, motion).condition
     assert out.s is law.surface
 
 

@@ -146,14 +146,15 @@ def _run_sequence(sequence, gains, q_goal, duration=9.0, dt=1e-3, lock_deg=0.02)
 @pytest.mark.slow
 def test_example_4_3_energy_favours_the_same_sequence_as_the_cost():
     """(4.45) at 1 ms on the ideal plant, Table 4.11 gains, 9 s: {3,2,1} spends less than
-    {2,3,1} (about 754 vs 981 N m here), in line with the cost of (4.42) and against the
-    text's choice. Executing {2,3,1} reproduces Table 4.12 (joint 2 at 2.15 s, joint 3 at
+    {2,3,1} (753.5 vs 981.4 N m here, to 0.5 %), in line with the cost of (4.42) and against
+    the text's choice. Executing {2,3,1} reproduces Table 4.12 (joint 2 at 2.15 s, joint 3 at
     4.30 s, joint 1 at 8.70 s; errors 0.0014, 0.0200, 0.0202 deg): 0.05 s, 0.1 s for joint 1
     (the criterion for the active joint is not given), errors within 0.02 deg."""
     gains = load_gains("config/gains/table4_11.yaml")
     w321, _, _ = _run_sequence("3,2,1", gains, QD)
     w231, reach, err = _run_sequence("2,3,1", gains, QD)
     assert w321 < w231
+    assert w321 == pytest.approx(753.5, rel=5e-3) and w231 == pytest.approx(981.4, rel=5e-3)
     assert reach[2] == pytest.approx(2.15, abs=0.05) and reach[3] == pytest.approx(4.30, abs=0.05)
     assert reach[1] == pytest.approx(8.70, abs=0.1)
     assert np.all(np.abs(err) <= 0.0201)

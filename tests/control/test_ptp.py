@@ -39,7 +39,7 @@ def kinds(events):
     return [e.kind for e in events]
 
 
-def test_default_criterion_is_0_02_deg_of_seed_notes():
+def test_default_criterion_is_the_0_02_deg_the_tables_are_consistent_with():
     assert math.degrees(DEFAULT_LOCK_TOL) == pytest.approx(0.02, rel=1e-12)
     c = LockCriterion()
     assert c.holds(TOL, 0.0) and c.holds(-TOL, 1e3) and not c.holds(1.0001 * TOL, 0.0)

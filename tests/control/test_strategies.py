@@ -10,6 +10,7 @@ import pytest
 from tests.control.ideal_plant import brake_torques, free_accelerations, free_joints
 from uarm_ros.analysis.coupling import rho_tau
 from uarm_ros.control import (
+    DEFAULT_MAX_CONDITION,
     ControlError,
     NotInvertibleError,
     StrategyPlan,
@@ -134,7 +135,9 @@ def test_p_motion_refuses_where_m_ua_vanishes():
         open_loop(arm, q, np.zeros(2), motion)
     assert info.value.strategy == "P" and info.value.joints == [2] and info.value.matrix == "M_ua"
     assert info.value.q_deg == [0.0, 111.51]
-    open_loop(arm, q + [0, 0.3], np.zeros(2), motion)        # away from it: computed
+    away = open_loop(arm, q + [0, 0.3], np.zeros(2), motion)     # away from it: computed
+    assert np.isfinite(away.Mbar).all() and 1.0 <= away.condition < DEFAULT_MAX_CONDITION
+    assert away.rho_tau == pytest.approx(rho_tau(arm, q + [0, 0.3], (0,), (1,)), rel=1e-9)
 
 
 def test_condition_threshold_is_a_parameter_and_names_the_matrix():

@@ -46,6 +46,35 @@ def test_inertia_of_two_links_equals_closed_form_3_24():
         np.testing.assert_allclose(arm.inertia([0.7, q2]), expected, rtol=0, atol=1e-12)
 
 
+def test_printed_3_30_m12_is_a_typo_and_the_derived_one_is_the_models():
+    """(3.30) prints M12 = m2 (l1^2 + lc2^2 + l1 lc2 c2) + m3 (l1^2 + lc3^2 + l1 l2 c2 + ...):
+    a stray m2 l1^2, and l1^2 where m3's term has l2^2. The derived M12 (the other five
+    entries print correctly) equals the model to 1e-12 for the UARM (Table 4.17, unequal
+    lengths); the printed one is off by m2 l1^2 + m3 (l1^2 - l2^2) (Table 3.1's equal lengths
+    hide the second term, not the first)."""
+    arm = Arm.from_yaml("config/arms/uarm3.yaml")
+    (m1, m2, m3), (I1, I2, I3), (l1, l2, _), (lc1, lc2, lc3) = params(arm)
+    for q2, q3 in RNG.uniform(-np.pi, np.pi, (20, 2)):
+        c2, c3, c23 = np.cos(q2), np.cos(q3), np.cos(q2 + q3)
+        m = arm.inertia([0.3, q2, q3])
+        M11 = (m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * c2)
+               + m3 * (l1**2 + l2**2 + lc3**2 + 2 * l1 * l2 * c2 + 2 * l1 * lc3 * c23
+                       + 2 * l2 * lc3 * c3) + I1 + I2 + I3)
+        M12 = (m2 * (lc2**2 + l1 * lc2 * c2)
+               + m3 * (l2**2 + lc3**2 + l1 * l2 * c2 + l1 * lc3 * c23 + 2 * l2 * lc3 * c3)
+               + I2 + I3)
+        printed = (m2 * (l1**2 + lc2**2 + l1 * lc2 * c2)
+                   + m3 * (l1**2 + lc3**2 + l1 * l2 * c2 + l1 * lc3 * c23 + 2 * l2 * lc3 * c3)
+                   + I2 + I3)
+        M13 = m3 * (lc3**2 + l1 * lc3 * c23 + l2 * lc3 * c3) + I3
+        M22 = m2 * lc2**2 + m3 * (l2**2 + lc3**2 + 2 * l2 * lc3 * c3) + I2 + I3
+        M23 = m3 * (lc3**2 + l2 * lc3 * c3) + I3
+        M33 = m3 * lc3**2 + I3
+        expected = np.array([[M11, M12, M13], [M12, M22, M23], [M13, M23, M33]])
+        np.testing.assert_allclose(m, expected, rtol=0, atol=1e-12)
+        assert printed - m[0, 1] == pytest.approx(m2 * l1**2 + m3 * (l1**2 - l2**2), abs=1e-12)
+
+
 @pytest.mark.parametrize("n", [2, 3, 4, 5, 6])
 @pytest.mark.parametrize("g", [0.0, 9.81])
 def test_inertia_and_bias_equal_a_lagrange_derivation(n, g):

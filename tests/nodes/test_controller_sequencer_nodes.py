@@ -17,6 +17,7 @@ from uarm_msgs_py.convert import joint_state_to_msg, msg_to_actuation, stamp_fro
 from uarm_msgs_py.mode import Mode, parse_mode
 from uarm_msgs_py.status import parse_status
 from uarm_msgs_py.trajectory_goal import GoalStatus, parse_goal
+from uarm_ros.analysis.coupling import rho_tau
 from uarm_ros.control import PIDController, VariableStructureController
 from uarm_ros.nodes.controller_node import ControllerNode
 from uarm_ros.nodes.param_file import ConfigError
@@ -116,7 +117,9 @@ def test_a_ptp_goal_starts_in_the_cycle_it_arrives(make):
     assert any("P motion: controlled [3], locked [2] starts" in s.message for s in st)
     act = actuation(c)
     assert act.brakes.tolist() == [False, True, False] and act.tau[0] != 0.0
-    assert math.isfinite(c.coupling.last.position[0])       # rho_tau of the P motion
+    # the coupling topic carries rho_tau (3.37) of joint 1 on joint 3 (joint 2 locked) at q = 0
+    assert c.coupling.last.position[0] == pytest.approx(
+        rho_tau(c.estimate, np.zeros(3), (0,), (2,)), rel=1e-9)
 
 
 def test_the_control_object_switches_in_the_same_cycle(make):

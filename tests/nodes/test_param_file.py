@@ -3,6 +3,8 @@ the node classes, which import rclpy but start nothing)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from uarm_ros.nodes.bringup import bringup_section, parameter_table
@@ -87,13 +89,21 @@ def test_malformed_files_are_refused(tmp_path, text, reason):
         load_parameter_file(write(tmp_path, text))
 
 
-def test_missing_file_and_relative_paths():
+def test_missing_file_and_relative_paths(tmp_path, monkeypatch):
+    """A relative path is taken from the working directory when it is there, else from the
+    project's root; an absolute one as given; a file in neither place is refused."""
     with pytest.raises(ConfigError, match=r"nope.yaml: cannot read the parameter file"):
         load_parameter_file("/nope.yaml")
-    assert resolve_path("config/arms/uarm3.yaml") in (
-        ROOT / "config/arms/uarm3.yaml", resolve_path("config/arms/uarm3.yaml"))
-    assert resolve_path("config/arms/uarm3.yaml").exists()
-    with pytest.raises(ConfigError, match=r"nothere.yaml: no such file"):
+    monkeypatch.chdir(ROOT)
+    assert resolve_path("config/arms/uarm3.yaml") == Path("config/arms/uarm3.yaml")
+    monkeypatch.chdir(tmp_path)                            # not here: the project's root
+    assert resolve_path("config/arms/uarm3.yaml") == ROOT / "config/arms/uarm3.yaml"
+    (tmp_path / "config/arms").mkdir(parents=True)
+    (tmp_path / "config/arms/uarm3.yaml").write_text("links: []\n")
+    assert resolve_path("config/arms/uarm3.yaml") == Path("config/arms/uarm3.yaml")  # cwd first
+    absolute = ROOT / "config/arms/uarm2.yaml"
+    assert resolve_path(absolute) == absolute
+    with pytest.raises(ConfigError, match=r"nothere.yaml: no such file \(looked in "):
         resolve_path("config/arms/nothere.yaml")
 
 

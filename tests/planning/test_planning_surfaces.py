@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
@@ -119,7 +119,7 @@ def test_surface_paths_keep_the_unlocked_momentum_zero(seed, case):
     try:
         q = surface_path(arm, motion, q0, target, step=np.radians(0.05)).q
     except SingularGainError:
-        return
+        reject()                     # a random arm without coupling there: not a case of (5.2)
     dq = (q[2:] - q[:-2]) / 2.0
     M = arm.inertia_many(q[1:-1])[:, list(motion.unlocked), :]
     mom = np.einsum("kuj,kj->ku", M, dq)

@@ -6,8 +6,12 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
+from uarm_ros.control import load_gains
+from uarm_ros.model import Arm
+from uarm_ros.simulation import simulate_ptp
 from uarm_ros.simulation.cli import (
     EXIT_DONE,
     EXIT_NOT_REACHED,
@@ -37,7 +41,11 @@ def test_json_of_example_4_1(capsys):
     assert data["reach_time_s"]["1"] == pytest.approx(3.22, abs=0.1)
     assert 0 <= data["steady_state_error_deg"]["2"] <= 0.02
     assert data["final_deg"] == pytest.approx([90.0, 90.0], abs=0.02)
-    assert data["energy"] > 0 and data["done"] is True and data["slips"] == []
+    assert data["done"] is True and data["slips"] == []
+    api = simulate_ptp(Arm.from_yaml("config/arms/uarm2.yaml"), "2AP", [0.0, 0.0],
+                       np.deg2rad([90.0, 90.0]), load_gains("config/gains/table4_4.yaml"),
+                       record=False)
+    assert data["energy"] == pytest.approx(api.energy, rel=1e-6)      # (4.45), as the API
     assert data["t_end_s"] == pytest.approx(data["reach_time_s"]["1"] + 0.3, abs=1e-6)
     assert any("joint 2 locked" in e for e in data["events"])
 
@@ -130,8 +138,6 @@ def test_plot_and_bag_read_back_by_the_bag_tool(capsys, tmp_path):
 
 
 def test_bag_messages_follow_the_topic_layouts(tmp_path):
-    import numpy as np
-
     from uarm_ros.recording.bagfile import read_messages
 
     bag = tmp_path / "run"
