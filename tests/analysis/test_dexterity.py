@@ -49,7 +49,7 @@ angle = st.floats(-PI, PI)
 @settings(max_examples=60, deadline=None)
 @given(lengths3, angle)
 def test_table_2_1_radii_and_areas_match_the_general_chain(ls, q):
-    """Table 2.1 with (2.8) (l12 uses l2, SEED-NOTES) against the effective-segment
+    """Table 2.1 with (2.8) (l12 uses l2, docs/errata.md#eq-2-8) against the effective-segment
     chain, for random link lengths and locking angles, to 1e-12 (relative)."""
     l1, l2, l3 = ls
     arm = arm_of(ls)
@@ -71,7 +71,7 @@ def test_table_2_1_radii_and_areas_match_the_general_chain(ls, q):
 
 
 def test_printed_2_8_with_l3_differs_when_l2_differs_from_l3():
-    """SEED-NOTES: (2.8) as printed (l3 in l12) is a typo hidden by equal lengths."""
+    """(2.8) as printed (l3 in l12) is a typo hidden by equal lengths (docs/errata.md#eq-2-8)."""
     arm = arm_of([0.4, 0.2, 0.3])
     q2 = 1.0
     printed = np.sqrt(0.4 ** 2 + 0.3 ** 2 + 2 * 0.4 * 0.3 * np.cos(q2))

@@ -48,7 +48,7 @@ def test_fused_kinematics_equal_the_models(n):
 
 @pytest.mark.parametrize("arm, spec, coords, unlocked", CASES)
 def test_4_46_gives_xdd_a_equal_u_on_the_ideal_plant(arm, spec, coords, unlocked):
-    """(4.46) as corrected in SEED-NOTES, applied with tau_a = Mbar u + bbar: the active
+    """(4.46) as read in docs/errata.md#eq-4-46, applied with tau_a = Mbar u + bbar: the active
     coordinates' acceleration xdd = J qdd + Jdot qd equals u (1e-9), locked joints held."""
     roles = JointRoles.parse(spec)
     motion = CartesianMotion.make(roles, coords, unlocked)

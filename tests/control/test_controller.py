@@ -27,7 +27,7 @@ UARM2 = Arm.from_yaml("config/arms/uarm2.yaml")
 UARM3 = Arm.from_yaml("config/arms/uarm3.yaml")
 ROLES2 = JointRoles.parse("2AP")
 ROLES3 = JointRoles.parse("3APP")
-LOCK_DEG = 0.02      # docs/errata.md, lock criterion: Tables 4.5-4.14 lock within 0.02 deg
+LOCK_DEG = 0.02      # Tables 4.5-4.14 lock within 0.02 deg: docs/errata.md#lock-criterion
 
 
 def vsc(n=1):
@@ -165,7 +165,7 @@ def test_example_4_1_p_motion_reaches_its_set_point():
 
 def test_example_4_1_p_then_a_motion_table_4_5_nominal():
     """Table 4.5, delta = 1: joint 2 at 1.43 s, joint 1 at 3.22 s, steady-state errors
-    [0.0013, 0.0200] deg. Joint 2 locked within 0.02 deg (SEED-NOTES), then the A motion
+    [0.0013, 0.0200] deg. Joint 2 locked within 0.02 deg (docs/errata.md#lock-criterion), then the A motion
     starts from the state the P motion left. Tolerances: 0.05 s for joint 2, 0.15 s for
     joint 1 (the text's criterion for an active joint is not given; ours: first within
     0.02 deg), errors below 0.02 deg."""

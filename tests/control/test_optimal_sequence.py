@@ -115,6 +115,14 @@ def test_example_4_3_costs_of_both_sequences():
     assert res.best.label() == "{3,2,1}" and res.best.joints == [[3], [2], [1]]
     assert res.alternatives[0] == res.best
     assert res.cost_of([(1,), (2,), (0,)]) == pytest.approx(sum(c231), rel=1e-12)
+    # (4.42) read with rho_tau instead of rho_tau^2: 0.503 vs 0.603, the same choice
+    one = {label: sum(1.0 / rho_tau(UARM3, d(q), (0,), (j - 1,)) for q, j in pairs)
+           for label, pairs in (("{3,2,1}", [([0, 0, 0], 3), ([0, 0, 90], 3), ([0, 0, 90], 2),
+                                              ([0, 90, 90], 2)]),
+                                ("{2,3,1}", [([0, 0, 0], 2), ([0, 90, 0], 2), ([0, 90, 0], 3),
+                                              ([0, 90, 90], 3)]))}
+    assert one["{3,2,1}"] == pytest.approx(0.5031, abs=1e-4)
+    assert one["{2,3,1}"] == pytest.approx(0.6034, abs=1e-4)
 
 
 def _run_sequence(sequence, gains, q_goal, duration=9.0, dt=1e-3, lock_deg=0.02):

@@ -22,7 +22,7 @@ from uarm_ros.planning.sensitivity import simulate_ideal_p_motion
 
 
 def gain_5_5(q2: float) -> float:
-    """(5.5) with the SEED-NOTES reading M22 = m2 lc2^2 + I2: G = -M22 / M21."""
+    """(5.5) read with M22 = m2 lc2^2 + I2 (docs/errata.md#eq-5-5): G = -M22 / M21."""
     m22 = M2 * LC2**2 + I2
     m21 = M2 * (LC2**2 + L1 * LC2 * np.cos(q2)) + I2
     return -m22 / m21

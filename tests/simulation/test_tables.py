@@ -94,7 +94,7 @@ def test_example_4_1_delta_0_5_is_not_the_texts():
 
 
 def test_energy_is_a_sum_over_steps_and_scales_with_1_over_dt():
-    """(4.45) W = sum_k |tau_1(k dt)|: halving dt doubles W (SEED-NOTES), while the motion
+    """(4.45) W = sum_k |tau_1(k dt)|: halving dt doubles W (docs/errata.md#eq-4-45), while the motion
     (reach times) is the same to the step."""
     a, b = run41(), run41(dt=5e-4)
     assert b.energy / a.energy == pytest.approx(2.0, rel=2e-3)
@@ -225,7 +225,7 @@ def test_example_4_3_table_4_12_executes_2_3_1():
 
 
 def test_example_4_3_sequence_question_cost_and_energy_favour_3_2_1():
-    """Example 4.3 says {2,3,1} is optimal for [0,0,0] -> [90,90,90]; SEED-NOTES asks to check.
+    """Example 4.3 says {2,3,1} is optimal for [0,0,0] -> [90,90,90] (docs/errata.md#example-4-3).
     The cost of (4.42) favours {3,2,1} (0.0816 vs 0.1537, tests/control/test_optimal_sequence),
     and so does the energy (4.45) of the executed runs: W{3,2,1} = 753 N m against
     W{2,3,1} = 972 N m here (1 ms, to 0.3 s after the last joint reached; {3,2,1} also ends

@@ -3,7 +3,7 @@
 With its passive joints locked, an arm moves like a shorter arm whose "effective segments"
 run from one active joint to the next (the last one to the tip); the first active joint
 sits at a point fixed by the locked joints before it. For one passive joint of a 3-link
-arm this gives Table 2.1 and (2.8) (with l2, not the printed l3: see SEED-NOTES). This
+arm this gives Table 2.1 and (2.8) (with l2, not the printed l3: docs/errata.md#eq-2-8). This
 module holds the geometry of such a chain: the area of its reachable workspace (2.7),
 whether a point lies in it, and the signed distance of a point to its boundary (2.9).
 

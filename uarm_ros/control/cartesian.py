@@ -3,7 +3,7 @@
 The tip's Cartesian coordinates x = (x, y) are split into the n_a active ones x_a
 (controlled) and the passive ones x_p. With K = J^-1 (the free joints' Jacobian is
 square here, see below) and (3.41), qdd = K xdd - K Jdot qd, the open-loop relation
-(4.46), as corrected in SEED-NOTES, is::
+(4.46), as read in docs/errata.md#eq-4-46, is::
 
     tau_a = [M_a - M_a K_p (M_u K_p)^-1 M_u] (K_a xdd_a - K Jdot qd)
             - M_a K_p (M_u K_p)^-1 b_u + b_a                                 (4.46)

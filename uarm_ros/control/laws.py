@@ -5,7 +5,7 @@ A :class:`ControlLaw` maps the controlled coordinates' state and reference to u,
 acceleration (rad/s^2 for joints, m/s^2 for Cartesian coordinates). Its state (the
 PID's integrator) is its own: one object per controller, ``reset()`` at every switch.
 
-- :class:`VariableStructureController`, (4.37)-(4.41) as corrected in SEED-NOTES::
+- :class:`VariableStructureController`, (4.37)-(4.41) as read in docs/errata.md (#eq-4-38, #eq-4-41)::
 
       s = Gamma (q_d - q) + (qd_d - qd)                       (4.39)
       u = qdd_d + Gamma (qd_d - qd) + P sat(s / eps)          (4.38), (4.41)
