@@ -165,6 +165,22 @@ def test_bringup_processes_pass_the_ros_args_to_every_child(monkeypatch):
     assert all(c[-len(ros):] == ros for c in commands)
 
 
+def test_a_bringup_child_takes_its_own_values_and_accepts_the_others(monkeypatch):
+    """``--processes`` starts ``bringup --only NAME --nodes ...`` with the same --ros-args:
+    a rule for another node of the graph is not an error in a child."""
+    seen = {}
+
+    def graph(names, **kw):
+        seen.update(names=names, overrides=kw["overrides"])
+        raise ConfigError("stop here")
+
+    monkeypatch.setattr(bringup, "Graph", graph)
+    assert bringup.main(["--nodes", "encoder,actuator", "--only", "actuator", "--ros-args",
+                         "-p", "encoder:rate_hz:=250", "-p", "actuator:rate_hz:=250"]) == 2
+    assert seen["names"] == ["actuator"]
+    assert seen["overrides"]["actuator"] == {"rate_hz": 250.0}
+
+
 def test_bringup_refuses_a_bad_ros_arg_before_starting_anything(capsys):
     assert bringup.main(["--nodes", "encoder", "--ros-args", "-p", "plant:rate_hz:=1"]) == 2
     assert "no node 'plant' here; here: encoder" in capsys.readouterr().err

@@ -307,7 +307,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 say(f"bringup: skipping {n}: its module is not available yet")
         only = [args.only] if args.only else loadable
         overrides = ros_arg_parameters(ros_args, {n: node_entry(n, classes).load().PARAMS
-                                                  for n in only})
+                                                  for n in loadable}) if ros_args else {}
     except (ConfigError, RegistryError) as exc:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2
