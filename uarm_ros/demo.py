@@ -41,8 +41,8 @@ WALL_TIMEOUT_S = 50.0
 
 def _parser() -> argparse.ArgumentParser:
     p = CommandLineParser(prog="python -m uarm_ros.demo",
-                                description="Run Example 4.3 through the UARM graph (lockstep), "
-                                            "record a bag, plot it, print the results.")
+                          description="Run Example 4.3 through the UARM graph (lockstep), "
+                                      "record a bag, plot it, print the results.")
     p.add_argument("--command", default=COMMAND, help=f"command text (default {COMMAND!r})")
     p.add_argument("--bags", default="bags", help="folder of the new bag (default bags/)")
     p.add_argument("--config", help="ROS 2 parameter file (default config/uarm.yaml)")

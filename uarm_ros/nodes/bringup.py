@@ -306,6 +306,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             else:
                 say(f"bringup: skipping {n}: its module is not available yet")
         only = [args.only] if args.only else loadable
+        # checked against the whole graph here; with --processes each child applies its own
         overrides = ros_arg_parameters(ros_args, {n: node_entry(n, classes).load().PARAMS
                                                   for n in loadable}) if ros_args else {}
     except (ConfigError, RegistryError) as exc:

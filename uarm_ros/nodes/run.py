@@ -258,12 +258,8 @@ def ros_arg_parameters(ros_args: Sequence[str], nodes: Mapping[str, Sequence[Par
                 raise ConfigError(f"{source}; expected name:=value or node:name:=value")
             if node and node not in nodes:
                 raise ConfigError(f"{source}: no node {node!r} here; here: {', '.join(nodes)}")
-            declared = {n: declared_names(specs) for n, specs in nodes.items()}
-            name = next(iter(nodes), "")
-            if not node and not any(key in names for names in declared.values()):
-                listed = (f"{name} declares {sorted(declared[name])}" if len(nodes) == 1 else
-                          "python -m uarm_ros.bringup --list-parameters lists them")
-                raise ConfigError(f"{source}: no node here declares {key!r}; {listed}")
+            if not node and not any(key in declared_names(s) for s in nodes.values()):
+                raise ConfigError(f"{source}: no node here declares {key!r}; {_declared(nodes)}")
             try:
                 value = yaml.safe_load(text)
             except yaml.YAMLError as exc:
@@ -274,6 +270,14 @@ def ros_arg_parameters(ros_args: Sequence[str], nodes: Mapping[str, Sequence[Par
         for name, specs in nodes.items():
             out[name].update(node_overrides(sections, name, specs, source=source))
     return out
+
+
+def _declared(nodes: Mapping[str, Sequence[ParamSpec]]) -> str:
+    """Where a user finds the parameters the ``nodes`` declare."""
+    if len(nodes) == 1:
+        [(name, specs)] = nodes.items()
+        return f"{name} declares {sorted(declared_names(specs))}"
+    return "python -m uarm_ros.bringup --list-parameters lists them"
 
 
 def exit_code_main(name: str) -> Callable[[], None]:

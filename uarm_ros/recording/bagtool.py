@@ -18,7 +18,7 @@ from uarm_ros.recording.bagfile import BagError
 
 def _parser() -> argparse.ArgumentParser:
     p = CommandLineParser(prog="python -m uarm_ros.bag",
-                                description="Inspect, export and plot rosbag2 bags.")
+                          description="Inspect, export and plot rosbag2 bags.")
     sub = p.add_subparsers(dest="action", required=True)
     info = sub.add_parser("info", help="what ros2 bag info prints")
     info.add_argument("dir")
