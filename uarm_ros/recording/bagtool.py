@@ -3,6 +3,8 @@
 ``python -m uarm_ros.bag info DIR [--json]``
 ``python -m uarm_ros.bag export DIR --csv [--out DIR]``
 ``python -m uarm_ros.bag plot DIR --out FILE.png [--arm FILE]``
+``python -m uarm_ros.bag animate DIR --out FILE.gif|FILE.mp4 [--speed X] [--fps N] [--arm FILE]``
+``python -m uarm_ros.bag play DIR [--rate X] [--topics T ...] [--clock [HZ]]``
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ from uarm_ros.recording.bagfile import BagError
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m uarm_ros.bag",
-                                description="Inspect, export and plot rosbag2 bags.")
+                                description="Inspect, export, plot, animate and play rosbag2 bags.",
+                                epilog="Examples: python -m uarm_ros.bag info bags/run1; "
+                                       "python -m uarm_ros.bag animate bags/run1 --out run1.gif")
     sub = p.add_subparsers(dest="action", required=True)
     info = sub.add_parser("info", help="what ros2 bag info prints")
     info.add_argument("dir")
@@ -33,6 +37,29 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("--arm", default=None,
                       help="arm YAML for the stick figures (default: the bag's robot_description)")
     plot.add_argument("--snapshots", type=int, default=12, help="stick figures drawn (default 12)")
+    from uarm_ros.visualization.cli import add_options
+
+    anim = sub.add_parser(
+        "animate", help="the arm moving as recorded (Appendix B's movie): GIF or MP4",
+        description="Draw the arm moving as recorded, with its obstacles, the phase (strategy, "
+                    "controlled and locked joints), the set-point as a ghost and the time. "
+                    "Example: python -m uarm_ros.bag animate bags/run1 --out run1.gif "
+                    "--speed 2")
+    anim.add_argument("dir")
+    anim.add_argument("--out", required=True,
+                      help="FILE.gif (Pillow) or FILE.mp4 (needs ffmpeg on PATH or the "
+                           "imageio-ffmpeg package)")
+    anim.add_argument("--arm", default=None,
+                      help="arm YAML (default: the bag's robot_description)")
+    anim.add_argument("--roles", default=None,
+                      help="joint roles such as 3APP (default: inferred from the run's modes "
+                           "and brakes)")
+    anim.add_argument("--obstacles", default=None, metavar="FILE",
+                      help="obstacle file to draw (config/obstacles/*.yaml)")
+    add_options(anim)
+    from uarm_ros.recording.play import add_play_parser
+
+    add_play_parser(sub)
     return p
 
 
@@ -49,6 +76,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             for path in export_csv(args.dir, args.out):
                 print(path)
+        elif args.action == "animate":
+            return _animate(args)
+        elif args.action == "play":
+            from uarm_ros.recording.play import play_main
+
+            return play_main(args)
         else:
             from uarm_ros.model import Arm, ArmConfigError
             from uarm_ros.recording.plot import plot_bag
@@ -68,4 +101,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BagError as exc:
         print(f"bag: {exc}", file=sys.stderr)
         return 2
+    return 0
+
+
+def _animate(args: argparse.Namespace) -> int:
+    from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
+    from uarm_ros.planning import ObstacleConfigError, load_obstacles
+    from uarm_ros.recording.animate import bag_frames
+    from uarm_ros.visualization import AnimationError
+    from uarm_ros.visualization.cli import Options
+
+    try:
+        opts = Options(args, args.out)
+        arm = Arm.from_yaml(args.arm) if args.arm else None
+        roles = JointRoles.parse(args.roles) if args.roles else None
+        obstacles = tuple(ob.polygon for ob in load_obstacles(args.obstacles).items) \
+            if args.obstacles else ()
+        frames = bag_frames(args.dir, arm=arm, roles=roles, obstacles=obstacles,
+                            **opts.frame_kw())
+        opts.write(frames)
+    except (AnimationError, ArmConfigError, JointRolesError, ObstacleConfigError) as exc:
+        print(f"bag: {exc}", file=sys.stderr)
+        return 2
+    print(args.out)
     return 0

@@ -12,15 +12,22 @@ angles), *coupling-axes* (the coupling index) and *tau-axes* (joint torques). Fr
   ``--arm FILE``, else from ``/uarm/robot_description`` (the URDF in the bag).
 
 Any missing topic leaves its axes with a note saying what was missing. Times are header
-stamps (simulated time in lockstep), or the bag's receive time for a topic whose stamps are
-all zero, from the first joint state (or the first sample plotted).
+stamps (simulated time in lockstep), or the bag's receive time for a message stamped zero,
+from the first joint state (or the first sample plotted).
+
+The bag is read once, streaming: each series is kept as a min/max envelope of at most
+``capacity`` buckets and the stick figures from at most ``capacity`` evenly thinned samples
+(:mod:`uarm_ros.recording.decimate`), so the memory does not grow with the bag's size and
+every extreme is still drawn.
 """
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,37 +43,13 @@ from uarm_msgs_py.names import (
 )
 from uarm_ros.model import Arm, Link
 from uarm_ros.recording.bagfile import BagError, read_messages
+from uarm_ros.recording.decimate import Envelope, Thinned
 
 Array = NDArray[np.float64]
+_JOINT_TOPICS = (JOINT_STATES, TRUE_STATE)
+_EFFORT_TOPICS = (JOINT_STATES, TRUE_STATE, ACTUATOR_ACTUATION, CONTROLLER_ACTUATION)
 _TOPICS = (JOINT_STATES, TRUE_STATE, ACTUATOR_ACTUATION, CONTROLLER_ACTUATION, COUPLING,
            REFERENCE, ROBOT_DESCRIPTION)
-
-
-@dataclass
-class _Series:
-    stamps: list[float] = field(default_factory=list)
-    bag_times: list[float] = field(default_factory=list)
-    names: list[str] = field(default_factory=list)
-    rows: list[list[float]] = field(default_factory=list)
-
-    def add(self, stamp: float, bag_time: float, names: list[str], row: list[float]) -> None:
-        if not self.names:
-            self.names = names
-        if names != self.names or len(row) != len(names):
-            return          # a message of another shape: not part of this series
-        self.stamps.append(stamp)
-        self.bag_times.append(bag_time)
-        self.rows.append(row)
-
-    def __bool__(self) -> bool:
-        return bool(self.rows)
-
-    def times(self) -> Array:
-        stamps = np.asarray(self.stamps)
-        return stamps if np.any(stamps != 0) else np.asarray(self.bag_times)
-
-    def values(self) -> Array:
-        return np.asarray(self.rows, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -93,97 +76,143 @@ def lengths_from_urdf(text: str) -> Array:
     return np.array([lengths[k] for k in sorted(lengths)])
 
 
-def _load(bag: Path) -> dict[str, object]:
-    joint: dict[str, _Series] = {t: _Series() for t in (JOINT_STATES, TRUE_STATE)}
-    effort: dict[str, _Series] = {t: _Series() for t in (JOINT_STATES, TRUE_STATE,
-                                                         ACTUATOR_ACTUATION, CONTROLLER_ACTUATION)}
-    coupling, reference = _Series(), _Series()
-    description = None
+def arm_from_description(text: str) -> Arm:
+    """A kinematic stand-in for the arm of a ``robot_description`` URDF: its link lengths (the
+    masses are not needed to draw it)."""
+    lengths = lengths_from_urdf(text)
+    return Arm(links=tuple(Link(1.0, 0.0, float(ln), float(ln) / 2) for ln in lengths))
+
+
+@dataclass
+class _Data:
+    """The series of a bag, each in bounded memory (:mod:`uarm_ros.recording.decimate`)."""
+
+    joint: dict[str, Envelope]
+    effort: dict[str, Envelope]
+    names: dict[str, list[str]]
+    shapes: dict[str, Thinned]
+    coupling: Envelope
+    reference: dict[str, Envelope]
+    description: str | None
+
+
+def _time(msg: Any, bag_time: float) -> float:
+    s = msg.header.stamp
+    t = s.sec + s.nanosec * 1e-9
+    return t if t != 0 else bag_time
+
+
+def _load(bag: Path, capacity: int) -> _Data:
+    """One streaming pass over the bag."""
+    data = _Data({t: Envelope(capacity) for t in _JOINT_TOPICS},
+                 {t: Envelope(capacity) for t in _EFFORT_TOPICS}, {},
+                 {t: Thinned(capacity) for t in _JOINT_TOPICS}, Envelope(capacity), {}, None)
     for m in read_messages(bag, _TOPICS):
         msg = m.msg
         bag_time = m.t_ns * 1e-9
         if m.topic == ROBOT_DESCRIPTION:
-            description = msg.data
+            data.description = msg.data
             continue
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        t = _time(msg, bag_time)
         if m.topic == REFERENCE:
-            if len(msg.points) == 1 and all(n.startswith("joint") for n in msg.joint_names):
-                reference_row = msg.points[0].positions.tolist()
-                names = list(msg.joint_names)
-                if reference.names and names != reference.names:
-                    reference = _Series()        # the controlled joints changed: keep the last
-                reference.add(stamp, bag_time, names, reference_row)
+            if len(msg.points) != 1 or not all(n.startswith("joint") for n in msg.joint_names):
+                continue
+            given = dict(zip(msg.joint_names, msg.points[0].positions.tolist(), strict=False))
+            for name in given.keys() - data.reference.keys():
+                data.reference[name] = Envelope(capacity)
+            for name, env in data.reference.items():
+                env.add(t, [given.get(name, math.nan)])      # NaN: a gap while not controlled
             continue
-        names = list(msg.name)
         if m.topic == COUPLING:
             if len(msg.position) == 1:
-                coupling.add(stamp, bag_time, ["rho_tau"], [float(msg.position[0])])
+                data.coupling.add(t, [float(msg.position[0])])
             continue
-        if m.topic in joint and len(msg.position) == len(names):
-            joint[m.topic].add(stamp, bag_time, names, msg.position.tolist())
-        if len(msg.effort) == len(names) and names:
-            effort[m.topic].add(stamp, bag_time, names, msg.effort.tolist())
-    return {"joint": joint, "effort": effort, "coupling": coupling, "reference": reference,
-            "description": description}
+        names = list(msg.name)
+        if not names:
+            continue
+        known = data.names.setdefault(m.topic, names)
+        if names != known:
+            continue                    # a message of another shape: not part of this series
+        if m.topic in data.joint and len(msg.position) == len(names):
+            data.joint[m.topic].add(t, msg.position)
+            data.shapes[m.topic].add(t, msg.position)
+        if m.topic in data.effort and len(msg.effort) == len(names):
+            data.effort[m.topic].add(t, msg.effort)
+    return data
+
+
+def _ref_style(k: int, m: int) -> tuple[float, tuple[float, float]]:
+    """Dashes of the k-th of m references: interleaved, so that references lying on one
+    another (a ptp's set-points are all 90 deg) all show."""
+    return (5.0 * k, (5.0, 5.0 * (m - 1) + 3.0))
 
 
 def plot_bag(bag: str | Path, out: str | Path, arm: Arm | None = None,
-             snapshots: int = 12) -> PlotResult:
-    """Draw the four axes of Appendix B from ``bag`` into ``out`` (PNG)."""
+             snapshots: int = 12, capacity: int = 4000) -> PlotResult:
+    """Draw the four axes of Appendix B from ``bag`` into ``out`` (PNG), reading the bag
+    once in memory bounded by ``capacity`` (samples kept per series, min/max enveloped)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib import patheffects
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from matplotlib.lines import Line2D
 
     bag, out = Path(bag), Path(out)
-    data = _load(bag)
-    joint: dict[str, _Series] = data["joint"]  # type: ignore[assignment]
-    effort: dict[str, _Series] = data["effort"]  # type: ignore[assignment]
-    coupling: _Series = data["coupling"]  # type: ignore[assignment]
-    reference: _Series = data["reference"]  # type: ignore[assignment]
+    data = _load(bag, capacity)
     drawn, notes = [], []
 
-    q_topic = next((t for t in (JOINT_STATES, TRUE_STATE) if joint[t]), None)
-    tau_topic = next((t for t in (JOINT_STATES, TRUE_STATE, ACTUATOR_ACTUATION,
-                                  CONTROLLER_ACTUATION) if effort[t]), None)
-    present = [s for s in (joint[q_topic] if q_topic else None,
-                           effort[tau_topic] if tau_topic else None, coupling, reference) if s]
-    t0 = float(present[0].times()[0]) if q_topic else \
-        min((float(s.times()[0]) for s in present), default=0.0)
+    q_topic = next((t for t in _JOINT_TOPICS if data.joint[t]), None)
+    tau_topic = next((t for t in _EFFORT_TOPICS if data.effort[t]), None)
+    present = [s for s in (data.joint[q_topic] if q_topic else None,
+                           data.effort[tau_topic] if tau_topic else None, data.coupling,
+                           *data.reference.values()) if s]
+    t0 = present[0].first_time() if q_topic else \
+        min((s.first_time() for s in present), default=0.0)
 
     fig, axes = plt.subplots(2, 2, figsize=(12, 8.5))
     ax_movie, ax_q, ax_c, ax_tau = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
     fig.suptitle(f"{bag.name}: the run as Appendix B shows it")
 
-    def note(ax, text: str) -> None:
+    def note(ax: Any, text: str) -> None:
         notes.append(text)
         ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, wrap=True,
                 color="0.4")
 
     # q-axes ----------------------------------------------------------------------
-    ax_q.set(title="joint angles", xlabel="t (s)", ylabel="q (deg)")
+    ax_q.set(title="joint angles (dashed, on top: the references)", xlabel="t (s)",
+             ylabel="q (deg)")
     if q_topic:
-        s = joint[q_topic]
-        t, q = s.times() - t0, np.degrees(s.values())
-        lines = ax_q.plot(t, q)
-        for line, name in zip(lines, s.names, strict=True):
-            line.set_label(name)
-        if reference:
-            colors = {n: ln.get_color() for n, ln in zip(s.names, lines, strict=True)}
-            tr, qr = reference.times() - t0, np.degrees(reference.values())
-            for k, name in enumerate(reference.names):
-                ax_q.plot(tr, qr[:, k], "--", color=colors.get(name, "k"), lw=1,
-                          label=f"{name} reference")
-        ax_q.legend(fontsize=8)
+        env, names = data.joint[q_topic], data.names[q_topic]
+        colors, handles = {}, []
+        for k, name in enumerate(names):
+            t, v = env.column(k)
+            (line,) = ax_q.plot(t - t0, np.degrees(v), lw=1.5, label=name, zorder=2)
+            colors[name] = line.get_color()
+            handles.append(line)
+        refs = [name for name in names if name in data.reference] + \
+            sorted(set(data.reference) - set(names))
+        outline = [patheffects.withStroke(linewidth=3.2, foreground="white")]
+        for k, name in enumerate(refs):
+            t, v = data.reference[name].column(0)
+            ax_q.plot(t - t0, np.degrees(v), ls=_ref_style(k, len(refs)), lw=1.8,
+                      color=colors.get(name, "k"), zorder=3, path_effects=outline)
+            handles.append(Line2D([], [], ls="--", lw=1.8, color=colors.get(name, "k"),
+                                  label=f"{name} reference"))
+        ax_q.legend(handles=handles, fontsize=8)
         ax_q.grid(alpha=0.3)
         drawn.append("q")
     else:
         note(ax_q, f"no joint angles: neither {JOINT_STATES} nor {TRUE_STATE} in the bag")
 
     # coupling-axes -----------------------------------------------------------------
-    ax_c.set(title="coupling index", xlabel="t (s)", ylabel="rho_tau (3.37)")
-    if coupling:
-        ax_c.plot(coupling.times() - t0, coupling.values()[:, 0], color="C4")
+    ax_c.set(title="coupling index (NaN, not drawn, in A motions)", xlabel="t (s)",
+             ylabel="rho_tau (3.37)")
+    if data.coupling:
+        t, v = data.coupling.column(0)
+        ax_c.plot(t - t0, v, color="C4")
         ax_c.grid(alpha=0.3)
         drawn.append("coupling")
     else:
@@ -192,40 +221,48 @@ def plot_bag(bag: str | Path, out: str | Path, arm: Arm | None = None,
     # tau-axes ------------------------------------------------------------------------
     ax_tau.set(title="joint torques", xlabel="t (s)", ylabel="tau (N m)")
     if tau_topic:
-        s = effort[tau_topic]
-        for k, name in enumerate(s.names):
-            ax_tau.plot(s.times() - t0, s.values()[:, k], label=name)
+        env = data.effort[tau_topic]
+        for k, name in enumerate(data.names[tau_topic]):
+            t, v = env.column(k)
+            ax_tau.plot(t - t0, v, label=name)
         ax_tau.legend(fontsize=8, title=tau_topic, title_fontsize=7)
         ax_tau.grid(alpha=0.3)
         drawn.append("tau")
     else:
         note(ax_tau, "no torques: no joint states, true state or actuation in the bag")
+    if q_topic:
+        for ax in (ax_c, ax_tau):
+            ax.sharex(ax_q)
 
     # movie-axes ----------------------------------------------------------------------
-    ax_movie.set(title="the arm's motion", xlabel="x (m)", ylabel="y (m)")
+    ax_movie.set(title="the arm's motion (colour: time)", xlabel="x (m)", ylabel="y (m)")
     model = arm
-    if model is None and data["description"]:
+    if model is None and data.description:
         try:
-            lengths = lengths_from_urdf(str(data["description"]))
-            model = Arm(links=tuple(Link(1.0, 0.0, float(ln), float(ln) / 2) for ln in lengths))
+            model = arm_from_description(data.description)
         except BagError as exc:
             note(ax_movie, str(exc))
-    if q_topic and model is not None and model.n == joint[q_topic].values().shape[1]:
-        s = joint[q_topic]
-        t, Q = s.times() - t0, s.values()
+    shape = data.shapes[q_topic] if q_topic else None
+    if shape and model is not None and model.n == data.joint[q_topic].columns:  # type: ignore[index]
+        ts, Q = shape.arrays()
+        t = ts - t0
         picks = np.unique(np.linspace(0, len(t) - 1, max(2, snapshots)).round().astype(int))
         cmap = plt.get_cmap("viridis")
-        tips = np.array([model.tip(q) for q in Q[:: max(1, len(Q) // 2000)]])
+        norm = Normalize(float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0)
+        tips = np.array([model.tip(q) for q in Q])
         ax_movie.plot(tips[:, 0], tips[:, 1], color="0.6", lw=1, label="tip path")
-        for k, i in enumerate(picks):
+        for i in picks:
             pts = model.forward_kinematics(Q[i])
-            color = cmap(k / max(1, len(picks) - 1))
-            ax_movie.plot(pts[:, 0], pts[:, 1], "-o", color=color, ms=3, lw=2,
-                          label=f"t = {t[i]:.2f} s" if k in (0, len(picks) - 1) else None)
+            ax_movie.plot(pts[:, 0], pts[:, 1], "-o", color=cmap(norm(t[i])), ms=3, lw=2)
+        for i, where in ((picks[0], "start"), (picks[-1], "end")):
+            ax_movie.annotate(where, model.tip(Q[i]), fontsize=7, xytext=(-6, 6),
+                              textcoords="offset points", ha="right")
+        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax_movie,
+                     label="t (s) of each stick figure", fraction=0.046, pad=0.04)
         reach = float(model.lengths.sum()) * 1.05
         ax_movie.set(xlim=(-reach, reach), ylim=(-reach, reach), aspect="equal")
         ax_movie.plot([0], [0], "ks", ms=6)
-        ax_movie.legend(fontsize=8)
+        ax_movie.legend(fontsize=8, loc="lower left")
         ax_movie.grid(alpha=0.3)
         drawn.append("motion")
     elif not any(n.startswith("robot_description") for n in notes):
@@ -236,7 +273,7 @@ def plot_bag(bag: str | Path, out: str | Path, arm: Arm | None = None,
                            "the bag)")
         else:
             note(ax_movie, f"the arm file has {model.n} joints, the bag "
-                           f"{joint[q_topic].values().shape[1]}")
+                           f"{data.joint[q_topic].columns}")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
