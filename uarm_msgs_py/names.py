@@ -45,6 +45,8 @@ CONTROLLER_GOAL = "/uarm/controller/goal"
 CONTROLLER_STATUS = "/uarm/controller/status"
 CONTROLLER_GAINS = "/uarm/controller/gains"
 DIAGNOSTICS = "/uarm/diagnostics"
+MARKERS = "/uarm/markers"
+TIP_POSE = "/uarm/tip_pose"
 CLOCK = "/clock"
 # ---------------------------------------------------------------- lockstep protocol
 # (uarm_msgs_py.lockstep; outside /uarm so that recording /uarm/* leaves them out)
@@ -54,6 +56,9 @@ LOCKSTEP_DONE = "/lockstep/done"
 LOCKSTEP_TICK = "/lockstep/tick"
 
 NAMESPACE = "/uarm"
+FRAME_ID = "base_link"
+"""The frame of every pose on the graph: the arm's base (the root link of the URDF on
+``/uarm/robot_description``), x along the arm at q = 0, y up in its plane, z out of it."""
 COUPLING_NAME = "rho_tau"
 CARTESIAN_NAMES = ("x", "y")
 
@@ -160,6 +165,18 @@ TOPICS: tuple[TopicSpec, ...] = (
               "bench, users",
               "one DiagnosticStatus per node: name = node, values rate_hz, achieved_hz, "
               "cycle_us_p50, cycle_us_p99, cycles, late (and node-specific keys)"),
+    TopicSpec(MARKERS, "visualization_msgs/msg/MarkerArray", "latched", "markers",
+              "RViz2, Foxglove, users",
+              "the whole scene in every message, frame `base_link` (m), stamped with the joint "
+              "state shown: namespaces `links` (one CYLINDER per link in its pose), `joints` "
+              "(SPHERE_LIST, colour by role and brake: blue active, orange passive free, red "
+              "passive locked, grey unknown), `ghost` (LINE_STRIP, the reference as an arm), "
+              "`trace` (LINE_STRIP, the tip's recent path), `obstacles` (LINE_STRIP per "
+              "polygon), `base` (CUBE), `caption` (TEXT_VIEW_FACING: phase, time, staleness)"),
+    TopicSpec(TIP_POSE, "geometry_msgs/msg/PoseStamped", "state", "markers", "users",
+              "frame `base_link`: position = the tip (x, y, 0) m, orientation = the last "
+              "link's heading, a rotation about z by q1 + ... + qN; stamped with the joint "
+              "state it comes from"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "plant (--lockstep)",
               "every node (use_sim_time)", "clock = simulated time"),
     TopicSpec(LOCKSTEP_JOIN, "std_msgs/msg/String", "latched", "every lockstep node", "plant",

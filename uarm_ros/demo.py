@@ -11,8 +11,13 @@
    4.3: the 3-link UARM from [0, 0, 0] to [90, 90, 90] deg, Table 4.11's gains, the optimal
    sequence {3, 2, 1}) and prints the sequencer's statuses as they come;
 4. stops the graph (brakes engaged, bag closed), draws Appendix B's four axes from the bag
-   (``bag plot``) into ``<bag>/plot.png``, and prints a table of the times to set-point
-   (the controller's) and the final errors per joint (true and measured, from the bag).
+   (``bag plot``) into ``<bag>/plot.png`` and its movie (``bag animate``, at twice real
+   time) into ``<bag>/run.gif``, and prints a table of the times to set-point (the
+   controller's) and the final errors per joint (true and measured, from the bag).
+
+The status line that names the sequence {3, 2, 1} is followed by a note: the text names
+{2, 3, 1} for Example 4.3, and both the cost (4.42) and the energy (4.45) pick {3, 2, 1}
+(the README's "Example 4.3's optimal sequence" has the figures).
 
 Exit status 0 when the command succeeded and every true final error is within one encoder
 count; 1 otherwise (2: a configuration error). ``--timeout`` bounds the wall time (default
@@ -33,6 +38,9 @@ from pathlib import Path
 from typing import Any
 
 COMMAND = "ptp(90, 90, 90)"
+SEQUENCE_NOTE = ("  note: the text names {2,3,1} for Example 4.3; both its cost (4.42) and the energy "
+                 "(4.45) pick {3,2,1} (README: \"Example 4.3's optimal sequence\")")
+ANIMATION_SPEED = 2.0
 COUNT_DEG = 360.0 / 4096
 WALL_TIMEOUT_S = 50.0
 
@@ -86,9 +94,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from uarm_ros.recording.plot import plot_bag
 
     plot = plot_bag(bag, bag / "plot.png")
+    movie = animate_bag(bag, bag / "run.gif")
     finals = final_angles(bag)
     print(f"\nbag:  {bag}  (python -m uarm_ros.bag info {bag})")
     print(f"plot: {plot.path}" + (f"  (missing: {'; '.join(plot.notes)})" if plot.notes else ""))
+    print(f"animation: {movie}")
     ok = end is not None and end.state.value == "succeeded"
     print(f"\n{args.command}: {end.state.value if end else 'no end'}"
           f"{': ' + end.message if end and end.message and not ok else ''}")
@@ -129,11 +139,16 @@ def run_graph(command: str, bag: Path, config: str | None, timeout: float
         graph.executor.add_node(user)
         events: list[Any] = []
         results: list[Any] = []
+        noted: list[str] = []
 
         def on_status(msg: String) -> None:
             event = parse_status(msg.data)
             events.append(event)
             print(f"  t={graph.plant.plant.t:6.3f} s  {format_event(event)}", flush=True)
+            note = sequence_note(command, event.message, noted)
+            if note:
+                noted.append(note)
+                print(note, flush=True)
 
         user.create_subscription(String, SEQUENCER_STATUS, on_status, STATUS_QOS)
         user.create_subscription(String, CONTROLLER_STATUS, lambda m: results.append(
@@ -162,6 +177,29 @@ def run_graph(command: str, bag: Path, config: str | None, timeout: float
         if graph is not None:
             graph.close()
         rclpy.try_shutdown(context=context)
+
+
+def sequence_note(command: str, message: str, noted: Sequence[str] = ()) -> str | None:
+    """The note after the first status of Example 4.3 that names the sequence {3, 2, 1}
+    (issue: the text names {2, 3, 1} and the demo must say why it runs another)."""
+    if noted or command != COMMAND or "sequence [3, 2, 1]" not in (message or ""):
+        return None
+    return SEQUENCE_NOTE
+
+
+def animate_bag(bag: Path, out: Path) -> str:
+    """``bag animate`` of the demo's bag at :data:`ANIMATION_SPEED`; the file and what it
+    holds, or why there is none."""
+    from uarm_ros.recording.animate import bag_frames
+    from uarm_ros.recording.bagfile import BagError
+    from uarm_ros.visualization import AnimationError, render
+    from uarm_ros.visualization.cli import describe
+
+    try:
+        return describe(render(bag_frames(bag, speed=ANIMATION_SPEED), out)).removeprefix(
+            "animation: ")
+    except (AnimationError, BagError) as exc:
+        return f"none ({exc})"
 
 
 def final_angles(bag: Path) -> dict[str, Any]:

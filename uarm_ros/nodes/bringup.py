@@ -66,6 +66,23 @@ def bringup_section(sections: Mapping[str, Mapping[str, Any]], source: str
     return names, classes
 
 
+def lockstep_members(names: Sequence[str], node_classes: Mapping[str, str] | None = None
+                     ) -> list[str]:
+    """The nodes of ``names`` the plant waits for in lockstep: all but the plant and the
+    nodes that never take part (a class with ``LOCKSTEP_MEMBER = False``: ``markers``)."""
+    out = []
+    for name in names:
+        if name == "plant":
+            continue
+        try:
+            member = getattr(node_entry(name, node_classes).load(), "LOCKSTEP_MEMBER", True)
+        except RegistryError:
+            member = True                  # build_node reports the missing class
+        if member:
+            out.append(name)
+    return out
+
+
 class Graph:
     """Nodes of the graph on one executor in this process (bringup's default, and tests').
 
@@ -93,8 +110,8 @@ class Graph:
         if names is None:
             names = [n for n in cfg_names if self._loadable(n)]
         self.names = list(names)
-        self.expect = list(expect) if expect is not None else [n for n in self.names
-                                                              if n != "plant"]
+        self.expect = list(expect) if expect is not None else \
+            lockstep_members(self.names, self.node_classes)
         self._own_context = context is None
         if context is None:
             context = rclpy.Context()
@@ -290,10 +307,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2
     if args.processes and not args.only:
-        return _run_processes(args, loadable)
+        return _run_processes(args, loadable, classes)
     only = [args.only] if args.only else loadable
     expect = ([n for n in args.expect.split(",") if n] if args.expect is not None
-              else [n for n in loadable if n != "plant"])
+              else lockstep_members(loadable, classes))
     return _run_in_process(args, only, expect)
 
 
@@ -350,7 +367,8 @@ def _run_in_process(args: argparse.Namespace, names: list[str], expect: list[str
         stop.restore()
 
 
-def _run_processes(args: argparse.Namespace, names: list[str]) -> int:
+def _run_processes(args: argparse.Namespace, names: list[str],
+                   classes: Mapping[str, str] | None = None) -> int:
     stop = StopSignals()
     base = [sys.executable, "-m", "uarm_ros.bringup"]
     common: list[str] = []
@@ -360,7 +378,7 @@ def _run_processes(args: argparse.Namespace, names: list[str]) -> int:
             common += [f"--{flag}", str(value)]
     if args.lockstep:
         common.append("--lockstep")
-    common += ["--nodes", ",".join(names), "--expect", ",".join(n for n in names if n != "plant")]
+    common += ["--nodes", ",".join(names), "--expect", ",".join(lockstep_members(names, classes))]
     children: dict[str, subprocess.Popen[bytes]] = {}
     try:
         for name in names:

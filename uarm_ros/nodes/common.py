@@ -1,5 +1,5 @@
-"""What several nodes read from their parameters: the arm, the joint roles, per-joint lists.
-Pure Python."""
+"""What several nodes read from their parameters: the arm, the joint roles, the obstacles,
+per-joint lists. Pure Python."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec
+from uarm_ros.planning import ObstacleConfigError, Obstacles, load_obstacles
 
 ARM_FILE = "config/arms/uarm3.yaml"
 ROLES = "3APP"
@@ -49,6 +50,17 @@ def load_roles(spec: str, arm: Arm) -> JointRoles:
         return JointRoles.parse(spec, n=arm.n)
     except JointRolesError as exc:
         raise ConfigError(f"roles: {spec!r} for the {arm.n}-joint arm {arm.name!r}: {exc}") from None
+
+
+def load_obstacles_file(path: str) -> Obstacles:
+    """The obstacles of an ``obstacles`` parameter ('' = none); ConfigError naming the file
+    and what is wrong."""
+    if not path:
+        return Obstacles()
+    try:
+        return load_obstacles(resolve_path(path))
+    except (ObstacleConfigError, ConfigError) as exc:
+        raise ConfigError(f"obstacles: {exc}") from None
 
 
 def per_joint(values: Sequence[float], n: int, name: str, what: str = "joint") -> NDArray[np.float64]:

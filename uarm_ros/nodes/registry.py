@@ -97,3 +97,6 @@ register("controller", "uarm_ros.nodes.controller_node:ControllerNode",
          "torques, brakes and the coupling index")
 register("sequencer", "uarm_ros.nodes.sequencer_node:SequencerNode",
          "the command language: parser, task tree, executor at a fixed rate; plan(...)")
+register("markers", "uarm_ros.nodes.markers_node:MarkersNode",
+         "the arm for RViz2/Foxglove: /uarm/markers (MarkerArray) and /uarm/tip_pose, off the "
+         "servo path (not a lockstep member)")

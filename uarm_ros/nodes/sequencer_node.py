@@ -52,10 +52,10 @@ from uarm_msgs_py.names import (
 )
 from uarm_msgs_py.status import StatusEvent
 from uarm_ros.nodes.base import EventInput, Tick, UarmNode
-from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, roles_spec
-from uarm_ros.nodes.param_file import ConfigError, resolve_path
+from uarm_ros.nodes.common import arm_spec, load_arm, load_obstacles_file, load_roles, roles_spec
+from uarm_ros.nodes.param_file import ConfigError
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
-from uarm_ros.planning import ObstacleConfigError, Obstacles, execution_steps, load_obstacles, plan_path
+from uarm_ros.planning import execution_steps, plan_path
 from uarm_ros.sequencing import ArmSpec, Executor
 from uarm_ros.sequencing.graph_robot import GraphRobot, PlanResult
 
@@ -108,7 +108,7 @@ class SequencerNode(UarmNode):
         self.arm = load_arm(self.p.arm)
         self.roles = load_roles(self.p.roles, self.arm)
         self.n = self.arm.n
-        self.obstacles = self._load_obstacles(self.p.obstacles)
+        self.obstacles = load_obstacles_file(self.p.obstacles)
         self._planner_pool: ThreadPoolExecutor | None = None
         self._plan_timer: Any = None
         self._held = False
@@ -140,24 +140,16 @@ class SequencerNode(UarmNode):
     def _warn(self, line: str) -> None:
         self.get_logger().warning(line)
 
-    def _load_obstacles(self, path: str) -> Obstacles:
-        if not path:
-            return Obstacles()
-        try:
-            return load_obstacles(resolve_path(path))
-        except (ObstacleConfigError, ConfigError) as exc:
-            raise ConfigError(f"obstacles: {exc}") from None
-
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         try:
-            self._load_obstacles(values["obstacles"])
+            load_obstacles_file(values["obstacles"])
         except ConfigError as exc:
             return str(exc)
         return None
 
     def on_parameters(self, changed: dict[str, Any]) -> None:
         if "obstacles" in changed:
-            self.obstacles = self._load_obstacles(self.p.obstacles)
+            self.obstacles = load_obstacles_file(self.p.obstacles)
         self.robot.ack_timeout = self.p.ack_timeout_s
         self.robot.plan_tol = math.radians(self.p.plan_goal_tol_deg)
         self.robot.plan_replans = self.p.plan_replans

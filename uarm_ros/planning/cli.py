@@ -10,6 +10,10 @@ adds an ``"executed"`` object (max deviation from the plan in deg, min clearance
 collisions, final error per joint in deg, events, timings) and ``--plot`` overlays the
 executed path.
 
+``--animate FILE.gif|FILE.mp4`` (with ``--execute``) writes the executed run as an
+animation: the arm among the obstacles, its brakes, each step's motion and planned end
+(the ghost), the time.
+
 Exit status: 0 with a plan (and, with ``--execute``, an execution that completed without a
 collision, a slip or a deviation beyond ``--tolerance``); 1 when no path exists (the reason
 on stderr, one line); 2 for bad arguments or files; 3 when the execution failed its check
@@ -77,10 +81,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "default 1)")
     ex.add_argument("--dt", type=float, metavar="S", help="control cycle and plant step (s, "
                                                             "default 0.001)")
+    ex.add_argument("--animate", metavar="FILE.gif|FILE.mp4",
+                    help="write the executed run as an animation, e.g. --animate out/plan.gif")
+    from uarm_ros.visualization.cli import add_options
+
+    add_options(ex, prefix="animate-")
     return p
 
 
-_EXEC_ONLY = ("plant", "sensor", "gains", "tolerance", "dt")
+_EXEC_ONLY = ("plant", "sensor", "gains", "tolerance", "dt", "animate")
 
 
 def _inputs(args: argparse.Namespace) -> tuple[Arm, JointRoles, Obstacles, float]:
@@ -151,6 +160,14 @@ def _execution_inputs(args: argparse.Namespace) -> dict[str, Any]:
     if not (math.isfinite(tol) and tol >= 0):
         raise UsageError(f"--tolerance {tol}: expected a deviation >= 0 deg")
     out["tolerance"] = float(deg_to_rad(tol))
+    if args.animate:
+        from uarm_ros.visualization import AnimationError
+        from uarm_ros.visualization.cli import Options
+
+        try:
+            out["animation"] = Options(args, args.animate, prefix="animate-")
+        except AnimationError as exc:
+            raise UsageError(str(exc)) from None
     if args.dt is not None:
         if not (math.isfinite(args.dt) and 0 < args.dt <= 0.01):
             raise UsageError(f"--dt {args.dt}: expected a step in (0, 0.01] s")
@@ -199,12 +216,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"plan: error: {exc}", file=sys.stderr)
         return 2
     run = None
+    animation = None
     if args.execute:
         from uarm_ros.planning.planner import _Progress
         from uarm_ros.simulation.plan_execution import simulate_plan
 
         show = args.progress if args.progress is not None else sys.stderr.isatty()
         bar = _Progress(bool(show))
+        animation = exec_kw.pop("animation", None)
         try:
             run = simulate_plan(arm, roles, plan, obstacles=obstacles,
                                 progress=lambda k, total: bar.update(
@@ -231,6 +250,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             plot_plan(plan, args.plot, executed=None if run is None else run.execution.q)
         except OSError as exc:
             print(f"plan: error: --plot {args.plot}: {exc.strerror}", file=sys.stderr)
+            return 2
+    if run is not None and animation is not None:
+        from uarm_ros.visualization import AnimationError
+        from uarm_ros.visualization.sources import plan_frames
+
+        try:
+            animation.write(plan_frames(run, **animation.frame_kw()))
+        except (AnimationError, OSError) as exc:
+            print(f"plan: error: --animate {args.animate}: {exc}", file=sys.stderr)
             return 2
     if run is not None:
         why = _execution_failures(run)

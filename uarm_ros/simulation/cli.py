@@ -6,6 +6,7 @@ simulated plant, as the text's simulator of Appendix B runs it.
         [--plant ideal|uarm|FILE.yaml] [--sensor true|encoder] [--tol DEG]
         [--lock-velocity DEG/S] [--max-time S] [--wrap JOINTS] [--on-slip report|fail]
         [--json] [--plot FILE.png] [--bag DIR] [--bag-every N]
+        [--animate FILE.gif|FILE.mp4 [--animate-speed X] [--animate-fps N]]
     python -m uarm_ros.simulate --arm FILE --active 1 --from DEG,... --cartesian x
         --center M --amplitude M --period S --duration S [...]
 
@@ -148,6 +149,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bag", metavar="DIR", help="write the run as a rosbag2 (mcap) directory")
     p.add_argument("--bag-every", type=int, default=1, metavar="N",
                    help="write one control cycle in N to the bag (default 1)")
+    p.add_argument("--animate", metavar="FILE.gif|FILE.mp4",
+                   help="write the run as an animation (Appendix B's movie: the arm, its "
+                        "brakes, the phase, the time), e.g. --animate out/ex4_3.gif")
+    from uarm_ros.visualization.cli import add_options
+
+    add_options(p.add_argument_group("animation (with --animate)"), prefix="animate-")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress bar on stderr (default: on a terminal, for runs > 1 s)")
     return p
@@ -209,11 +216,21 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
     if roles.n_p == 0 and args.cartesian is None:
         raise UsageError(f"--active {args.active!r}: every joint is active; an underactuated arm "
                          "needs at least one passive joint")
+    animation = None
+    if args.animate:
+        from uarm_ros.visualization import AnimationError
+        from uarm_ros.visualization.cli import Options
+
+        try:
+            animation = Options(args, args.animate, prefix="animate-")
+        except AnimationError as exc:
+            raise UsageError(str(exc)) from None
     criterion = LockCriterion(
         tol=float(deg_to_rad(args.tol)),
         velocity=math.inf if args.lock_velocity is None else float(deg_to_rad(args.lock_velocity)))
     return {"arm": arm, "roles": roles, "q0": q0, "q_goal": q_goal, "du": du, "gains": gains,
-            "plant": plant, "criterion": criterion, "wrap": wrap, "ap_active": ap_active}
+            "plant": plant, "criterion": criterion, "wrap": wrap, "ap_active": ap_active,
+            "animation": animation}
 
 
 def _ptp_text(r: SimulationResult) -> str:
@@ -268,7 +285,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
 
 
-def _outputs(args: argparse.Namespace, result: Any, plot: Any, bag: Any) -> None:
+def _outputs(args: argparse.Namespace, result: Any, plot: Any, bag: Any,
+             animation: Any = None) -> None:
+    if animation is not None:
+        from uarm_ros.visualization import AnimationError
+        from uarm_ros.visualization.sources import ptp_frames
+
+        try:
+            animation.write(ptp_frames(result, **animation.frame_kw()))
+        except AnimationError as exc:
+            raise SimulationError(f"--animate: {exc}") from None
     if args.plot:
         plot(result, args.plot)
         print(f"plot: {args.plot}", file=sys.stderr)
@@ -291,11 +317,11 @@ def _run_ptp(args: argparse.Namespace, inp: dict[str, Any], bar: ProgressBar | N
                           sensor=args.sensor, criterion=inp["criterion"], dt=args.dt,
                           settle=args.settle, max_time=args.max_time, on_slip=args.on_slip,
                           ap_active=inp["ap_active"], wrap=inp["wrap"],
-                          record=bool(args.plot or args.bag), progress=bar)
+                          record=bool(args.plot or args.bag or args.animate), progress=bar)
     if bar is not None:
         bar.close()
     print(json.dumps(result.to_json_dict(), indent=2) if args.json else _ptp_text(result))
-    _outputs(args, result, plot_ptp, write_ptp_bag)
+    _outputs(args, result, plot_ptp, write_ptp_bag, inp["animation"])
     if result.status.value == "failed":
         print(f"simulate: the run failed: {result.error}", file=sys.stderr)
         return EXIT_REFUSED
@@ -341,7 +367,7 @@ def _run_cartesian(args: argparse.Namespace, inp: dict[str, Any],
                           "final_deg": [math.degrees(v) for v in result.q_final]}, indent=2))
     else:
         print(_cartesian_text(result))
-    _outputs(args, result, plot_cartesian, write_cartesian_bag)
+    _outputs(args, result, plot_cartesian, write_cartesian_bag, inp["animation"])
     if not result.completed:
         print(f"simulate: the run stopped: {result.error_message}", file=sys.stderr)
         return EXIT_REFUSED

@@ -22,29 +22,40 @@ from uarm_ros.visualization.scene import phase_caption
 
 if TYPE_CHECKING:
     from uarm_ros.simulation.plan_execution import PlanRun
+    from uarm_ros.simulation.run import CartesianResult, SimulationResult
+
+
+def ptp_frames(result: SimulationResult | CartesianResult, *, fps: float = DEFAULT_FPS,
+               speed: float = 1.0, max_frames: int = DEFAULT_MAX_FRAMES) -> Frames:
+    """The frames of a simulated run recorded with its trace: the true angles, the brakes as
+    commanded and the phase of each cycle; a PTP run's set-point ``q_goal`` as the ghost (a
+    Cartesian run has none: its reference is the tip's coordinate)."""
     from uarm_ros.simulation.run import SimulationResult
 
-
-def ptp_frames(result: SimulationResult, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
-               max_frames: int = DEFAULT_MAX_FRAMES) -> Frames:
-    """The frames of a PTP run recorded with its trace: the true angles, the brakes as
-    commanded, the set-point ``q_goal`` as the ghost, the phase of each cycle."""
     tr = result.trace
     if tr is None:
         raise ValueError("the result has no trace: simulate with record=True to animate it")
     ft = frame_times(float(tr.t[0]), float(tr.t[-1]), fps, speed, max_frames)
     i = latest_index(tr.t, ft)
     n = result.arm.n
-    by_index = {ph.index: k for k, ph in enumerate(result.phases)}
-    phase = np.array([by_index.get(int(p), -1) for p in tr.phase[i]], dtype=np.intp)
-    captions = tuple(f"phase {k + 1}: " + phase_caption(ph.strategy, ph.controlled, ph.locked)
-                     for k, ph in enumerate(result.phases))
-    seq = "{" + ",".join(str(j) for j in result.sequence_joints) + "}"
+    if isinstance(result, SimulationResult):
+        by_index = {ph.index: k for k, ph in enumerate(result.phases)}
+        phase = np.array([by_index.get(int(p), -1) for p in tr.phase[i]], dtype=np.intp)
+        captions = tuple(f"phase {k + 1}: " + phase_caption(ph.strategy, ph.controlled,
+                                                             ph.locked)
+                         for k, ph in enumerate(result.phases))
+        ghost = constant_rows(result.q_goal, len(ft), n)
+        seq = "{" + ",".join(str(j) for j in result.sequence_joints) + "}"
+        what = f"sequence {seq}"
+    else:
+        names = ", ".join(result.motion.coordinate_names)
+        phase = np.zeros(len(ft), dtype=np.intp)
+        captions = (f"Cartesian control of the tip's {names} (section 4.7)",)
+        ghost = constant_rows(None, len(ft), n)
+        what = f"Cartesian {names}"
     return Frames(result.arm, result.roles, tr.t[i] - tr.t[0], tr.q[i],
-                  per_joint_brakes(result.roles, tr.brakes[i]),
-                  constant_rows(result.q_goal, len(ft), n), phase, captions, (), fps, speed,
-                  f"{result.arm.name} {result.roles.label()}, sequence {seq}, "
-                  f"{result.plant} plant")
+                  per_joint_brakes(result.roles, tr.brakes[i]), ghost, phase, captions, (), fps,
+                  speed, f"{result.arm.name} {result.roles.label()}, {what}, {result.plant} plant")
 
 
 def plan_frames(run: PlanRun, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
