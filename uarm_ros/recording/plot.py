@@ -57,6 +57,7 @@ class PlotResult:
     path: Path
     drawn: tuple[str, ...]                 # axes with data: motion, q, coupling, tau
     notes: tuple[str, ...]                 # what was missing, per axes
+    references: tuple[str, ...] = ()       # joints whose reference is drawn on the q-axes
 
 
 def lengths_from_urdf(text: str) -> Array:
@@ -163,6 +164,7 @@ def plot_bag(bag: str | Path, out: str | Path, arm: Arm | None = None,
     bag, out = Path(bag), Path(out)
     data = _load(bag, capacity)
     drawn, notes = [], []
+    references: tuple[str, ...] = ()
 
     q_topic = next((t for t in _JOINT_TOPICS if data.joint[t]), None)
     tau_topic = next((t for t in _EFFORT_TOPICS if data.effort[t]), None)
@@ -194,6 +196,7 @@ def plot_bag(bag: str | Path, out: str | Path, arm: Arm | None = None,
             handles.append(line)
         refs = [name for name in names if name in data.reference] + \
             sorted(set(data.reference) - set(names))
+        references = tuple(refs)
         outline = [patheffects.withStroke(linewidth=3.2, foreground="white")]
         for k, name in enumerate(refs):
             t, v = data.reference[name].column(0)
@@ -278,4 +281,4 @@ def plot_bag(bag: str | Path, out: str | Path, arm: Arm | None = None,
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     plt.close(fig)
-    return PlotResult(out, tuple(drawn), tuple(notes))
+    return PlotResult(out, tuple(drawn), tuple(notes), references)
