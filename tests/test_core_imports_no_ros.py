@@ -11,7 +11,8 @@ import uarm_ros
 
 # Everything outside these imports no rclpy (ARCHITECTURE.md).
 ROS_SIDE = {"nodes", "bringup", "send", "record", "bag", "plant_node", "encoder", "actuator",
-            "trajectory", "controller", "sequencer", "recording", "demo"}
+            "trajectory", "controller", "sequencer", "recording", "demo", "markers", "topic",
+            "param", "introspection"}
 
 
 def core_modules() -> list[str]:

@@ -172,7 +172,8 @@ TOPICS: tuple[TopicSpec, ...] = (
               "(SPHERE_LIST, colour by role and brake: blue active, orange passive free, red "
               "passive locked, grey unknown), `ghost` (LINE_STRIP, the reference as an arm), "
               "`trace` (LINE_STRIP, the tip's recent path), `obstacles` (LINE_LIST, the "
-              "polygons' edges), `tip` (SPHERE), `base` (CUBE), `caption` (TEXT_VIEW_FACING: phase, time, staleness)"),
+              "polygons' edges), `tip` (SPHERE), `base` (CUBE), `caption` (TEXT_VIEW_FACING: "
+              "phase, time, staleness)"),
     TopicSpec(TIP_POSE, "geometry_msgs/msg/PoseStamped", "state", "markers", "users",
               "frame `base_link`: position = the tip (x, y, 0) m, orientation = the last "
               "link's heading, a rotation about z by q1 + ... + qN; stamped with the joint "

@@ -36,6 +36,24 @@ class Session:
     def spin_for(self, seconds: float) -> None:
         spin_until(self.executor, lambda: bool(self.stop), seconds, slice_s=0.05)
 
+    def discover(self, most: float, settle: float = 0.5) -> list[tuple[str, list[str]]]:
+        """The graph's topics and types once discovery has settled: other nodes seen and
+        the topics unchanged for ``settle`` s, or ``most`` s (an empty graph)."""
+        import time
+
+        seen: dict[str, Any] = {"topics": None, "since": time.monotonic()}
+
+        def settled() -> bool:
+            topics = sorted((t, list(ty)) for t, ty in self.node.get_topic_names_and_types())
+            now = time.monotonic()
+            if topics != seen["topics"]:
+                seen["topics"], seen["since"] = topics, now
+            others = [n for n in self.node.get_node_names() if n != self.node.get_name()]
+            return bool(others) and now - seen["since"] >= settle
+
+        self.spin_until(settled, most)
+        return sorted((t, list(ty)) for t, ty in self.node.get_topic_names_and_types())
+
 
 @contextmanager
 def session(tool: str) -> Iterator[Session]:

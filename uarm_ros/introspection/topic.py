@@ -7,7 +7,8 @@
     python -m uarm_ros.topic hz /uarm/joint_states [--window 1000] [--duration 5]
     python -m uarm_ros.topic info /uarm/joint_states [-v]
 
-Discovery takes a moment: ``list`` and ``info`` wait ``--spin-time`` (1 s) for the graph,
+Discovery takes a moment: ``list`` and ``info`` wait until other nodes are seen and the
+topics have not changed for 0.5 s (at most ``--spin-time``, 5 s),
 ``echo`` and ``hz`` up to ``--wait`` (5 s) for a publisher of the topic (its type and QoS
 come from it; the subscription matches it as ``record`` does: reliable unless a publisher
 is best-effort, transient-local when every publisher is, so latched topics arrive at
@@ -43,8 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     ls = sub.add_parser("list", help="the topics of the graph",
                         epilog="example: python -m uarm_ros.topic list -t")
     ls.add_argument("-t", "--show-types", action="store_true", help="each topic's type too")
-    ls.add_argument("--spin-time", type=float, default=1.0, metavar="S",
-                    help="wait S seconds for discovery (default 1)")
+    ls.add_argument("--spin-time", type=float, default=5.0, metavar="S",
+                    help="wait at most S seconds for discovery to settle (default 5)")
     echo = sub.add_parser("echo", help="print the messages of a topic as YAML",
                           epilog="example: python -m uarm_ros.topic echo /uarm/joint_states "
                                  "--once --field position")
@@ -71,8 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("topic")
     info.add_argument("-v", "--verbose", action="store_true",
                       help="every endpoint: node, QoS")
-    info.add_argument("--spin-time", type=float, default=1.0, metavar="S",
-                      help="wait S seconds for discovery (default 1)")
+    info.add_argument("--spin-time", type=float, default=5.0, metavar="S",
+                      help="wait at most S seconds for discovery to settle (default 5)")
     return p
 
 
@@ -102,8 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 # ------------------------------------------------------------------ verbs
 def _list(s: Session, args: argparse.Namespace) -> int:
-    s.spin_for(args.spin_time)
-    for name, types in sorted(s.node.get_topic_names_and_types()):
+    for name, types in s.discover(args.spin_time):
         print(f"{name} [{', '.join(types)}]" if args.show_types else name)
     return 0
 
@@ -204,8 +204,7 @@ def _qos_text(q: Any) -> str:
 def _info(s: Session, args: argparse.Namespace) -> int:
     from uarm_msgs_py.names import topic as graph_topic
 
-    s.spin_for(args.spin_time)
-    types = dict(s.node.get_topic_names_and_types()).get(args.topic)
+    types = dict(s.discover(args.spin_time)).get(args.topic)
     pubs = s.node.get_publishers_info_by_topic(args.topic)
     subs = [i for i in s.node.get_subscriptions_info_by_topic(args.topic)
             if i.node_name != s.node.get_name()]
