@@ -7,7 +7,9 @@ Runs the default graph (plant, encoder, actuator, trajectory, controller, sequen
 time, one process, EventsExecutor) with and without ``markers`` (10 Hz) alternately,
 ``--pairs`` times, and prints per run: the process's CPU over the window (% of one core,
 ``time.process_time``, every thread: rclpy's and Fast DDS's), the servo nodes' achieved
-rates (cycles / wall time against nominal) and the markers node's own cycle cost (p50/p99).
+rates (cycles / wall time against nominal) and the markers node's own cycle cost (p50/p99)
+(the arm at rest: nothing is sent). Then the markers node's cycle while an arm moves (fed a
+moving joint state at 500 Hz), where it draws and publishes a scene every cycle.
 The figure that decides is the CPU difference between the two kinds of run, against the
 spread between runs of the same kind. Quote ``uptime`` with it: 2 shared cores here.
 """
@@ -50,6 +52,33 @@ def run(with_markers: bool, window: float, warmup: float) -> dict[str, float]:
         return out
 
 
+def moving(window: float) -> dict[str, float]:
+    """The markers node's cycle while the arm moves: fed by a 500 Hz joint state of a
+    moving arm (every joint at 0.5 rad/s) and the actuator's brakes, in this process."""
+    import numpy as np
+    from sensor_msgs.msg import JointState
+
+    from uarm_msgs_py.convert import joint_state_to_msg, stamp_from_seconds
+    from uarm_msgs_py.names import JOINT_STATES
+    from uarm_msgs_py.qos import STATE_QOS
+
+    with Graph(["markers"]) as g:
+        pub = g["markers"].create_publisher(JointState, JOINT_STATES, STATE_QOS)
+        t0 = time.monotonic()
+
+        def tick() -> None:
+            t = time.monotonic() - t0
+            pub.publish(joint_state_to_msg(np.full(3, 0.5 * t), np.full(3, 0.5), np.zeros(3),
+                                           stamp_from_seconds(t)))
+
+        timer = g["markers"].create_timer(0.002, tick)
+        g.spin_for(window)
+        g["markers"].destroy_timer(timer)
+        m = g["markers"]
+        return {"p50": m.stats.percentile_us(0.5), "p99": m.stats.percentile_us(0.99),
+                "published": m.published, "cycles": m.stats.cycles}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--window", type=float, default=8.0)
@@ -74,6 +103,10 @@ def main() -> None:
     print(f"mean CPU without {mean[False]:.1f}% (spread {spread[False]:.1f}), with "
           f"{mean[True]:.1f}% (spread {spread[True]:.1f}): difference "
           f"{mean[True] - mean[False]:+.1f} points of a core")
+    mv = moving(args.window)
+    print(f"moving arm (markers alone, fed at 500 Hz): cycle p50 {mv['p50']:.0f} us, p99 "
+          f"{mv['p99']:.0f} us; {mv['published']:.0f} scenes published in {mv['cycles']:.0f} "
+          "cycles")
     print(f"load: {os.getloadavg()}")
 
 

@@ -9,6 +9,7 @@
   ros__parameters:
     arm: config/arms/uarm3.yaml      # the UARM, Table 4.17 (limits +-120 deg)
     roles: 3APP                      # joint 1 motor, joints 2 and 3 brakes (section 4.8.1)
+    obstacles: ""                    # config/obstacles/*.yaml: plan(...) avoids, markers draws; "" none
 
 plant:
   ros__parameters:
@@ -62,7 +63,6 @@ controller:
 sequencer:
   ros__parameters:
     rate_hz: 50.0                    # the executor's fixed cycle
-    obstacles: ""                    # plan(...) obstacles (config/obstacles/*.yaml); "" = none
     plan_resolution_deg: 1.0
     plan_margin_m: 0.01              # links 1 cm thicker than the file's link_radius
     plan_step_deg: 10.0              # P/AP steps of at most 10 deg (section 5.3)
@@ -72,6 +72,16 @@ sequencer:
     plan_replans: 2
     ack_timeout_s: 1.0
     hold_when_idle: true             # lockstep: the run waits while nothing is to do
+
+# Not started by default (bringup --nodes ...,markers, or python -m uarm_ros.markers in a
+# process of its own): in one process its cycle takes the servo nodes' executor for about
+# 2 ms every 100 ms while the arm moves (bench/bench_markers.py, README).
+markers:
+  ros__parameters:
+    rate_hz: 10.0                    # /uarm/markers and /uarm/tip_pose
+    frame_id: base_link              # the URDF's root link
+    trace_s: 10.0                    # seconds of tip trace
+    stale_s: 0.5                     # older joint states are drawn grey
 
 bringup:
   ros__parameters:
