@@ -33,9 +33,6 @@ class Session:
         spin_until(self.executor, lambda: bool(self.stop) or done(), timeout, slice_s=0.05)
         return done()
 
-    def spin_for(self, seconds: float) -> None:
-        spin_until(self.executor, lambda: bool(self.stop), seconds, slice_s=0.05)
-
     def discover(self, most: float, settle: float = 0.5) -> list[tuple[str, list[str]]]:
         """The graph's topics and types once discovery has settled: other nodes seen and
         the topics unchanged for ``settle`` s, or ``most`` s (an empty graph)."""

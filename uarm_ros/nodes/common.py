@@ -63,6 +63,15 @@ def load_obstacles_file(path: str) -> Obstacles:
         raise ConfigError(f"obstacles: {exc}") from None
 
 
+def obstacles_problem(path: str) -> str | None:
+    """Why an ``obstacles`` value cannot be loaded (a set request's refusal), or None."""
+    try:
+        load_obstacles_file(path)
+    except ConfigError as exc:
+        return str(exc)
+    return None
+
+
 def per_joint(values: Sequence[float], n: int, name: str, what: str = "joint") -> NDArray[np.float64]:
     """One value for every ``what`` or one per ``what`` -> an (n,) array; ConfigError else."""
     v = np.asarray(values, dtype=float)

@@ -60,8 +60,14 @@ from uarm_msgs_py.names import (
     TIP_POSE,
 )
 from uarm_ros.nodes.base import Tick, UarmNode
-from uarm_ros.nodes.common import arm_spec, load_arm, load_obstacles_file, load_roles, roles_spec
-from uarm_ros.nodes.param_file import ConfigError
+from uarm_ros.nodes.common import (
+    arm_spec,
+    load_arm,
+    load_obstacles_file,
+    load_roles,
+    obstacles_problem,
+    roles_spec,
+)
 from uarm_ros.nodes.params import ParamSpec, non_empty, positive, rate_spec
 from uarm_ros.nodes.scene_msgs import SceneMarkers, tip_pose_to_msg
 from uarm_ros.visualization.scene import Scene, TipTrace, build_scene, phase_caption
@@ -172,11 +178,7 @@ class MarkersNode(UarmNode):
         self._last_ref: tuple[Any, ...] = ()
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
-        try:
-            load_obstacles_file(values["obstacles"])
-        except ConfigError as exc:
-            return str(exc)
-        return None
+        return obstacles_problem(values["obstacles"])
 
     def on_parameters(self, changed: dict[str, Any]) -> None:
         if "obstacles" in changed:

@@ -52,8 +52,14 @@ from uarm_msgs_py.names import (
 )
 from uarm_msgs_py.status import StatusEvent
 from uarm_ros.nodes.base import EventInput, Tick, UarmNode
-from uarm_ros.nodes.common import arm_spec, load_arm, load_obstacles_file, load_roles, roles_spec
-from uarm_ros.nodes.param_file import ConfigError
+from uarm_ros.nodes.common import (
+    arm_spec,
+    load_arm,
+    load_obstacles_file,
+    load_roles,
+    obstacles_problem,
+    roles_spec,
+)
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
 from uarm_ros.planning import execution_steps, plan_path
 from uarm_ros.sequencing import ArmSpec, Executor
@@ -141,11 +147,7 @@ class SequencerNode(UarmNode):
         self.get_logger().warning(line)
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
-        try:
-            load_obstacles_file(values["obstacles"])
-        except ConfigError as exc:
-            return str(exc)
-        return None
+        return obstacles_problem(values["obstacles"])
 
     def on_parameters(self, changed: dict[str, Any]) -> None:
         if "obstacles" in changed:

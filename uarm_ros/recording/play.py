@@ -20,11 +20,8 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
-from collections.abc import Sequence
-from types import FrameType
 from typing import Any
 
 from uarm_msgs_py.names import CLOCK
@@ -110,6 +107,7 @@ def _play(args: argparse.Namespace, reader: Any) -> int:
 
     from uarm_msgs_py.convert import clock_to_msg, stamp_from_ns
     from uarm_msgs_py.qos import CLOCK_QOS
+    from uarm_ros.nodes.run import StopSignals
     from uarm_ros.recording.recorder import message_class
 
     in_bag = {c.topic for c in reader.connections}
@@ -130,12 +128,7 @@ def _play(args: argparse.Namespace, reader: Any) -> int:
         classes[c.topic] = (cls, c)
     conns = [c for c in conns if c.topic in classes]
     total = sum(c.msgcount for c in conns)
-    stop: list[str] = []
-
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop.append(signal.Signals(signum).name)
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    stop = StopSignals()
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("uarm_bag_player", context=context)
@@ -198,16 +191,15 @@ def _play(args: argparse.Namespace, reader: Any) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-    why = f" (stopped: {stop[0]})" if stop else ""
+        stop.restore()
+    why = f" (stopped: {stop.received[0]})" if stop else ""
     print(f"bag play: played {sum(played.values())} of {total} messages{why}", file=sys.stderr)
     for t in sorted(played):
         print(f"  {t}: {played[t]}", file=sys.stderr)
     return 0
 
 
-def _linger(pubs: dict[str, Any], stop: Sequence[str], timeout: float = 5.0) -> None:
+def _linger(pubs: dict[str, Any], stop: Any, timeout: float = 5.0) -> None:
     """Wait until every reliable subscriber acknowledged what was published (or timeout),
     so that the last messages are not lost when the process exits."""
     from rclpy.duration import Duration

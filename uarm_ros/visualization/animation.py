@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import shutil
 import subprocess
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -345,11 +345,3 @@ def constant_rows(value: ArrayLike | None, count: int, n: int) -> Array:
     if value is None:
         return np.full((count, n), np.nan)
     return np.broadcast_to(np.asarray(value, dtype=float), (count, n)).copy()
-
-
-def phase_indices(phase_starts: Sequence[float], at: ArrayLike) -> NDArray[np.intp]:
-    """For each time of ``at``, the index of the phase in force (-1 before the first)."""
-    if not len(phase_starts):
-        return np.full(np.shape(at), -1, dtype=np.intp)
-    return (np.searchsorted(np.asarray(phase_starts, dtype=float), np.asarray(at, dtype=float),
-                            side="right") - 1).astype(np.intp)
