@@ -63,6 +63,8 @@ def test_no_path_exits_1_with_one_line(capsys):
     (["--execute", "--gains", "config/gains/none.yaml"], "cannot read the gains file"),
     (["--execute", "--tolerance", "-1"], "--tolerance -1.0: expected a deviation >= 0 deg"),
     (["--execute", "--dt", "0"], "--dt 0.0: expected a step in (0, 0.01] s"),
+    (["--animate", "x.gif"], "--animate: only with --execute"),
+    (["--execute", "--animate", "x.gif", "--animate-fps", "30"], "fps 30: GIF frame delays"),
 ])
 def test_bad_arguments_exit_2(change, match, capsys):
     argv = list(BASE)
@@ -105,7 +107,9 @@ def test_execute_json_reports_the_closed_loop_and_plots_it(tmp_path, capsys):
     """Section 5.3's plan run closed loop on the ideal plant (the default): the plan's JSON plus
     an "executed" object; the plot overlays the executed path on Figures 5.5/5.6."""
     png = tmp_path / "executed.png"
-    assert main(EXEC + ["--json", "--plot", str(png), "--no-progress"]) == 0
+    gif = tmp_path / "executed.gif"
+    assert main(EXEC + ["--json", "--plot", str(png), "--no-progress", "--animate", str(gif),
+                        "--animate-speed", "8", "--animate-size", "320x320"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"path", "switches", "executed"}
     ex = out["executed"]
@@ -119,6 +123,13 @@ def test_execute_json_reports_the_closed_loop_and_plots_it(tmp_path, capsys):
     assert ex["tolerance_deg"] == 1.0 and ex["deviates"] is False
     assert ex["events"] == []
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from PIL import Image
+
+    from uarm_ros.visualization import frame_times
+
+    with Image.open(gif) as im:          # 0.4 s of the run per frame, then the last sample
+        expected = len(frame_times(0.0, ex["simulated_s"], 20, 8))
+        assert abs(im.n_frames - expected) <= 1 and im.size == (320, 320)
 
 
 def test_execute_beyond_the_tolerance_exits_3(capsys):

@@ -193,3 +193,18 @@ def test_progress_bar_only_after_a_second_and_erased():
     assert "[#######" in s.getvalue() and "t =   2.500 s of at most 10 s" in s.getvalue()
     bar.close()
     assert s.getvalue().endswith("\r")
+
+
+def test_animate_writes_the_run(tmp_path, capsys):
+    """--animate: Appendix B's movie of the run; its frames follow the run's clock."""
+    from PIL import Image
+
+    gif = tmp_path / "ex4_1.gif"
+    assert main(EX41 + ["--animate", str(gif), "--animate-speed", "4",
+                        "--animate-size", "320x320"]) == EXIT_DONE
+    err = capsys.readouterr().err
+    assert f"animation: {gif} (" in err and "4x real time" in err
+    with Image.open(gif) as im:
+        assert im.size == (320, 320) and im.n_frames > 5
+    assert main(EX41 + ["--animate", str(tmp_path / "x.gif"), "--animate-fps", "30"]) == EXIT_USAGE
+    assert "fps 30: GIF frame delays are whole hundredths of a second" in capsys.readouterr().err
