@@ -10,6 +10,11 @@ Schema::
       P2: {gamma: 12, p: 10, eps: 0.2}          # optional: the 2nd P phase of a sequence (else P)
     #   A:  {kp: 100, kd: 20, ki: 0}            # PID (4.9) instead: keys kp, kd, ki
     torque_limit: 2.0                           # optional, N m, one or one per active joint
+    breakaway:                                  # optional: the VSC entries become BreakawayVSC
+      integral_time: 0.2                        #   s   (uarm_ros/control/breakaway.py: the
+      still_band_deg: 0.087890625               #   deg    integral action that breaks a joint
+      still_time: 0.25                          #   s      stalled by dry friction away, inert
+      deadband_deg: 0.0439453125                #   deg    where nothing stalls); {} = defaults
 
 Strategy keys are ``A``, ``P``, ``AP`` and ``P1``, ``P2``, ... (Tables 4.11 and 4.13 give
 gains per P phase). Units: gamma 1/s, p rad/s^2, eps rad/s (the tables' "rd s^-1");
@@ -24,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from uarm_ros.control.breakaway import Breakaway, BreakawayVSC, breakaway_from_dict
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.laws import ControlLaw, PIDController, TorqueLimiter, VariableStructureController
 from uarm_ros.model import Motion, Strategy
@@ -33,7 +39,7 @@ Value = float | tuple[float, ...]       # a scalar applies to every joint, a tup
 
 _VSC_KEYS = ("gamma", "p", "eps")
 _PID_KEYS = ("kp", "kd", "ki")
-_TOP_KEYS = {"description", "gains", "torque_limit"}
+_TOP_KEYS = {"description", "gains", "torque_limit", "breakaway"}
 _STRATEGY_KEY = re.compile(r"A|AP|P|P[1-9][0-9]*")
 
 
@@ -98,12 +104,14 @@ def _entry(raw: Any, where: str) -> Gains:
 
 @dataclass(frozen=True)
 class GainSet:
-    """The gains of every strategy (and P phase) of one file, and an optional torque limit."""
+    """The gains of every strategy (and P phase) of one file, an optional torque limit and an
+    optional breakaway integral (the VSC laws are then :class:`BreakawayVSC`)."""
 
     entries: Mapping[str, Gains]
     torque_limit: Value | None = None
     source: str = "<dict>"
     description: str = ""
+    breakaway: Breakaway | None = None
 
     def key(self, strategy: Strategy | str, phase: int | None = None) -> str:
         """The entry used for ``strategy``: for the ``phase``-th P motion (1-based)
@@ -134,7 +142,9 @@ class GainSet:
                     f"{motion.controlled_joints}; give one number or one per controlled joint"
                 )
         if isinstance(g, VSCGains):
-            return VariableStructureController(g.gamma, g.p, g.eps, n=n)
+            if self.breakaway is None:
+                return VariableStructureController(g.gamma, g.p, g.eps, n=n)
+            return BreakawayVSC(g.gamma, g.p, g.eps, n=n, breakaway=self.breakaway)
         return PIDController(g.kp, g.kd, g.ki, n=n)
 
     def laws(self, motions: Sequence[Motion]) -> tuple[ControlLaw, ...]:
@@ -184,7 +194,18 @@ def gains_from_dict(data: Any, source: str = "<dict>") -> GainSet:
     description = data.get("description", "")
     if not isinstance(description, str):
         raise GainsError(f"{source}: description: {description!r} is not a string")
-    return GainSet(entries=entries, torque_limit=limit, source=source, description=description)
+    breakaway = None
+    if "breakaway" in data:
+        breakaway = breakaway_from_dict(data["breakaway"] or {}, f"{source}: breakaway")
+        for key, g in entries.items():
+            if isinstance(g, VSCGains):
+                gamma = min(g.gamma) if isinstance(g.gamma, tuple) else g.gamma
+                try:
+                    breakaway.require_inert(gamma)
+                except GainsError as exc:
+                    raise GainsError(f"{source}: gains.{key}: {exc}") from None
+    return GainSet(entries=entries, torque_limit=limit, source=source, description=description,
+                   breakaway=breakaway)
 
 
 def load_gains(path: str | Path) -> GainSet:
