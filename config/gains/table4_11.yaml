@@ -8,4 +8,4 @@ gains:
 # The testbed's dry friction (uarm_ros/control/breakaway.py): once a controlled joint is
 # still outside the dead band, an integral of the boundary layer's push breaks it away.
 # Inert where nothing stalls: on the ideal plant the runs are the text's VSC, to the bit.
-breakaway: {integral_time: 0.2, still_band_deg: 0.087890625, still_time: 0.25, deadband_deg: 0.0439453125}
+breakaway: {integral_time: 0.2, window: 0.25, still_band_deg: 0.087890625, deadband_deg: 0.0439453125}

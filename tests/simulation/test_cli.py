@@ -62,8 +62,11 @@ def test_refused_motion_exits_3(capsys, tmp_path):
     arm = tmp_path / "arm.yaml"
     arm.write_text("links:\n  - {mass: 1, inertia: 0.1, length: 0.3, com: 0.15}\n"
                    "  - {mass: 1, inertia: 0.0225, length: 0.3, com: 0.15}\n")
-    code, data, err = run_json(capsys, ["--arm", str(arm), "--active", "1", "--from",
-                                        "0,180", "--to", "90,90"])
+    args = ["--arm", str(arm), "--active", "1", "--from", "0,180", "--to", "90,90"]
+    code, data, err = run_json(capsys, args)          # the guard's rollout meets it first
+    assert code == EXIT_REFUSED and data["guard"] == "refused" and "status" not in data
+    assert "refused before moving" in err and "not controllable" in err
+    code, data, err = run_json(capsys, args + ["--no-guard"])
     assert code == EXIT_REFUSED and data["status"] == "failed"
     assert "the run failed" in err and "not controllable" in err
 

@@ -68,46 +68,52 @@ HALF_COUNT = math.pi / 4096
 """rad: half a count of the UARM's 4096-count encoders (section 4.8.1), 0.0439 deg."""
 
 
+MIN_PROGRESS = 0.5
+"""A coordinate in sliding mode lags when, over one window, its error shrank by less than this
+fraction of what the sliding surface s = 0 makes it shrink (1 - exp(-Gamma window))."""
+
+
 @dataclass(frozen=True)
 class Breakaway:
     """The breakaway integral's settings (module docstring); SI units, radians.
 
-    ``integral_time`` (s): the integral adds the layer's push P sat(s/eps) once per this time
-    while the joint is stalled. ``still_band`` (rad) and ``still_time`` (s): a coordinate whose
-    reference is at rest and that stays within ``still_band`` of where it was for
-    ``still_time`` is still (one count: a joint flickering between two counts is still).
-    ``deadband`` (rad): no integral action this close to the reference."""
+    ``integral_time`` (s): while a coordinate is stalled, the integral adds the layer's push
+    on a joint at rest, P sat(Gamma e / eps), once per this time. ``window`` (s): stillness and
+    progress are judged over windows of this length. ``still_band`` (rad): a coordinate that
+    stays within this of where the window began is still (one count: a joint flickering between
+    two counts is still). ``deadband`` (rad): no integral action this close to the reference."""
 
     integral_time: float = 0.2
+    window: float = 0.25
     still_band: float = 2.0 * HALF_COUNT
-    still_time: float = 0.25
     deadband: float = HALF_COUNT
 
     def __post_init__(self) -> None:
-        for name in ("integral_time", "still_band", "still_time", "deadband"):
+        for name in ("integral_time", "window", "still_band", "deadband"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not (
                     math.isfinite(v) and v > 0):
                 raise GainsError(f"breakaway.{name}: {v!r}; must be a finite number > 0")
 
-    def shortest_still_time(self, gamma: float) -> float:
-        """The least ``still_time`` (s) at which a VSC of this Gamma in sliding mode is never
-        taken for still: outside the dead band its error decays as exp(-Gamma t) and spends
-        less than ln(1 + still_band / deadband) / Gamma there within one band; twice that."""
+    def shortest_window(self, gamma: float) -> float:
+        """The shortest ``window`` (s) in which a VSC of this Gamma in sliding mode is never
+        taken for still: its error decays as exp(-Gamma t), so a window spent wholly outside the
+        dead band and within ``still_band`` lasts less than ln(1 + still_band / deadband) /
+        Gamma; twice that."""
         return 2.0 * math.log1p(self.still_band / self.deadband) / gamma
 
     def require_inert(self, gamma: float) -> None:
-        """Raise unless :meth:`shortest_still_time` for this (smallest) Gamma <= still_time."""
-        need = self.shortest_still_time(gamma)
-        if self.still_time < need:
+        """Raise unless ``window`` >= :meth:`shortest_window` for this (smallest) Gamma."""
+        need = self.shortest_window(gamma)
+        if self.window < need:
             raise GainsError(
-                f"breakaway: still_time {self.still_time:g} s is shorter than "
-                f"2 ln(1 + still_band/deadband) / Gamma = {need:.3g} s for Gamma = {gamma:g} "
-                "1/s: a joint still converging in sliding mode would be taken for a stalled "
-                "one; raise still_time, or the dead band, or narrow still_band_deg")
+                f"breakaway: window {self.window:g} s is shorter than 2 ln(1 + still_band/"
+                f"deadband) / Gamma = {need:.3g} s for Gamma = {gamma:g} 1/s: a joint still "
+                "converging in sliding mode would be taken for a stalled one; lengthen the "
+                "window, widen the dead band or narrow still_band_deg")
 
 
-_BREAKAWAY_KEYS = ("integral_time", "still_band_deg", "still_time", "deadband_deg")
+_BREAKAWAY_KEYS = ("integral_time", "window", "still_band_deg", "deadband_deg")
 
 
 def breakaway_from_dict(raw: Any, where: str) -> Breakaway:
@@ -134,8 +140,9 @@ def breakaway_from_dict(raw: Any, where: str) -> Breakaway:
 
 def breakaway_to_dict(b: Breakaway) -> dict[str, float]:
     """The inverse of :func:`breakaway_from_dict` (the gains file's units)."""
-    return {"integral_time": b.integral_time, "still_band_deg": float(rad_to_deg(b.still_band)),
-            "still_time": b.still_time, "deadband_deg": float(rad_to_deg(b.deadband))}
+    return {"integral_time": b.integral_time, "window": b.window,
+            "still_band_deg": float(rad_to_deg(b.still_band)),
+            "deadband_deg": float(rad_to_deg(b.deadband))}
 
 
 @dataclass(frozen=True)
@@ -149,51 +156,89 @@ class Stall:
 
 
 class StallDetector:
-    """Which coordinates are still, and stalled, cycle by cycle (plain Python on the few
-    coordinates: cheap every cycle).
+    """Which coordinates are still, or lag behind their sliding mode, window by window.
 
-    ``update(t, q, e, qd_ref)`` takes the measured positions, the errors reference - measured
-    (rad) and the reference speeds (rad/s) of the n coordinates. A coordinate is still since
-    the cycle it last moved more than ``still_band`` from where it then was, provided it
-    stayed farther than ``deadband`` from a reference at rest (speed below still_band /
-    still_time) meanwhile; stalled when it has been still for ``still_time``."""
+    ``update(t, q, e, qd_ref, in_layer)`` takes the measured positions, the errors reference -
+    measured (rad), the reference speeds (rad/s) and, optionally, whether each coordinate's
+    sliding variable is inside its boundary layer. A coordinate is watched while it is
+    farther than ``deadband`` from a reference at rest (speed below still_band / window);
+    each ``window`` s it is judged afresh from where the window began:
 
-    def __init__(self, n: int, settings: Breakaway) -> None:
+    - *still* when it stayed within ``still_band`` of that position (:meth:`stalls`, with the
+      time since it first was);
+    - *lagging* when it is still, or when it stayed in the boundary layer and its error shrank
+      by less than :data:`MIN_PROGRESS` of the sliding mode's 1 - exp(-Gamma window) (needs
+      ``gamma`` and ``in_layer``): the breakaway integral acts during the next window.
+
+    Plain Python on the few coordinates (cheap every cycle)."""
+
+    def __init__(self, n: int, settings: Breakaway, gamma: ArrayLike | None = None) -> None:
         self.n = n
         self.settings = settings
-        self._ref_rest = settings.still_band / settings.still_time
-        self._band = settings.still_band * (1.0 + 1e-9)   # inclusive: one count is within one count
-        self._anchor: list[float] = [0.0] * n
-        self._since: list[float | None] = [None] * n    # t it has been still from
+        self._ref_rest = settings.still_band / settings.window
+        self._band = settings.still_band * (1.0 + 1e-9)   # inclusive: one count is within one
+        self._expect = None if gamma is None else [
+            MIN_PROGRESS * -math.expm1(-g * settings.window)
+            for g in np.broadcast_to(np.asarray(gamma, dtype=float), (n,)).tolist()]
+        self.reset()
+
+    def reset(self) -> None:
+        n = self.n
+        self._t0: list[float | None] = [None] * n   # start of the current window
+        self._q0 = [0.0] * n
+        self._e0 = [0.0] * n
+        self._moved = [False] * n
+        self._layer = [True] * n
+        self._still_since: list[float | None] = [None] * n
+        self.lagging = [False] * n
         self._error = [0.0] * n
         self._t = -math.inf
 
-    def reset(self) -> None:
-        self._since = [None] * self.n
-        self._t = -math.inf
-
-    def update(self, t: float, q: list[float], e: list[float], qd_ref: list[float]) -> None:
-        b = self.settings
-        band, dead, rest = self._band, b.deadband, self._ref_rest
-        since, anchor = self._since, self._anchor
+    def update(self, t: float, q: list[float], e: list[float], qd_ref: list[float],
+               in_layer: list[bool] | None = None) -> None:
+        dead, rest, band, W = self.settings.deadband, self._ref_rest, self._band, \
+            self.settings.window
         for i in range(self.n):
-            if abs(e[i]) <= dead or abs(qd_ref[i]) >= rest:
-                since[i] = None
-            elif since[i] is None or abs(q[i] - anchor[i]) > band:
-                since[i] = t
-                anchor[i] = q[i]
+            ei = abs(e[i])
+            t0 = self._t0[i]
+            if ei <= dead or abs(qd_ref[i]) >= rest:
+                if t0 is not None:
+                    self._t0[i] = self._still_since[i] = None
+                    self.lagging[i] = False
+                continue
+            if t0 is None:
+                self._start(i, t, q[i], ei)
+                continue
+            if not self._moved[i] and abs(q[i] - self._q0[i]) > band:
+                self._moved[i] = True
+            if in_layer is not None and not in_layer[i]:
+                self._layer[i] = False
+            if t - t0 >= W:
+                still = not self._moved[i]
+                lag = still
+                if not lag and self._expect is not None and self._layer[i]:
+                    lag = self._e0[i] - ei < self._expect[i] * self._e0[i]
+                self.lagging[i] = lag
+                if still:
+                    if self._still_since[i] is None:
+                        self._still_since[i] = t0
+                else:
+                    self._still_since[i] = None
+                self._start(i, t, q[i], ei)
         self._error = e
         self._t = t
 
-    def stalled(self, i: int) -> bool:
-        s = self._since[i]
-        return s is not None and self._t - s >= self.settings.still_time
+    def _start(self, i: int, t: float, q: float, e: float) -> None:
+        self._t0[i] = t
+        self._q0[i] = q
+        self._e0[i] = e
+        self._moved[i] = False
+        self._layer[i] = True
 
     def stalls(self) -> list[Stall]:
-        """The coordinates stalled after the last :meth:`update`."""
-        T = self.settings.still_time
-        return [Stall(i, self._error[i], self._t - s) for i, s in enumerate(self._since)
-                if s is not None and self._t - s >= T]
+        """The coordinates found still (at the last window's end) and how long since."""
+        return [Stall(i, self._error[i], self._t - s) for i, s in enumerate(self._still_since)
+                if s is not None]
 
 
 class BreakawayVSC(VariableStructureController):
@@ -208,20 +253,23 @@ class BreakawayVSC(VariableStructureController):
         super().__init__(gamma, p, eps, n)
         self.breakaway = b = breakaway if breakaway is not None else Breakaway()
         b.require_inert(float(np.min(self.gamma)))
-        self.detector = StallDetector(n, b)
+        self.detector = StallDetector(n, b, self.gamma)
         self._rate = (self.p / b.integral_time).tolist()
-        self._gamma_l = self.gamma.tolist()
-        self._inv_eps_l = self._inv_eps.tolist()
         self._bound = self.p.tolist()
+        self._gamma_l = self.gamma.tolist()
+        self._eps_l = self.eps.tolist()
         self._integral = [0.0] * n
         self.integral = np.zeros(n)
         self._t: float | None = None
 
     def update(self, t: float, q_c: Array, qd_c: Array, ref: Reference) -> Array:
         u = super().update(t, q_c, qd_c, ref)
+        assert self.surface is not None
         e = (ref.q - q_c).tolist()
+        eps = self._eps_l
+        in_layer = [abs(x) <= eps[i] for i, x in enumerate(self.surface.tolist())]
         det = self.detector
-        det.update(t, q_c.tolist(), e, ref.qd.tolist())
+        det.update(t, q_c.tolist(), e, ref.qd.tolist(), in_layer)
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         acc = self._integral
@@ -233,10 +281,10 @@ class BreakawayVSC(VariableStructureController):
             if a != 0.0 and (abs(ei) <= band or a * ei < 0.0):
                 acc[i] = 0.0                      # arrived, or went past: the push is spent
                 changed = True
-            elif dt > 0.0 and det.stalled(i):
+            elif dt > 0.0 and det.lagging[i]:
                 # the layer's push on a joint at rest, P sat(Gamma e / eps): the measured
-                # speed of a still joint is only the encoder's noise, so it is left out
-                x = self._gamma_l[i] * ei * self._inv_eps_l[i]
+                # speed of a stalled joint is mostly the encoder's noise, so it is left out
+                x = self._gamma_l[i] * ei / eps[i]
                 push = 1.0 if x > 1.0 else -1.0 if x < -1.0 else x
                 bound = self._bound[i]
                 acc[i] = min(bound, max(-bound, a + dt * self._rate[i] * push))
@@ -248,7 +296,7 @@ class BreakawayVSC(VariableStructureController):
         return u + self.integral
 
     def stalls(self) -> list[Stall]:
-        """The coordinates stalled now (after the last :meth:`update`)."""
+        """The coordinates found still at the last window's end."""
         return self.detector.stalls()
 
     def reset(self) -> None:

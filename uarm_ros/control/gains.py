@@ -12,8 +12,8 @@ Schema::
     torque_limit: 2.0                           # optional, N m, one or one per active joint
     breakaway:                                  # optional: the VSC entries become BreakawayVSC
       integral_time: 0.2                        #   s   (uarm_ros/control/breakaway.py: the
-      still_band_deg: 0.087890625               #   deg    integral action that breaks a joint
-      still_time: 0.25                          #   s      stalled by dry friction away, inert
+      window: 0.25                              #   s      integral action that breaks a joint
+      still_band_deg: 0.087890625               #   deg    stalled by dry friction away, inert
       deadband_deg: 0.0439453125                #   deg    where nothing stalls); {} = defaults
 
 Strategy keys are ``A``, ``P``, ``AP`` and ``P1``, ``P2``, ... (Tables 4.11 and 4.13 give

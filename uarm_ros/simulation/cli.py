@@ -132,6 +132,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the active joints an AP phase controls (default: the lowest-numbered)")
     p.add_argument("--on-slip", choices=("report", "fail"), default="report",
                    help="a slipping brake is reported (default) or stops the run")
+    p.add_argument("--guard", action=argparse.BooleanOptionalAction, default=True,
+                   help="predict the uncontrolled joints before the motion and choose a "
+                        "sequence (or a plan) that keeps every joint inside its range, or "
+                        "refuse before moving (default on; uarm_ros/control/guard.py)")
     p.add_argument("--cartesian", choices=("x", "y"), metavar="x|y",
                    help="Cartesian mode (section 4.7): the tip coordinate follows "
                         "center + amplitude sin(2 pi t / period) instead of a PTP motion")
@@ -235,6 +239,7 @@ def _ptp_text(r: SimulationResult) -> str:
     for e in r.events:
         if e.kind.value in ("slip", "refused", "aborted"):
             lines.append(f"  {e}")
+    lines += [f"  {s}" for s in r.stalls]
     return "\n".join(lines)
 
 
@@ -284,17 +289,32 @@ def _outputs(args: argparse.Namespace, result: Any, plot: Any, bag: Any) -> None
 
 def _run_ptp(args: argparse.Namespace, inp: dict[str, Any], bar: ProgressBar | None) -> int:
     from uarm_ros.simulation.bag import write_ptp_bag
+    from uarm_ros.simulation.guarded import simulate_guarded_ptp
     from uarm_ros.simulation.plot import plot_ptp
 
-    result = simulate_ptp(inp["arm"], inp["roles"], inp["q0"], inp["q_goal"], inp["gains"],
-                          sequence=args.sequence, du=inp["du"], plant=inp["plant"],
-                          sensor=args.sensor, criterion=inp["criterion"], dt=args.dt,
-                          settle=args.settle, max_time=args.max_time, on_slip=args.on_slip,
-                          ap_active=inp["ap_active"], wrap=inp["wrap"],
-                          record=bool(args.plot or args.bag), progress=bar)
+    options = dict(sequence=args.sequence, du=inp["du"], plant=inp["plant"], sensor=args.sensor,
+                   criterion=inp["criterion"], dt=args.dt, max_time=args.max_time,
+                   ap_active=inp["ap_active"], record=bool(args.plot or args.bag), progress=bar,
+                   settle=args.settle, on_slip=args.on_slip, wrap=inp["wrap"])
+    guarded = None
+    if args.guard:
+        guarded = simulate_guarded_ptp(inp["arm"], inp["roles"], inp["q0"], inp["q_goal"],
+                                       inp["gains"], **options)    # type: ignore[arg-type]
+        if guarded.kind != "sequence":
+            return _guarded_outcome(args, guarded, bar)
+        assert guarded.ptp is not None
+        result = guarded.ptp
+    else:
+        result = simulate_ptp(inp["arm"], inp["roles"], inp["q0"], inp["q_goal"], inp["gains"],
+                              **options)    # type: ignore[arg-type]
     if bar is not None:
         bar.close()
-    print(json.dumps(result.to_json_dict(), indent=2) if args.json else _ptp_text(result))
+    if args.json:
+        out = result.to_json_dict() if guarded is None else guarded.to_json_dict()
+        print(json.dumps(out, indent=2))
+    else:
+        print(_ptp_text(result) if guarded is None else f"guard: {guarded.message}\n"
+              + _ptp_text(result))
     _outputs(args, result, plot_ptp, write_ptp_bag)
     if result.status.value == "failed":
         print(f"simulate: the run failed: {result.error}", file=sys.stderr)
@@ -306,9 +326,38 @@ def _run_ptp(args: argparse.Namespace, inp: dict[str, Any], bar: ProgressBar | N
         return EXIT_SLIP
     if not result.done:
         missing = [j for j in range(1, result.arm.n + 1) if j not in result.reach_time]
+        stalls = "".join(f"; {s}" for s in result.stalls)
         print(f"simulate: joint(s) {missing} did not reach their set-points within "
-              f"{math.degrees(result.lock_tol):g} deg by --max-time {args.max_time:g} s",
+              f"{math.degrees(result.lock_tol):g} deg by --max-time {args.max_time:g} s{stalls}",
               file=sys.stderr)
+        return EXIT_NOT_REACHED
+    return EXIT_DONE
+
+
+def _guarded_outcome(args: argparse.Namespace, guarded: Any, bar: ProgressBar | None) -> int:
+    """A refusal (nothing ran) or a plan the guard fell back to (its steps ran)."""
+    if bar is not None:
+        bar.close()
+    if args.json:
+        print(json.dumps(guarded.to_json_dict(), indent=2))
+    if guarded.kind == "refused":
+        print(f"simulate: {guarded.message}", file=sys.stderr)
+        return EXIT_REFUSED
+    if not args.json:
+        print(f"guard: {guarded.message}\n{guarded.plan.describe()}")
+    if args.plot or args.bag:
+        print("simulate: --plot and --bag draw point-to-point runs; the guard ran a plan "
+              "(python -m uarm_ros.plan --execute plots plans)", file=sys.stderr)
+    if not guarded.plan.completed:
+        print(f"simulate: the plan stopped: {guarded.plan.execution.error}", file=sys.stderr)
+        return EXIT_REFUSED
+    if guarded.plan.slips:
+        print(f"simulate: the brake of joint(s) {list(guarded.plan.slips)} slipped",
+              file=sys.stderr)
+        return EXIT_SLIP
+    if not guarded.reached:
+        print("simulate: the plan ended off its goal or off its surfaces: "
+              f"{guarded.plan.report.describe()}", file=sys.stderr)
         return EXIT_NOT_REACHED
     return EXIT_DONE
 

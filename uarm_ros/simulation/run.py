@@ -32,6 +32,7 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uarm_ros.control.breakaway import Breakaway, StallDetector, describe_stall
 from uarm_ros.control.cartesian import CartesianController, CartesianMotion
 from uarm_ros.control.errors import ControlError
 from uarm_ros.control.gains import GainSet
@@ -45,7 +46,7 @@ from uarm_ros.control.ptp import (
     wrap_angles,
 )
 from uarm_ros.control.trajectories import Trajectory
-from uarm_ros.model import Arm, JointRoles
+from uarm_ros.model import Arm, JointRoles, Motion
 from uarm_ros.plant import EventKind, Plant, PlantConfig, PlantError, PlantEvent
 from uarm_ros.sensing import Encoder, EncoderConfig
 
@@ -133,6 +134,7 @@ class SimulationResult:
     trace: Trace | None
     wall_time: float
     lock_tol: float
+    stalls: tuple[str, ...] = ()     # controlled joints stalled at the end (BreakawayVSC laws)
 
     @property
     def sequence_joints(self) -> list[int]:
@@ -160,6 +162,7 @@ class SimulationResult:
             "sensor": self.sensor,
             "lock_tol_deg": math.degrees(self.lock_tol),
             "slips": list(self.slipped),
+            "stalls": list(self.stalls),
             "events": [str(e) for e in self.events],
             "plant_events": [str(e) for e in self.plant_events],
             "wall_time_s": round(self.wall_time, 4),
@@ -360,8 +363,11 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
     phases: list[PhaseInfo] = []
     last: dict[str, Any] = {"cmd": None, "motion": None}
     goal = runner.q_goal
+    goal_l = goal.tolist()
 
     seen_events = [0]
+    watch = StallDetector(roles.n_a, Breakaway())     # what a run that ends short reports
+    rest = [0.0] * roles.n_a
 
     def cycle(t: float, q: Array, qd: Array, slipped: Any) -> _Cycle:
         if len(sim.events) > seen_events[0]:
@@ -374,6 +380,7 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
         cmd = runner.update(t, q, qd, slipped if roles.n_p else None)
         last["cmd"] = cmd
         if cmd.motion is not last["motion"]:
+            watch.reset()
             last["motion"] = m = cmd.motion
             law = runner.ctl.law if runner.ctl is not None else None
             phases.append(PhaseInfo(cmd.phase, m.strategy.value, tuple(m.controlled_joints),
@@ -381,6 +388,9 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
                                     "pid" if isinstance(law, PIDController) else "vsc"))
         if runner.status is PTPStatus.DONE and not t_done:
             t_done.append(t)
+        qc = [q[j] for j in cmd.motion.controlled]
+        watch.update(t, qc, [goal_l[j] - x for j, x in zip(cmd.motion.controlled, qc,
+                                                             strict=True)], rest)
         return _Cycle(cmd.tau, cmd.brakes, cmd.phase, cmd.rho_tau)
 
     def finished(t: float) -> bool:
@@ -416,7 +426,19 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
         plant=cfg.name, sensor=sensor, slipped=tuple(sorted(set(runner.slipped))),
         events=tuple(runner.events), plant_events=tuple(sim.events), phases=tuple(phases),
         trace=rec.trace() if rec is not None else None, wall_time=wall,
-        lock_tol=runner.criterion.tol)
+        lock_tol=runner.criterion.tol,
+        stalls=() if t_done else _stalls(watch, last["motion"],
+                                         cfg.counts_per_rev if sensor == "encoder" else 0))
+
+
+def _stalls(watch: StallDetector, motion: Motion | None, counts_per_rev: int) -> tuple[str, ...]:
+    """"joint 2 stalled 1.3 counts from its set-point for 2.0 s" for each controlled joint of
+    ``motion`` that ``watch`` found still at the end."""
+    if motion is None:
+        return ()
+    res = 2.0 * math.pi / counts_per_rev if counts_per_rev else None
+    return tuple(describe_stall(motion.controlled[s.index] + 1, s.error, s.duration, res)
+                 for s in watch.stalls())
 
 
 # ------------------------------------------------------------------ Cartesian
