@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import pytest
 
-from uarm_ros.control import GainsError, PIDController, VariableStructureController
+from uarm_ros.control import GainsError, PIDController, VariableStructureController, load_gains
+from uarm_ros.control.breakaway import BreakawayVSC
 from uarm_ros.control.motions import (
     DEFAULT_PID,
     GainsTable,
@@ -66,7 +67,8 @@ def test_the_gains_table_of_the_files_and_the_pid_default():
     assert set(t.entries["vsc"]) == {"P1", "P2", "A"}
     assert t.entries["pid"] == {k: DEFAULT_PID for k in ("A", "P", "AP")}
     law = t.gain_set("vsc").law(UARM.motion(controlled=(1,)), phase=1)
-    assert isinstance(law, VariableStructureController)
+    assert isinstance(law, BreakawayVSC)            # the file's breakaway section is kept
+    assert t.gain_set("vsc").breakaway == load_gains("config/gains/table4_11.yaml").breakaway
     assert isinstance(t.gain_set("pid").law(UARM.motion(controlled=(0,))), PIDController)
     assert "table4_11.yaml + default PID" in t.source
 

@@ -97,6 +97,7 @@ _A_SAMPLES = 20   # samples of the final A motion's straight segment
 _PLAN_TRIES = 3   # plans with narrower bounds when a plan's prediction leaves the space
 _PLAN_SAMPLES = 50   # ideal closed-loop samples per plan step
 _RUNAWAY = 2.0 * math.pi   # rad from the start: a prediction past this has run away
+_A_SPEED = math.radians(20.0)   # rad/s: a plan's closing A step (execution_steps' a_speed)
 
 
 class MotionRefused(ControlError):
@@ -571,6 +572,22 @@ def _with_friction(arm: Arm, friction: Friction | None) -> Arm:
         coulomb=tuple(a + b for a, b in zip(own.coulomb, friction.coulomb, strict=True))))
 
 
+def _closing_step_sized(planned: Plan, steps: tuple[ExecutionStep, ...], p: Prediction
+                        ) -> tuple[ExecutionStep, ...]:
+    """The closing A step that :func:`~uarm_ros.planning.execution_steps` adds after a final
+    P motion (planned displacement zero: it removes the active joints' drift) made to last
+    long enough for the drift the prediction expects, at ``_A_SPEED``: 0.2 s for 20 deg would
+    ask the motor for its 15 N m and make the brakes slip."""
+    if not steps or not planned.segments or planned.segments[-1].strategy is Strategy.A:
+        return steps
+    last = steps[-1]
+    c = list(last.motion.controlled)
+    start = p.q[np.flatnonzero(p.phase == len(steps) - 1)[0]]
+    drift = float(np.max(np.abs(start[c] - last.q_c_target)))
+    return steps[:-1] + (dataclasses.replace(last, duration=max(last.duration,
+                                                                drift / _A_SPEED)),)
+
+
 def _plan(arm: Arm, roles: JointRoles, space: AllowedSpace, q0: Array, goal: Array,
           obstacles: Obstacles | None, resolution: float, friction: Friction | None
           ) -> tuple[Plan, tuple[ExecutionStep, ...], Prediction]:
@@ -596,7 +613,7 @@ def _plan(arm: Arm, roles: JointRoles, space: AllowedSpace, q0: Array, goal: Arr
                                      for k, st in enumerate(steps)))
         p = dataclasses.replace(p, violation=space.check(p))
         if p.ok:
-            return planned, steps, p
+            return planned, _closing_step_sized(planned, steps, p), p
         v = p.violation
         if v is None or v.kind == "obstacle":
             raise NoPathError(f"the plan's predicted execution: {p.describe()}")

@@ -12,7 +12,8 @@
 - :func:`cartesian_motion`: section 4.7 needs exactly two free joints: the active ones and
   the lowest-numbered passive joints that make two, unless the goal names them.
 - :class:`GainsTable`: the control objects' gains by kind (``vsc``, ``pid``) and strategy
-  key (A, P, AP, P1, ...); :meth:`GainsTable.gain_set` gives the core's
+  key (A, P, AP, P1, ...), and the VSC file's breakaway integral (its VSC laws are then
+  :class:`~uarm_ros.control.breakaway.BreakawayVSC`); :meth:`GainsTable.gain_set` gives the core's
   :class:`~uarm_ros.control.GainSet` of one kind; :meth:`GainsTable.merged` completes a
   partial ``gains(...)`` command from the current entry (of the key, else of the strategy
   it falls back to: P1 -> P). The PID defaults (kp 100 1/s^2, kd 20 1/s, ki 0: a critically
@@ -28,6 +29,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from uarm_msgs_py.controller_msgs import GAIN_NAMES
+from uarm_ros.control.breakaway import Breakaway, breakaway_to_dict
 from uarm_ros.control.cartesian import CartesianMotion
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.gains import GainSet, VSCGains, gains_from_dict, load_gains
@@ -89,11 +91,12 @@ class GainsTable:
     """Gains entries by control object (``vsc``, ``pid``) and strategy key."""
 
     def __init__(self, entries: Mapping[str, Mapping[str, Mapping[str, Any]]],
-                 source: str = "") -> None:
+                 source: str = "", breakaway: Breakaway | None = None) -> None:
         self.entries: dict[str, dict[str, dict[str, Any]]] = {
             kind: {k: {n: _as_value(v) for n, v in e.items()} for k, e in
                    entries.get(kind, {}).items()} for kind in GAIN_NAMES}
         self.source = source
+        self.breakaway = breakaway      # the VSC file's breakaway integral (None: plain VSC)
         self._sets: dict[str, GainSet] = {}
 
     @classmethod
@@ -114,7 +117,7 @@ class GainsTable:
             for key, g in gs.entries.items():
                 kind = "vsc" if isinstance(g, VSCGains) else "pid"
                 entries[kind][key] = dict(vars(g))
-        return cls(entries, source)
+        return cls(entries, source, files[0].breakaway)
 
     def to_json_table(self) -> dict[str, dict[str, dict[str, Any]]]:
         return {kind: {k: {n: _as_json(v) for n, v in e.items()} for k, e in table.items()}
@@ -128,9 +131,11 @@ class GainsTable:
             if not table:
                 raise GainsError(f"no {kind} gains: set them with gains(strategy, "
                                  f"{'=, '.join(GAIN_NAMES[kind])}=)")
-            hit = self._sets[kind] = gains_from_dict(
-                {"gains": {k: {n: _as_json(v) for n, v in e.items()} for k, e in table.items()}},
-                source=f"{kind} gains ({self.source})")
+            data: dict[str, Any] = {
+                "gains": {k: {n: _as_json(v) for n, v in e.items()} for k, e in table.items()}}
+            if kind == "vsc" and self.breakaway is not None:
+                data["breakaway"] = breakaway_to_dict(self.breakaway)
+            hit = self._sets[kind] = gains_from_dict(data, source=f"{kind} gains ({self.source})")
         return hit
 
     def merged(self, kind: str, strategy: str, values: Mapping[str, Any]) -> dict[str, Any]:

@@ -1,0 +1,84 @@
+"""What the guard (uarm_ros/control/guard.py) adds before a ptp starts on the 3-link UARM.
+
+Run: .venv/bin/python bench/bench_guard.py
+Prints the best of a few repeats (the VM shares its cores, so quote `uptime` with the
+figures) of guarded_ptp with the "uarm" plant's friction for: motions whose optimal sequence
+is accepted (one rollout), Example 4.3's {2,3,1} asked for (refused: both sequences are
+predicted), a motion that falls back to the planner, and the same refused without a plan
+(both sequences predicted, the via point proposed). As a baseline measured in the same run:
+one control cycle of the PTP runner (JointController + VSC), so the rollout's cost reads as
+"cycles of the real controller".
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import numpy as np
+
+from uarm_ros.control import load_gains
+from uarm_ros.control.guard import MotionRefused, guarded_ptp
+from uarm_ros.control.ptp import LockCriterion, PointToPoint
+from uarm_ros.model import Arm, JointRoles
+from uarm_ros.simulation.guarded import plant_friction
+
+
+def best(fn, repeat: int = 3) -> float:
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def main() -> None:
+    d = np.radians
+    arm = Arm.from_yaml("config/arms/uarm3.yaml")
+    roles = JointRoles.parse("3APP")
+    gains = load_gains("config/gains/table4_11.yaml")
+    crit = LockCriterion(tol=math.pi / 4096)
+    friction = plant_friction(arm, roles, "uarm")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+
+    runner = PointToPoint(arm, roles, d([0, 30, 0]), gains, q0=np.zeros(3), criterion=crit)
+    q, qd = np.zeros(3), np.zeros(3)
+    runner.update(0.0, q, qd)
+    n = 2000
+    t0 = time.perf_counter()
+    for k in range(1, n + 1):
+        runner.update(k * 1e-3, q, qd)
+    cycle = (time.perf_counter() - t0) / n
+    print(f"baseline: one PTP runner cycle {cycle * 1e6:.1f} us")
+
+    def guard(q0, goal, **kw):
+        def run():
+            try:
+                return guarded_ptp(arm, roles, d(q0), d(goal), gains, criterion=crit,
+                                   friction=friction, **kw)
+            except MotionRefused as exc:
+                return exc
+        return run
+
+    cases = [
+        ("ptp(0, 30, 0) from 0 (issue 9), accepted", guard([0, 0, 0], [0, 30, 0])),
+        ("ptp(0, 45, -30) from 0 (issue 9), accepted", guard([0, 0, 0], [0, 45, -30])),
+        ("ptp(90, 90, 90) from 0 (Ex. 4.3), accepted", guard([0, 0, 0], [90, 90, 90])),
+        ("Ex. 4.3 with sequence {2,3,1}: refused", guard([0, 0, 0], [90, 90, 90],
+                                                         sequence="2,3,1")),
+        ("[57, 8.8, 86.6] -> [-53.2, 9.7, -2.9]: plan", guard([57, 8.8, 86.6],
+                                                              [-53.2, 9.7, -2.9])),
+        ("  the same without a plan: refused, via", guard([57, 8.8, 86.6], [-53.2, 9.7, -2.9],
+                                                          plan=False)),
+    ]
+    for name, fn in cases:
+        out = fn()
+        what = out.kind if not isinstance(out, MotionRefused) else "refused"
+        t = best(fn, repeat=1 if what == "plan" else 3)
+        print(f"{name:48s} {t * 1e3:7.0f} ms  ({t / cycle:7.0f} cycles; {what})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,228 @@
+"""The guard before every motion that leaves joints uncontrolled (uarm_ros/control/guard.py):
+its prediction against the simulated plant, the margin it keeps, the sequence it chooses, the
+plan it falls back to, its refusals (before anything moves) and issue 9's scenario."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from uarm_ros.control import load_gains
+from uarm_ros.control.guard import (
+    AllowedSpace,
+    GuardMargins,
+    MotionRefused,
+    Prediction,
+    guarded_ptp,
+    predict_ptp,
+)
+from uarm_ros.control.ptp import LockCriterion
+from uarm_ros.model import Arm, JointRoles
+from uarm_ros.planning import load_obstacles
+from uarm_ros.plant import EventKind, PlantConfig
+from uarm_ros.simulation import simulate_ptp
+from uarm_ros.simulation.guarded import guarded_limits, plant_friction, simulate_guarded_ptp
+
+UARM3 = Arm.from_yaml("config/arms/uarm3.yaml")
+ROLES = JointRoles.parse("3APP")
+G411 = load_gains("config/gains/table4_11.yaml")
+HALF = LockCriterion(tol=math.pi / 4096)
+FRICTION = plant_friction(UARM3, ROLES, "uarm")
+D = np.deg2rad
+
+
+def test_plant_friction_and_limits_are_the_plants():
+    assert FRICTION is not None
+    assert FRICTION.coulomb == (0.05, 0.001, 0.001) and FRICTION.viscous == (0.05, 0.0, 0.0)
+    assert plant_friction(UARM3, ROLES, "ideal") is None
+    assert guarded_limits(UARM3, ROLES, "ideal").limits == (None, None, None)
+    assert guarded_limits(UARM3, ROLES, "uarm").limits == UARM3.limits
+
+
+@pytest.mark.parametrize("sequence", ["3,2,1", "2,3,1"])
+def test_the_rollout_is_the_ideal_simulation(sequence):
+    """Example 4.3 on the frictionless model at 5 ms against simulate_ptp on the ideal plant at
+    1 ms (MuJoCo, RK4): every joint's extremes within 0.3 deg (measured <= 0.15 deg)."""
+    p = predict_ptp(UARM3, ROLES, np.zeros(3), D([90.0] * 3), G411, sequence=sequence)
+    s = simulate_ptp(UARM3, ROLES, np.zeros(3), D([90.0] * 3), G411, sequence=sequence)
+    assert p.reached and s.trace is not None
+    sim = np.stack([s.trace.q.min(axis=0), s.trace.q.max(axis=0)], axis=1)
+    assert np.max(np.abs(p.extremes() - sim)) < D(0.3)
+
+
+def test_the_drift_of_joint_1_needs_the_friction_in_the_model():
+    """A motion whose P phases end with joint 1 still turning: the bearings' 0.001 N m takes
+    the passive rows' momentum, so joint 1 ends each P motion at 8-10 deg/s and drifts until
+    the lock. On the "uarm" plant with encoders it peaks at 114.9 deg; the frictionless model
+    says 83.2 deg, the model with the plant's friction 112.8 deg (asserted: more than 25 deg
+    short without friction, within 4 deg with it)."""
+    q0, goal = D([-27.8, -5.6, 73.1]), D([35.5, -28.9, -87.0])
+    real = simulate_ptp(UARM3, ROLES, q0, goal, G411, sequence="3,2,1", plant="uarm",
+                        sensor="encoder", criterion=HALF, max_time=20.0)
+    assert real.done and real.trace is not None
+    peak = real.trace.q[:, 0].max()
+    ideal = predict_ptp(UARM3, ROLES, q0, goal, G411, sequence="3,2,1", criterion=HALF)
+    model = predict_ptp(UARM3, ROLES, q0, goal, G411, sequence="3,2,1", criterion=HALF,
+                        friction=FRICTION)
+    assert peak - ideal.q[:, 0].max() > D(25.0)
+    assert abs(peak - model.q[:, 0].max()) < D(4.0)
+
+
+def test_issue_9s_scenario_stays_inside_every_range():
+    """ptp(0, 45, -30) from [0, 0, 0], which cut joint 1's power at +120.4 deg on the graph:
+    the guard picks the optimal {2,3,1} (joint 1 predicted within [-28.3, 0] deg) and on the
+    "uarm" plant with encoders the motion reaches its goal with every joint inside its range
+    throughout, within 1 deg of the predicted excursion."""
+    r = simulate_guarded_ptp(UARM3, ROLES, np.zeros(3), D([0.0, 45.0, -30.0]), G411,
+                             plant="uarm", sensor="encoder", criterion=HALF, record=True)
+    assert r.kind == "sequence" and r.message == "sequence {2,3,1}"
+    assert r.ptp is not None and r.ptp.trace is not None and r.reached
+    assert not [e for e in r.ptp.plant_events if e.kind in (EventKind.POWER_CUT,
+                                                            EventKind.LIMIT)]
+    q = r.ptp.trace.q
+    assert np.all(np.abs(q) < D(120.0))
+    assert np.max(np.abs(np.stack([q.min(axis=0), q.max(axis=0)], axis=1)
+                         - r.guarded.chosen.extremes())) < D(1.0)   # type: ignore[union-attr]
+
+
+def test_a_sequence_that_leaves_the_power_range_is_refused_with_what_would_work():
+    """Example 4.3's {2,3,1} turns joint 1 to -140 deg: on the UARM that is the power cut."""
+    with pytest.raises(MotionRefused) as info:
+        guarded_ptp(UARM3, ROLES, np.zeros(3), D([90.0] * 3), G411, sequence="2,3,1")
+    reason = info.value.reason
+    assert reason.startswith("the sequence asked for leaves the allowed space: {2,3,1}: joint 1 "
+                             "would reach -139.9")
+    assert "its power range [-120, +120] deg less the guard's 5 deg margin" in reason
+    assert reason.endswith("sequence {3,2,1} would stay inside")
+    v = info.value.predictions[0].violation
+    assert v is not None and v.joint == 1 and v.kind == "power range"
+    assert v.limit == pytest.approx(D(-120.0)) and v.allowed == pytest.approx(D(-115.0))
+    assert math.degrees(v.extreme) == pytest.approx(-139.98, abs=0.3)
+
+
+def test_the_cheapest_sequence_inside_is_chosen():
+    g = guarded_ptp(UARM3, ROLES, np.zeros(3), D([90.0] * 3), G411)
+    assert g.kind == "sequence" and g.sequence is not None and g.sequence.label() == "{3,2,1}"
+    assert len(g.predictions) == 1 and g.chosen.ok
+
+
+@pytest.mark.parametrize("q0, goal, match", [
+    ([0, 0, 0], [0, 130, 0], r"the goal \[0, 130, 0\] deg: joint 2 at \+130.00 deg is outside "
+                             r"its limits \[-120, \+120\] deg"),
+    ([125, 0, 0], [0, 10, 0], r"the start \[125, 0, 0\] deg: joint 1 at \+125.00 deg is "
+                              r"outside its power range"),
+])
+def test_start_and_goal_outside_the_ranges_are_refused(q0, goal, match):
+    with pytest.raises(MotionRefused, match=match):
+        guarded_ptp(UARM3, ROLES, D(q0), D(goal), G411)
+
+
+FALLBACK = (D([57.0, 8.8, 86.6]), D([-53.2, 9.7, -2.9]))
+
+
+def test_no_sequence_inside_falls_back_to_a_plan_inside():
+    """Both sequences swing joint 1 past +115 deg (+127.8, +126.1 on the model with the plant's
+    friction); the planner, with the ranges less the margins as its joint limits, turns joint 1
+    first (A-P-P), and the plan's steps predicted on the model with friction stay inside."""
+    g = guarded_ptp(UARM3, ROLES, *FALLBACK, G411, criterion=HALF, friction=FRICTION)
+    assert g.kind == "plan" and g.plan is not None and g.sequence is None
+    assert g.plan.strategies == ["A", "P", "P"] and len(g.steps) > 3
+    assert [p.label for p in g.predictions] == ["{3,2,1}", "{2,3,1}", "plan"]
+    assert all(p.violation is not None and p.violation.joint == 1 for p in g.predictions[:2])
+    assert g.chosen.ok and g.chosen.q[:, 0].max() <= D(115.0) + 1e-9
+    assert g.message.startswith("plan A-P-P (2 switches, ")
+    assert "{3,2,1}: joint 1 would reach +127.7" in g.message
+
+
+def test_without_a_plan_the_refusal_proposes_a_via_point_that_works():
+    """P motions do not depend on q1: turning joint 1 first moves their whole joint-1 path;
+    the proposed via point (joint 1 turned, the others where they are) is a pure A motion away,
+    and from it the guard accepts a sequence."""
+    with pytest.raises(MotionRefused) as info:
+        guarded_ptp(UARM3, ROLES, *FALLBACK, G411, criterion=HALF, friction=FRICTION,
+                    plan=False)
+    via = info.value.via
+    assert via is not None and np.array_equal(via[1:], FALLBACK[0][1:])
+    assert D(-115.0) <= via[0] < FALLBACK[0][0]
+    g = guarded_ptp(UARM3, ROLES, via, FALLBACK[1], G411, criterion=HALF, friction=FRICTION)
+    assert g.kind == "sequence"
+
+
+def test_obstacles_are_checked_along_the_prediction():
+    """Section 5.3's bins: [0, 0] -> [90, 0] deg by P-A would swing link 2 into the upper bin
+    (the A motion); the guard falls back to the fold-swing-unfold plan P-A-P."""
+    arm = Arm.from_yaml("config/arms/uarm2.yaml")
+    roles = JointRoles.parse("2AP")
+    g = guarded_ptp(arm, roles, D([0.0, 0.0]), D([90.0, 0.0]),
+                    load_gains("config/gains/table4_4.yaml"),
+                    obstacles=load_obstacles("config/obstacles/bins.yaml"))
+    v = g.predictions[0].violation
+    assert v is not None and v.kind == "obstacle" and v.joint == 2
+    assert "link 2 would come within 0.01 m of an obstacle" in v.message
+    assert g.kind == "plan" and g.plan is not None and g.plan.strategies == ["P", "A", "P"]
+
+
+def test_the_allowed_space_keeps_the_margins_but_not_from_the_motions_own_ends():
+    space = AllowedSpace(UARM3, ROLES, GuardMargins(), q0=D([118.0, 0.0, 0.0]),
+                         q_goal=D([0.0, -119.5, 0.0]))
+    assert np.allclose(np.degrees(space.bounds), [[-115, 118], [-119.5, 119], [-119, 119]])
+    t = np.array([0.0, 1.0, 2.0])
+    q = D([[0.0, 0.0, 0.0], [0.0, 119.2, 0.0], [-117.0, 0.0, 0.0]])
+    p = Prediction("x", None, t, q, np.array([0, 0, 1]), True, motions=("P", "A"))
+    v = space.check(p)
+    assert v is not None and v.joint == 1 and v.kind == "power range"       # 2 deg > 0.2 deg
+    assert v.phase == 1 and math.degrees(v.excess) == pytest.approx(2.0)
+    with pytest.raises(ValueError, match="guard margin power_range: -1"):
+        GuardMargins(power_range=-1)
+
+
+def _joint_ranges_kept(run) -> bool:
+    if run.ptp is not None:
+        assert run.ptp.trace is not None
+        q = run.ptp.trace.q
+        cut = [e for e in run.ptp.plant_events if e.kind in (EventKind.POWER_CUT,
+                                                             EventKind.LIMIT)]
+    else:
+        q = run.plan.execution.q
+        cut = [e for e in run.plan.events if e.kind.value in ("limit", "aborted")]
+    return not cut and bool(np.all(np.abs(q) <= D(120.0)))
+
+
+@pytest.mark.slow
+def test_property_accepted_motions_keep_their_ranges_and_reach_refusals_move_nothing(
+        monkeypatch):
+    """Seeded random start/goal pairs of the 3-link UARM inside its limits, on the "uarm" plant
+    with encoders: a motion the guard accepts never cuts joint 1's power nor meets a limiter,
+    keeps every joint inside +-120 deg, and reaches its goal; a sequence's excursions are within
+    2 deg of the prediction (the 5 deg margin's use; measured <= 0.93 deg over 40 pairs); a
+    refusal happens before the first torque (no plant is stepped)."""
+    from uarm_ros.plant import Plant
+
+    steps = [0]
+    step = Plant.step
+
+    def counted(self, *a, **k):
+        steps[0] += 1
+        return step(self, *a, **k)
+
+    monkeypatch.setattr(Plant, "step", counted)
+    rng = np.random.default_rng(2026)
+    kinds = []
+    for _ in range(10):
+        q0, goal = D(rng.uniform(-115.0, 115.0, 3)), D(rng.uniform(-115.0, 115.0, 3))
+        before = steps[0]
+        run = simulate_guarded_ptp(UARM3, ROLES, q0, goal, G411, plant="uarm", sensor="encoder",
+                                   criterion=HALF, record=True, max_time=40.0)
+        kinds.append(run.kind)
+        what = f"{np.round(np.degrees(q0), 1)} -> {np.round(np.degrees(goal), 1)}: {run.message}"
+        if run.kind == "refused":
+            assert steps[0] == before, what
+            continue
+        assert run.reached and _joint_ranges_kept(run), what
+        if run.ptp is not None:
+            q = run.ptp.trace.q     # type: ignore[union-attr]
+            ext = np.stack([q.min(axis=0), q.max(axis=0)], axis=1)
+            assert np.max(np.abs(ext - run.guarded.chosen.extremes())) < D(2.0), what
+    assert {"sequence", "plan"} <= set(kinds), kinds
