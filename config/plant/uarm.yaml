@@ -12,14 +12,14 @@ gear_ratio: 60.0
 motor_stall_torque: 0.25     # N m at the motor shaft (.inf: no limit)
 # ASSUMPTION: friction of motor + gear seen at the joint (section 5.4: "dry friction in
 # the actuator" noticeable at 10 deg/s).
-motor_coulomb: 0.05          # N m, ASSUMPTION: below the VSC torque one count from the set-point
+motor_coulomb: 0.05          # N m, ASSUMPTION (a dead band for the plain VSC: see breakaway.py)
 motor_viscous: 0.05          # N m s/rad
 motor_armature: 0.0          # kg m^2, rotor inertia x gear^2 (unknown: not modelled)
 
 # Brakes (every passive joint; on the UARM joints 2 and 3): Inertia Dynamics FB-22,
 # rated static torque 50 lb-in = 5.65 N m (4.8.1). Engaged = Coulomb friction of that size.
 brake_torque: 5.649241451380835
-bearing_friction: 0.001      # N m, ASSUMPTION: drag of a released joint (0.01 stalls P motions)
+bearing_friction: 0.001      # N m, ASSUMPTION: drag of a released joint (the active joint drifts)
 slip_threshold: 0.003        # rad (~2 encoder counts) of travel of an engaged joint = slip
 
 # Joint limits come from the arm file (uarm3.yaml: +-120 deg on every joint).

@@ -21,7 +21,7 @@ from uarm_ros.control.guard import (
 from uarm_ros.control.ptp import LockCriterion
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.planning import load_obstacles
-from uarm_ros.plant import EventKind, PlantConfig
+from uarm_ros.plant import EventKind
 from uarm_ros.simulation import simulate_ptp
 from uarm_ros.simulation.guarded import guarded_limits, plant_friction, simulate_guarded_ptp
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from uarm_ros.control import GainsError, PIDController, VariableStructureController, load_gains
+from uarm_ros.control import GainsError, PIDController, load_gains
 from uarm_ros.control.breakaway import BreakawayVSC
 from uarm_ros.control.motions import (
     DEFAULT_PID,

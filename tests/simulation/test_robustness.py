@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 
 from uarm_ros.control import gains_from_dict, load_gains
+from uarm_ros.control.guard import MotionRefused, guarded_ptp
 from uarm_ros.control.ptp import LockCriterion, PTPEventKind, PTPStatus
-from uarm_ros.model import Arm
+from uarm_ros.model import Arm, JointRoles
 from uarm_ros.plant import EventKind, PlantConfig
 from uarm_ros.simulation import simulate_ptp
+from uarm_ros.simulation.guarded import plant_friction
 
 UARM2 = Arm.from_yaml("config/arms/uarm2.yaml")
 UARM3 = Arm.from_yaml("config/arms/uarm3.yaml")
@@ -81,9 +83,10 @@ def test_example_4_3_on_the_uarm_plant_with_encoders():
     count, below what the encoder can tell. Asserted: done, no slip, every final error within
     one count (0.088 deg; measured 0.038-0.042), reach times within 25 % of the ideal plant's
     (measured 2.16, 4.35, 8.40 s against 2.14, 4.28, 7.48 s: friction slows the last A motion).
-    With the stiction first assumed for the bearings (0.01 N m) the controlled passive joint
-    stalls about 1 deg short, the VSC drives joint 1 out of its power range and the run fails:
-    why the preset's value is what it is (asserted last)."""
+    With the drag first assumed for the bearings (0.01 N m) the first P motion takes the
+    passive row's momentum ten times faster: joint 1 ends it turning fast, drifts out of its
+    power range and the run fails (simulate_ptp has no guard); the guard, told that friction,
+    predicts the runaway and refuses the motion before it moves (asserted last)."""
     g = load_gains("config/gains/table4_11.yaml")
     half_count = LockCriterion(tol=math.pi / 4096)
     real = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g, plant="uarm",
@@ -94,7 +97,12 @@ def test_example_4_3_on_the_uarm_plant_with_encoders():
     assert all(abs(math.degrees(e)) <= one_count for e in real.steady_state_error.values())
     for j in (1, 2, 3):
         assert real.reach_time[j] == pytest.approx(ideal.reach_time[j], rel=0.25)
-    sticky = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g,
-                          plant=PlantConfig.uarm().replace(bearing_friction=0.01),
+    cfg = PlantConfig.uarm().replace(bearing_friction=0.01)
+    sticky = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g, plant=cfg,
                           sensor="encoder", criterion=half_count, max_time=15.0, record=False)
     assert sticky.status is PTPStatus.FAILED and "left its power range" in sticky.error
+    with pytest.raises(MotionRefused, match=r"\{3,2,1\}: the predicted motion runs away: "
+                                            r"joint 1 turns more than a full turn"):
+        guarded_ptp(UARM3, JointRoles.parse("3APP"), np.zeros(3), D([90.0] * 3), g,
+                    criterion=half_count, plan=False,
+                    friction=plant_friction(UARM3, JointRoles.parse("3APP"), cfg))

@@ -213,7 +213,8 @@ class GuardedPtp:
 
 
 def _deg(q: ArrayLike) -> str:
-    return "[" + ", ".join(f"{v:g}" for v in np.round(rad_to_deg(q), 2).tolist()) + "] deg"
+    values = np.round(rad_to_deg(np.asarray(q, dtype=float).tolist()), 2).tolist()
+    return "[" + ", ".join(f"{v:g}" for v in values) + "] deg"
 
 
 # ------------------------------------------------------------------ the allowed space

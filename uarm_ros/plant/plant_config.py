@@ -15,8 +15,8 @@ ASSUMPTION (the dissertation does not give the motor): a 24 V brushed DC servo m
 size used on early-1990s laboratory arms, stall torque 0.25 N m at the shaft, through the 60:1
 gear of section 4.8.1: 0.25 x 60 = 15 N m at joint 1 (gear efficiency not modelled). The
 friction values are assumptions of the same kind (section 5.4 only says the actuator has dry
-friction noticeable at 10 deg/s): 0.2 N m Coulomb and 0.05 N m s/rad viscous at the joint,
-0.01 N m of bearing drag on a passive joint whose brake is released.
+friction noticeable at 10 deg/s): 0.05 N m Coulomb and 0.05 N m s/rad viscous at the joint,
+0.001 N m of bearing drag on a passive joint whose brake is released.
 
 Units: SI and radians throughout; torques at the joint (after the gear) unless the name says
 ``motor_``-side (``motor_stall_torque``).
@@ -54,18 +54,20 @@ class PlantConfig:
       ``motor_stall_torque``: the most the motor can give, N m at its shaft (ASSUMED 0.25);
       the joint sees at most ``torque_limit = gear_ratio * motor_stall_torque``. ``inf``: none.
       ``motor_coulomb`` (N m) and ``motor_viscous`` (N m s/rad): friction at the joint.
-      ASSUMED (no data in the text): 0.05 N m and 0.05 N m s/rad. The dry friction must stay
-      below what the VSC's boundary layer commands one encoder count from the set-point
-      (about M11 P Gamma e / eps = 0.2 x 10 x 10 x 0.0015 / 0.2 = 0.15 N m with Table 4.11's
-      gains), or the testbed could not have ended within counts of its set-points (Table
-      4.20); with 0.2 N m joint 1 of Example 4.3 stalls 0.13 deg short.
+      ASSUMED (no data in the text): 0.05 N m and 0.05 N m s/rad. Against the plain VSC the dry
+      friction leaves a dead band, |e| <= F eps / (|Mbar| P Gamma): 0.115 deg for a P motion
+      of joint 2 with Table 4.11's gains, so the passive joint stalls 1.3 counts short (issue
+      9); the gains file's breakaway integral (uarm_ros/control/breakaway.py) copes with
+      this value and with more (twice it, and the 0.2 N m first assumed).
       ``motor_armature``: rotor inertia reflected to the joint (kg m^2; J_rotor * gear^2),
       0 by default (unknown; set it to study unmodelled rotor inertia).
     Brakes (every passive joint)
       ``brake_torque``: the friction torque of an engaged brake (N m; FB-22: 5.65).
       ``bearing_friction``: Coulomb friction of the joint with its brake released (N m).
-      ASSUMED 0.001 N m: a passive joint is driven only through the coupling, whose torque
-      near the set-point is small; 0.01 N m stalls Example 4.3's P motions about 1 deg short.
+      ASSUMED 0.001 N m. It takes momentum out of the passive joint's row of (3.7), so the
+      active joint ends a P motion still turning and drifts (3-10 deg/s here; ten times that
+      with the 0.01 N m first assumed): the guard (uarm_ros/control/guard.py) predicts it
+      with the friction it is given.
       ``slip_threshold``: an engaged joint that moves farther than this (rad) from where it
       was when the brake engaged is reported as slipping. 0.003 rad (0.17 deg) is about two
       encoder counts: less than that the encoder cannot tell from quantisation, and a brake

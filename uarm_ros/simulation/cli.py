@@ -299,14 +299,14 @@ def _run_ptp(args: argparse.Namespace, inp: dict[str, Any], bar: ProgressBar | N
     guarded = None
     if args.guard:
         guarded = simulate_guarded_ptp(inp["arm"], inp["roles"], inp["q0"], inp["q_goal"],
-                                       inp["gains"], **options)    # type: ignore[arg-type]
+                                       inp["gains"], **options)
         if guarded.kind != "sequence":
             return _guarded_outcome(args, guarded, bar)
         assert guarded.ptp is not None
         result = guarded.ptp
     else:
         result = simulate_ptp(inp["arm"], inp["roles"], inp["q0"], inp["q_goal"], inp["gains"],
-                              **options)    # type: ignore[arg-type]
+                              **options)
     if bar is not None:
         bar.close()
     if args.json:

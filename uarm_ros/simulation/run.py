@@ -134,7 +134,7 @@ class SimulationResult:
     trace: Trace | None
     wall_time: float
     lock_tol: float
-    stalls: tuple[str, ...] = ()     # controlled joints stalled at the end (BreakawayVSC laws)
+    stalls: tuple[str, ...] = ()     # controlled joints found still at the end, if not done
 
     @property
     def sequence_joints(self) -> list[int]:
