@@ -107,7 +107,7 @@ def test_short_motions_converge_with_the_plants_friction_and_twice_it(goal, k):
     """The issue's other motions, with the plant's friction and with twice it (motor Coulomb
     0.1 N m, viscous 0.1 N m s, bearings 0.002 N m): every joint reaches (lock within half a
     count) and ends within one count (true angle; the encoder reads half a count at most
-    off). Measured: 1.9-4.0 s to done at 1x, 2.2-4.0 s at 2x."""
+    off). Measured: 1.95-3.44 s to done at 1x, 2.05-3.79 s at 2x."""
     r = simulate_ptp(UARM3, ROLES, np.zeros(3), D(goal), G411, plant=uarm(k), sensor="encoder",
                      criterion=HALF, max_time=12.0)
     assert r.done and not r.slipped and r.stalls == ()

@@ -202,13 +202,17 @@ def test_the_same_command_gives_the_same_run_twice(ctx, tmp_path):
 
 
 def test_a_ptp_that_stalls_fails_with_the_joint_and_its_error(ctx, tmp_path):
-    """ptp(10, 0, 20) on the "uarm" plant: 20 deg is 227.56 counts, so joint 3 must reach
-    count 228 (0.039 deg past) to be within half a count; its P motion stops short, where
-    the VSC's torque no longer overcomes the dry friction (the graph at 500 Hz: read
-    19.951 deg, count 227; the core simulation at 1 kHz stalls too, at 19.863 deg, and never
-    reports done). With ptp_timeout_s = 3 s the goal fails and says which joints, by how
-    much."""
-    cfg = write_config(tmp_path / "graph.yaml", controller={"ptp_timeout_s": 3.0})
+    """ptp(10, 0, 20) on the "uarm" plant with Table 4.11's plain VSC (the file without its
+    breakaway section): 20 deg is 227.56 counts, so joint 3 must reach count 228 (0.039 deg
+    past) to be within half a count; its P motion stops short, where the VSC's torque no
+    longer overcomes the dry friction (the graph at 500 Hz: read 19.951 deg, count 227; the
+    core simulation at 1 kHz stalls too, at 19.863 deg, and never reports done). With
+    ptp_timeout_s = 3 s the goal fails and says which joints, by how much."""
+    plain = tmp_path / "plain.yaml"
+    plain.write_text("gains:\n" + "".join(f"  {k}: {{gamma: 10, p: 10, eps: 0.2}}\n"
+                                          for k in ("P1", "P2", "A")))
+    cfg = write_config(tmp_path / "graph.yaml",
+                       controller={"ptp_timeout_s": 3.0, "gains": str(plain)})
     with Session(ctx, cfg) as s:
         cid, end = s.run("ptp(10, 0, 20)")
     assert end.state is State.FAILED
@@ -216,3 +220,17 @@ def test_a_ptp_that_stalls_fails_with_the_joint_and_its_error(ctx, tmp_path):
                                   "[1, 3] short by {1: +")
     short3 = float(end.message.split("3: ")[1].split("}")[0])
     assert math.degrees(COUNT) / 2 < short3 < 0.2
+
+
+@pytest.mark.parametrize("command", ["ptp(10, 0, 20)", "ptp(0, 30, 0)"])
+def test_the_shipped_gains_break_the_stall_away(ctx, tmp_path, command):
+    """The same motions with the shipped configuration (Table 4.11 with its breakaway
+    integral, uarm_ros/control/breakaway.py): they reach every set-point well within the
+    3 s (issue 9: ptp(0, 30, 0) failed after 60 s), the true final angles within one count."""
+    cfg = write_config(tmp_path / "graph.yaml", controller={"ptp_timeout_s": 3.0})
+    goal = np.radians([float(v) for v in command[4:-1].split(",")])
+    with Session(ctx, cfg) as s:
+        cid, end = s.run(command)
+        assert end.state is State.SUCCEEDED, end.message
+        q_final = s.graph.plant.plant.state.q.copy()
+    assert np.all(np.abs(q_final - goal) <= COUNT)

@@ -18,21 +18,29 @@ have |Mbar| = M_11 = 0.14-0.31 kg m^2: e_stall = 0.02-0.04 deg, under half a cou
 0.04-0.08 deg with twice the friction. The ideal plant has no friction and never stalls.
 
 The remedy is the integral action a boundary layer lacks, applied where the layer leaves a
-steady-state error and nowhere else (:class:`BreakawayVSC`): while a controlled coordinate is
-*still* (measured speed below ``still_speed`` for ``still_time``, its reference at rest too),
-farther than ``deadband`` from its reference, an integral of the layer's own push grows,
+steady-state error and nowhere else (:class:`BreakawayVSC`). Each ``window`` (0.25 s) a
+controlled coordinate farther than ``deadband`` from a reference at rest is judged: *still*
+when it stayed within ``still_band`` (one count) of where the window began, *lagging* when it
+is still, or when it stayed in the layer and its error shrank by less than half of what the
+sliding surface s = 0 gives in a window (1 - exp(-Gamma window)): friction also slows a last
+approach that never quite stops. While it lags, an integral of the layer's push on a joint at
+rest grows,
 
-    I <- I + (dt / integral_time) P sat(s / eps)          (the push P sat(s/eps) of (4.38))
+    I <- I + (dt / integral_time) P sat(Gamma e / eps)       (the push P sat(s/eps) of (4.38)
+                                                               with qd = 0: the speed of a
+                                                               stalled joint is encoder noise)
 
 so the torque ramps up until the dry friction breaks away, whatever its size (twice the
 preset's, or more, up to the bound |I| <= P: the VSC's own authority). I is held while the
 joint moves (it is the friction's measure) and cleared when the joint comes within
 ``deadband`` of its reference, when the error changes sign (it went past) and at every switch
 of motion (``reset``). With the VSC's gains unchanged the sliding mode is the text's: on the
-ideal plant a controlled joint is never still outside the dead band (it approaches at
-Gamma |e| >= Gamma deadband > ``still_speed``, which the object checks), so the object is
-inert there and chapter 4's reproductions keep their numbers (tests/control/test_breakaway.py
-runs them with and without it).
+ideal plant a coordinate in sliding mode is never taken for still (its error decays as
+exp(-Gamma t), so a window spent outside the dead band within one band is shorter than
+ln(1 + still_band / deadband) / Gamma; the object refuses a window shorter than twice that)
+nor for lagging (it makes all the progress the surface gives), so the object is inert there
+and chapter 4's reproductions keep their numbers (tests/control/test_breakaway.py runs them
+with and without it, and checks the claim on the exact double integrator).
 
 The dead band is the accuracy the integral enforces. With encoders it must be at least half
 a count (0.044 deg at 4096 counts/rev): the measured error at the count nearest the goal is
@@ -43,8 +51,8 @@ The lock criterion of a passive joint must then be at least the dead band too.
 driver reports: "joint 2 stalled 1.3 counts from its set-point for 2.0 s",
 :func:`describe_stall`).
 
-Units: SI and radians inside; the gains file gives ``still_speed_deg_s`` and
-``deadband_deg`` (converted in :func:`breakaway_from_dict`).
+Units: SI and radians inside; the gains file gives ``still_band_deg`` and ``deadband_deg``
+(converted in :func:`breakaway_from_dict`).
 """
 
 from __future__ import annotations

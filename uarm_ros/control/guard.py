@@ -50,8 +50,9 @@ excursion, and what would work: for an arm whose first joint is active, P motion
 depend on q1 (M does not), so turning joint 1 first moves the whole excursion; when the
 excursion fits the range, the refusal proposes that via point (``seq(ptp(via), ptp(goal))``).
 
-Everything happens before the first torque: the guard only reads the model. SI units and
-radians inside; joints 1-based in messages.
+A plan's own steps (the ``plan`` command) are predicted the same way by
+:func:`predict_steps`. Everything happens before the first torque: the guard only reads the
+model. SI units and radians inside; joints 1-based in messages.
 """
 
 from __future__ import annotations
@@ -98,6 +99,7 @@ _PLAN_TRIES = 3   # plans with narrower bounds when a plan's prediction leaves t
 _PLAN_SAMPLES = 50   # ideal closed-loop samples per plan step
 _RUNAWAY = 2.0 * math.pi   # rad from the start: a prediction past this has run away
 _A_SPEED = math.radians(20.0)   # rad/s: a plan's closing A step (execution_steps' a_speed)
+_VIA_SPARE = math.radians(1.0)  # rad: a proposed via point keeps the excursion this far inside
 
 
 class MotionRefused(ControlError):
@@ -441,6 +443,20 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
                       reached, error, motions=tuple(m.describe() for m in runner.motions))
 
 
+def predict_steps(arm: Arm, steps: Sequence[ExecutionStep], q0: ArrayLike,
+                  friction: Friction | None = None) -> Prediction:
+    """The prediction of execution steps (a plan's, :func:`~uarm_ros.planning.execution_steps`)
+    from rest at q0: the ideal closed loop (:func:`~uarm_ros.planning.ideal_runner`: the
+    controlled joints on their quintics, the rest by the dynamics) on the model with the
+    assumed friction, which takes the passive rows' momentum that the surfaces of (5.4) keep.
+    ``phase`` is the step index; check it with :meth:`AllowedSpace.check`."""
+    runner = ideal_runner(_with_friction(arm, friction), samples_per_step=_PLAN_SAMPLES)
+    ex = execute(steps, runner, np.asarray(q0, dtype=float))
+    return Prediction("plan", None, ex.t, ex.q, ex.step_index, ex.completed, ex.error,
+                      motions=tuple(f"step {k + 1}: {st.motion.describe()}"
+                                    for k, st in enumerate(steps)))
+
+
 # ------------------------------------------------------------------ the guard
 def _sequences(arm: Arm, roles: JointRoles, q0: Array, q_goal: Array,
                sequence: str | Sequence[int] | ControlSequence) -> list[ControlSequence]:
@@ -471,11 +487,11 @@ def _via(arm: Arm, roles: JointRoles, space: AllowedSpace, predictions: Sequence
         # the P phases move with q1; the final A segment ends at the goal whatever the start
         body = q1[p.phase < p.phase.max()] if np.any(p.phase < p.phase.max()) else q1
         low, high = float(body.min()), float(body.max())
-        if high - low > hi - lo:
+        if high - low + _VIA_SPARE > hi - lo:
             continue
-        shift = lo - low if low < lo else hi - high
+        shift = lo - low + _VIA_SPARE if low < lo else hi - high - _VIA_SPARE
         via = q0.copy()
-        via[0] += shift + math.copysign(math.radians(1.0), shift)
+        via[0] += shift
         if not lo <= via[0] <= hi:
             continue
         if best is None or abs(shift) < best[0]:
@@ -496,9 +512,8 @@ def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
     (4.42) and falls back to a plan; a given sequence is the only one tried (refused, naming
     the sequences that would do, when it leaves the space); ``plan``: False refuses instead
     of planning."""
-    roles_n = roles.n
-    if roles_n != arm.n:
-        raise ValueError(f"roles {roles.label()} are for {roles_n} joints, the arm has {arm.n}")
+    if roles.n != arm.n:
+        raise ValueError(f"roles {roles.label()} are for {roles.n} joints, the arm has {arm.n}")
     q0_ = np.asarray(q0, dtype=float)
     goal = np.asarray(q_goal, dtype=float)
     for name, v in (("q0", q0_), ("q_goal", goal)):
@@ -510,13 +525,15 @@ def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
         why = space.outside_limits(q, what)
         if why is not None:
             raise MotionRefused(why)
+    def judged(seq: ControlSequence) -> Prediction:
+        p = predict_ptp(arm, roles, q0_, goal, gains, sequence=seq, criterion=criterion,
+                        friction=friction, ap_active=ap_active, dt=dt, max_time=max_time)
+        return dataclasses.replace(p, violation=space.check(p)) if p.reached else p
+
     candidates = _sequences(arm, roles, q0_, goal, sequence)     # SequenceError: a bad one
     tried: list[Prediction] = []
     for seq in candidates:
-        p = predict_ptp(arm, roles, q0_, goal, gains, sequence=seq, criterion=criterion,
-                        friction=friction, ap_active=ap_active, dt=dt, max_time=max_time)
-        if p.reached:
-            p = dataclasses.replace(p, violation=space.check(p))
+        p = judged(seq)
         tried.append(p)
         if p.ok:
             first = tried[0].label
@@ -529,12 +546,7 @@ def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
     if not auto:            # the caller chose this sequence: say what else would do
         others = [c for c in _sequences(arm, roles, q0_, goal, "auto")
                   if c.groups != candidates[0].groups]
-        fine = []
-        for c in others:
-            p = predict_ptp(arm, roles, q0_, goal, gains, sequence=c, criterion=criterion,
-                            friction=friction, ap_active=ap_active, dt=dt, max_time=max_time)
-            if p.reached and space.check(p) is None:
-                fine.append(p.label)
+        fine = [p.label for p in map(judged, others) if p.ok]
         hint = f"; sequence {', '.join(fine)} would stay inside" if fine else \
             "; no other sequence would either (ptp without a sequence falls back to a plan)"
         raise MotionRefused(f"the sequence asked for leaves the allowed space: {failures}{hint}",
@@ -592,15 +604,13 @@ def _closing_step_sized(planned: Plan, steps: tuple[ExecutionStep, ...], p: Pred
 def _plan(arm: Arm, roles: JointRoles, space: AllowedSpace, q0: Array, goal: Array,
           obstacles: Obstacles | None, resolution: float, friction: Friction | None
           ) -> tuple[Plan, tuple[ExecutionStep, ...], Prediction]:
-    """The planner of chapter 5 inside the allowed ranges, its steps, and their prediction:
-    the steps executed by the ideal closed loop (:func:`~uarm_ros.planning.ideal_runner`)
-    on the model with the assumed friction, which takes the passive rows' momentum the
-    surfaces of (5.4) keep (0.5-1 deg of joint 1 per 10 deg P step on the "uarm" plant).
+    """The planner of chapter 5 inside the allowed ranges, its steps, and their prediction
+    (:func:`predict_steps`: 0.5-1 deg of joint-1 drift per 10 deg P step on the "uarm" plant,
+    which the frictionless surfaces do not have).
     A prediction that leaves the allowed space narrows the planner's bounds by its excess
     (plus 1 deg) and plans again, at most ``_PLAN_TRIES`` times."""
     bounds = space.bounds.copy()
     margin = space.margins.clearance if obstacles is not None and len(obstacles) else 0.0
-    runner = ideal_runner(_with_friction(arm, friction), samples_per_step=_PLAN_SAMPLES)
     for _ in range(_PLAN_TRIES):
         limits = tuple((float(lo), float(hi)) if math.isfinite(lo) and math.isfinite(hi)
                        else None for lo, hi in bounds)
@@ -608,10 +618,7 @@ def _plan(arm: Arm, roles: JointRoles, space: AllowedSpace, q0: Array, goal: Arr
                             resolution=resolution, margin=margin, progress=False)
         planned = dataclasses.replace(planned, arm=arm)
         steps = execution_steps(planned)
-        ex = execute(steps, runner, q0)
-        p = Prediction("plan", None, ex.t, ex.q, ex.step_index, ex.completed, ex.error,
-                       motions=tuple(f"step {k + 1}: {st.motion.describe()}"
-                                     for k, st in enumerate(steps)))
+        p = predict_steps(arm, steps, q0, friction)
         p = dataclasses.replace(p, violation=space.check(p))
         if p.ok:
             return planned, _closing_step_sized(planned, steps, p), p
