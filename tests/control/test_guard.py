@@ -196,7 +196,7 @@ def test_property_accepted_motions_keep_their_ranges_and_reach_refusals_move_not
     """Seeded random start/goal pairs of the 3-link UARM inside its limits, on the "uarm" plant
     with encoders: a motion the guard accepts never cuts joint 1's power nor meets a limiter,
     keeps every joint inside +-120 deg, and reaches its goal; a sequence's excursions are within
-    2 deg of the prediction (the 5 deg margin's use; measured <= 0.93 deg over 40 pairs); a
+    2 deg of the prediction (the 5 deg margin's use; measured <= 0.93 deg over 28 pairs); a
     refusal happens before the first torque (no plant is stepped)."""
     from uarm_ros.plant import Plant
 
