@@ -31,15 +31,22 @@ Array = NDArray[np.float64]
 @dataclass(frozen=True)
 class Link:
     """One rigid link: mass (kg), inertia about its centre of mass (kg m^2),
-    length (m) and distance from its joint to its centre of mass, ``com`` (m)."""
+    length (m) and distance from its joint to its centre of mass, ``com`` (m), along the
+    link's axis (the line from its joint to the next joint, or to the tip).
+
+    ``com_lateral`` (m, default 0) is the centre of mass's distance from that axis, to its
+    left (counter-clockwise normal). The text's links have none; a bent rigid body has one,
+    such as two links merged by a lock at an angle (:func:`uarm_ros.model.locked.lock_joint`).
+    """
 
     mass: float
     inertia: float
     length: float
     com: float
+    com_lateral: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("mass", "inertia", "length", "com"):
+        for name in ("mass", "inertia", "length", "com", "com_lateral"):
             value = getattr(self, name)
             if not np.isfinite(value):
                 raise ArmConfigError(f"{name}: {value} is not a finite number")
@@ -86,10 +93,14 @@ class Friction:
         return not (any(self.viscous) or any(self.coulomb))
 
 
-def _estimated_link(mass: float, inertia: float, length: float, com: float) -> Link:
-    """A Link for a parameter estimate (B.1): positive values, com not bound to length."""
+def unchecked_link(mass: float, inertia: float, length: float, com: float,
+                   com_lateral: float = 0.0) -> Link:
+    """A Link whose centre of mass is not bound to [0, length] along its axis: a parameter
+    estimate (B.1, where du(lc) > du(l) is allowed) or a bent rigid body (a lock at an angle
+    can put the merged centre of mass behind the joint). The caller vouches for the values."""
     link = object.__new__(Link)
-    for name, value in (("mass", mass), ("inertia", inertia), ("length", length), ("com", com)):
+    for name, value in (("mass", mass), ("inertia", inertia), ("length", length), ("com", com),
+                        ("com_lateral", com_lateral)):
         object.__setattr__(link, name, float(value))
     return link
 
@@ -156,7 +167,7 @@ class Arm:
             offset = self.links[i - 1].length if i > 0 else 0.0
             placement = pin.SE3(np.eye(3), np.array([offset, 0.0, 0.0]))
             jid = model.addJoint(parent, pin.JointModelRZ(), placement, f"joint{i + 1}")
-            inertia = pin.Inertia(link.mass, np.array([link.com, 0.0, 0.0]),
+            inertia = pin.Inertia(link.mass, np.array([link.com, link.com_lateral, 0.0]),
                                   np.diag([link.inertia] * 3))
             model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
             parent = jid
@@ -191,10 +202,21 @@ class Arm:
         # An estimate is a model, not a body: its lc may exceed its l (du(3) > du(2)),
         # so the physical check of Link is skipped here on purpose, never clamped.
         links = tuple(
-            _estimated_link(d[0] * k.mass, d[3] * k.inertia, d[1] * k.length, d[2] * k.com)
+            unchecked_link(d[0] * k.mass, d[3] * k.inertia, d[1] * k.length, d[2] * k.com,
+                           d[2] * k.com_lateral)
             for k in self.links
         )
         return dataclasses.replace(self, links=links, name=f"{self.name} (du={list(d)})")
+
+    def locked(self, joint: int, angle: float) -> Arm:
+        """The equivalent shorter arm with ``joint`` (0-based) locked at ``angle`` (rad): the
+        links on either side become one rigid body (Table 4.18 with joint 3 locked at 0, the
+        parallel-axis terms included). Its joint angles differ from the full arm's by constant
+        offsets when the lock is not at 0; :func:`uarm_ros.model.locked.lock_joint` gives the
+        arm with that mapping."""
+        from uarm_ros.model.locked import lock_joint
+
+        return lock_joint(self, joint, angle).arm
 
     def joint_limits(self, default: tuple[float, float] = (-np.pi, np.pi)) -> Array:
         """(n, 2) array of joint limits in radians; unlimited joints get ``default``."""
@@ -301,7 +323,8 @@ class Arm:
         """The arm as the YAML schema of :func:`uarm_ros.model.arm_file.arm_from_dict`."""
         out: dict[str, Any] = {
             "name": self.name,
-            "links": [dataclasses.asdict(k) for k in self.links],
+            "links": [{key: value for key, value in dataclasses.asdict(k).items()
+                       if key != "com_lateral" or value != 0.0} for k in self.links],
             "gravity": self.gravity,
         }
         if self.limits is not None:

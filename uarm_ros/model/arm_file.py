@@ -6,6 +6,8 @@ Schema::
     description: "..."          # optional, free text (source table)
     links:                      # base to tip, one mapping per link
       - {mass: 0.994, inertia: 0.0270, length: 0.262, com: 0.108}   # kg, kg m^2, m, m
+        # optional per link: com_lateral (m), the centre of mass's offset to the left of
+        # the link's axis (0 for the text's links; a link merged by a lock at an angle)
     gravity: 0.0                # optional, m/s^2 along -y, default 0
     limits_deg: [[-120, 120], ...]   # optional, per joint; null for a free joint
     friction:                   # optional, per joint (or one number for all)
@@ -28,6 +30,7 @@ from uarm_ros.yaml_files import read_yaml
 
 _TOP_KEYS = {"name", "description", "links", "gravity", "limits_deg", "friction"}
 _LINK_KEYS = ("mass", "inertia", "length", "com")
+_OPTIONAL_LINK_KEYS = ("com_lateral",)
 
 
 def arm_from_yaml(path: str | Path) -> Arm:
@@ -68,13 +71,15 @@ def arm_from_dict(data: Any, source: str = "<dict>", default_name: str = "arm") 
         where = f"{source}: links[{i}]"
         if not isinstance(raw, dict):
             raise ArmConfigError(f"{where}: expected a mapping with keys {list(_LINK_KEYS)}")
-        extra = sorted(set(raw) - set(_LINK_KEYS))
+        extra = sorted(set(raw) - set(_LINK_KEYS) - set(_OPTIONAL_LINK_KEYS))
         missing = [k for k in _LINK_KEYS if k not in raw]
         if extra:
-            raise ArmConfigError(f"{where}: unknown key(s) {extra}; allowed: {list(_LINK_KEYS)}")
+            raise ArmConfigError(f"{where}: unknown key(s) {extra}; allowed: "
+                                 f"{list(_LINK_KEYS + _OPTIONAL_LINK_KEYS)}")
         if missing:
             raise ArmConfigError(f"{where}: missing {missing}; each link needs {list(_LINK_KEYS)}")
-        values = {k: _number(raw[k], f"{where}.{k}") for k in _LINK_KEYS}
+        values = {k: _number(raw[k], f"{where}.{k}") for k in _LINK_KEYS + _OPTIONAL_LINK_KEYS
+                  if k in raw}
         try:
             links.append(Link(**values))
         except ArmConfigError as exc:

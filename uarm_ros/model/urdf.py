@@ -13,7 +13,7 @@ def arm_to_urdf(arm: Arm, effort: float = 1000.0, velocity: float = 100.0) -> st
     """URDF with links ``link1..linkN`` and revolute-z joints ``joint1..jointN``.
 
     Joint i sits at the tip of link i-1; link i's inertial frame is at its centre
-    of mass (com along x), with izz the link inertia (ixx = iyy = izz, as in the
+    of mass (com along x, com_lateral along y), with izz the link inertia (ixx = iyy = izz, as in the
     Pinocchio model: they never enter planar motion). Gravity is not part of URDF.
     ``effort`` and ``velocity`` are the URDF limit attributes URDF requires.
     """
@@ -24,7 +24,7 @@ def arm_to_urdf(arm: Arm, effort: float = 1000.0, velocity: float = 100.0) -> st
         lines += [
             f'  <link name="link{i}">',
             "    <inertial>",
-            f'      <origin xyz="{link.com!r} 0 0" rpy="0 0 0"/>',
+            f'      <origin xyz="{link.com!r} {link.com_lateral!r} 0" rpy="0 0 0"/>',
             f'      <mass value="{link.mass!r}"/>',
             f'      <inertia ixx="{I!r}" ixy="0" ixz="0" iyy="{I!r}" iyz="0" izz="{I!r}"/>',
             "    </inertial>",

@@ -6,7 +6,7 @@ conventions as the model: joint i sits at the tip of link i-1, a hinge about +z,
 stretches the arm along +x, gravity along -y, SI units, radians.
 
 Each body's frame is placed at its link's centre of mass, with the joint ``pos`` at
-``-com`` along the link. (With the frame at the joint and ``<inertial pos="com">``, MuJoCo's
+``(-com, -com_lateral)`` in it. (With the frame at the joint and ``<inertial pos="com">``, MuJoCo's
 compiler treats a centre of mass closer than ~1e-6 m to the joint as coincident with it
 (``body_sameframe``) and M differs from the model's by m l com, 1e-8 in the tests.)
 
@@ -93,10 +93,11 @@ def arm_to_mjcf(arm: Arm, roles: JointRoles, config: PlantConfig) -> str:
     bodies = []
     for j, link in enumerate(arm.links):
         # body frame at the link's centre of mass (see the module docstring), joint behind it
-        parent_to_joint = arm.links[j - 1].length - arm.links[j - 1].com if j > 0 else 0.0
+        prev = arm.links[j - 1] if j > 0 else None
+        to_joint = (0.0, 0.0) if prev is None else (prev.length - prev.com, -prev.com_lateral)
         inertia = max(link.inertia, MIN_INERTIA)
         joint = (f'<joint name="joint{j + 1}" type="hinge" axis="0 0 1"'
-                 f' pos="{_f(-link.com)} 0 0"'
+                 f' pos="{_f(-link.com)} {_f(-link.com_lateral)} 0"'
                  f' damping="{_f(viscous[j])}" frictionloss="{_f(coulomb[j])}"'
                  f' solreffriction="{_vec(config.friction_solref)}"'
                  f' solimpfriction="{_vec(config.friction_solimp)}"')
@@ -112,12 +113,14 @@ def arm_to_mjcf(arm: Arm, roles: JointRoles, config: PlantConfig) -> str:
             joint += ' limited="false"'
         joint += "/>"
         bodies.append(
-            f'<body name="link{j + 1}" pos="{_f(parent_to_joint + link.com)} 0 0">'
+            f'<body name="link{j + 1}" pos="{_f(to_joint[0] + link.com)} '
+            f'{_f(to_joint[1] + link.com_lateral)} 0">'
             f"{joint}"
             f'<inertial pos="0 0 0" mass="{_f(link.mass)}"'
             f' diaginertia="{_f(inertia)} {_f(inertia)} {_f(inertia)}"/>'
             # drawing only: no mass (the inertial above rules), no contacts
-            f'<geom type="capsule" fromto="{_f(-link.com)} 0 0 {_f(link.length - link.com)} 0 0"'
+            f'<geom type="capsule" fromto="{_f(-link.com)} {_f(-link.com_lateral)} 0 '
+            f'{_f(link.length - link.com)} {_f(-link.com_lateral)} 0"'
             f' size="0.01" contype="0" conaffinity="0" mass="0"/>'
         )
     chain = "".join(bodies) + "</body>" * arm.n
