@@ -1,7 +1,7 @@
 """``python -m uarm_ros.simulate``: one whole point-to-point motion (or a Cartesian run) on the
 simulated plant, as the text's simulator of Appendix B runs it.
 
-    python -m uarm_ros.simulate --arm FILE --active 1 --from DEG,... --to DEG,...
+    python -m uarm_ros.simulate --arm FILE --active 1 --from DEG,... (--to DEG,... | --to-xy X,Y)
         [--sequence auto|2,3,1] [--gains FILE] [--delta X|m,l,lc,I] [--gravity G] [--dt S]
         [--plant ideal|uarm|FILE.yaml] [--sensor true|encoder] [--tol DEG]
         [--lock-velocity DEG/S] [--max-time S] [--wrap JOINTS] [--on-slip report|fail]
@@ -15,6 +15,13 @@ The run ends 0.3 s after every joint has reached its set-point (Appendix B), or 
 reach times per joint (null if not reached), errors q^d - q (signed, deg), the energy of (4.45)
 (sum of |tau| over the steps at --dt), the final angles, plus ``done``, ``status``, ``slips``,
 ``events``. Without ``--gains`` every strategy uses Table 4.4's VSC gains.
+
+``--to-xy X,Y`` (m) sets q^d by the inverse kinematics of
+:func:`uarm_ros.model.inverse_kinematics` near ``--from`` (its rule and q^d are printed, and
+``--json`` adds ``"ik"``: target, rule, q^d, and the final tip and its distance to the
+target; every joint within ``--tol`` of q^d puts the tip within
+:func:`~uarm_ros.model.cartesian_tolerance` of it). An unreachable point exits 2 with the
+reachable radii.
 
 Exit status: 0 every joint reached (Cartesian: the run completed); 1 not reached by
 --max-time; 2 bad arguments or files; 3 a motion was refused (not controllable, a singular
@@ -31,12 +38,23 @@ import time
 from collections.abc import Sequence
 from typing import IO, Any
 
+import numpy as np
+
 from uarm_ros.control.errors import GainsError, SequenceError
 from uarm_ros.control.gains import GainSet, gains_from_dict, load_gains
 from uarm_ros.control.laws import VariableStructureController
 from uarm_ros.control.ptp import DEFAULT_LOCK_TOL, LockCriterion
 from uarm_ros.control.trajectories import Sinusoid
-from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
+from uarm_ros.model import (
+    Arm,
+    ArmConfigError,
+    IKSolution,
+    JointRoles,
+    JointRolesError,
+    UnreachableError,
+    cartesian_tolerance,
+    inverse_kinematics,
+)
 from uarm_ros.plant import PlantConfig, PlantConfigError
 from uarm_ros.simulation.run import (
     SETTLE_TIME,
@@ -99,6 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from", dest="start", required=True, metavar="DEG,...",
                    help="initial configuration q(t0) (deg)")
     p.add_argument("--to", dest="goal", metavar="DEG,...", help="set-point q^d (deg)")
+    p.add_argument("--to-xy", dest="goal_xy", metavar="X,Y",
+                   help="a Cartesian set-point of the tip (m) instead of --to: q^d by inverse "
+                        "kinematics near --from")
     p.add_argument("--sequence", default="auto",
                    help="'auto' (the optimal sequence of section 4.6, the default) or the joints "
                         "in control order, e.g. '2,3,1'")
@@ -204,8 +225,15 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
             if args.ap_active else None
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    ik = None
+    if args.goal_xy is not None:
+        if q_goal is not None or args.cartesian is not None:
+            raise UsageError("--to-xy: give one set-point: --to, --to-xy or --cartesian")
+        ik = _inverse_kinematics(arm, roles, args.goal_xy, q0)
+        q_goal = np.array(ik.q)
     if args.cartesian is None and q_goal is None:
-        raise UsageError("--to DEG,...: the set-point is required (or use --cartesian)")
+        raise UsageError("--to DEG,... or --to-xy X,Y: the set-point is required (or use "
+                         "--cartesian)")
     if roles.n_p == 0 and args.cartesian is None:
         raise UsageError(f"--active {args.active!r}: every joint is active; an underactuated arm "
                          "needs at least one passive joint")
@@ -213,7 +241,39 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
         tol=float(deg_to_rad(args.tol)),
         velocity=math.inf if args.lock_velocity is None else float(deg_to_rad(args.lock_velocity)))
     return {"arm": arm, "roles": roles, "q0": q0, "q_goal": q_goal, "du": du, "gains": gains,
-            "plant": plant, "criterion": criterion, "wrap": wrap, "ap_active": ap_active}
+            "plant": plant, "criterion": criterion, "wrap": wrap, "ap_active": ap_active,
+            "ik": ik}
+
+
+def _inverse_kinematics(arm: Arm, roles: JointRoles, text: str, q0: Any) -> IKSolution:
+    try:
+        point = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--to-xy {text!r}: expected X,Y in metres, e.g. 0.3,0.4") from None
+    if len(point) != 2 or not all(math.isfinite(v) for v in point):
+        raise UsageError(f"--to-xy {text!r}: expected two finite numbers X,Y in metres")
+    try:
+        return inverse_kinematics(arm, roles, point, q0)
+    except UnreachableError as exc:
+        raise UsageError(f"--to-xy: {exc}") from None
+
+
+def _ik_json(ik: IKSolution, r: SimulationResult) -> dict[str, Any]:
+    tip = r.arm.tip(r.q_final)
+    return {"target_m": [float(v) for v in ik.point], "rule": ik.rule, "reason": ik.reason,
+            "q_goal_deg": [round(float(v), 9) for v in np.degrees(ik.q)],
+            "tip_m": [float(v) for v in tip],
+            "tip_error_m": float(np.hypot(*(tip - ik.point))),
+            "tip_tolerance_m": cartesian_tolerance(r.arm, r.lock_tol)}
+
+
+def _ik_text(ik: IKSolution, r: SimulationResult) -> str:
+    d = _ik_json(ik, r)
+    return (f"target ({ik.point[0]:g}, {ik.point[1]:g}) m: q^d = "
+            f"{[round(v, 4) for v in d['q_goal_deg']]} deg by IK ({ik.rule}: {ik.reason})\n"
+            f"tip at ({d['tip_m'][0]:.6f}, {d['tip_m'][1]:.6f}) m, {d['tip_error_m'] * 1e3:.4f} mm "
+            f"from the target (joints within {math.degrees(r.lock_tol):g} deg: within "
+            f"{d['tip_tolerance_m'] * 1e3:.3f} mm)")
 
 
 def _ptp_text(r: SimulationResult) -> str:
@@ -294,7 +354,14 @@ def _run_ptp(args: argparse.Namespace, inp: dict[str, Any], bar: ProgressBar | N
                           record=bool(args.plot or args.bag), progress=bar)
     if bar is not None:
         bar.close()
-    print(json.dumps(result.to_json_dict(), indent=2) if args.json else _ptp_text(result))
+    ik = inp["ik"]
+    if args.json:
+        out = result.to_json_dict()
+        if ik is not None:
+            out["ik"] = _ik_json(ik, result)
+        print(json.dumps(out, indent=2))
+    else:
+        print(_ptp_text(result) + ("" if ik is None else "\n" + _ik_text(ik, result)))
     _outputs(args, result, plot_ptp, write_ptp_bag)
     if result.status.value == "failed":
         print(f"simulate: the run failed: {result.error}", file=sys.stderr)
