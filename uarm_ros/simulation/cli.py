@@ -232,7 +232,7 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
         ik = _inverse_kinematics(arm, roles, args.goal_xy, q0)
         q_goal = np.array(ik.q)
     if args.cartesian is None and q_goal is None:
-        raise UsageError("--to DEG,... or --to-xy X,Y: the set-point is required (or use "
+        raise UsageError("--to DEG,...: the set-point is required (or use --to-xy X,Y or "
                          "--cartesian)")
     if roles.n_p == 0 and args.cartesian is None:
         raise UsageError(f"--active {args.active!r}: every joint is active; an underactuated arm "
