@@ -85,23 +85,30 @@ class ProgressBar:
         self.t0 = time.perf_counter()
         self.shown = False
         self._last = 0.0
+        self._len = 0
 
     def __call__(self, t_sim: float, t_max: float) -> None:
+        frac = min(1.0, t_sim / t_max) if t_max > 0 else 0.0
+        self.show(frac, f"t = {t_sim:7.3f} s of at most {t_max:g} s")
+
+    def show(self, fraction: float, text: str) -> None:
+        """Draw ``fraction`` (0-1) done with ``text`` and the wall time (at most 10 times a
+        second, and only after ``after`` s)."""
         now = time.perf_counter()
         wall = now - self.t0
         if wall < self.after or now - self._last < 0.1:
             return
         self._last = now
-        frac = min(1.0, t_sim / t_max) if t_max > 0 else 0.0
-        full = int(frac * self.width)
-        self.stream.write(f"\r[{'#' * full}{'.' * (self.width - full)}] t = {t_sim:7.3f} s "
-                          f"of at most {t_max:g} s, {wall:5.1f} s wall")
+        full = int(min(max(fraction, 0.0), 1.0) * self.width)
+        line = f"[{'#' * full}{'.' * (self.width - full)}] {text}, {wall:5.1f} s wall"
+        self.stream.write("\r" + line.ljust(self._len))
         self.stream.flush()
+        self._len = len(line)
         self.shown = True
 
     def close(self) -> None:
         if self.shown:
-            self.stream.write("\r" + " " * (self.width + 60) + "\r")
+            self.stream.write("\r" + " " * self._len + "\r")
             self.stream.flush()
 
 
