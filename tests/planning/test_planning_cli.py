@@ -18,7 +18,8 @@ BASE = ["--arm", UARM2, "--active", "1", "--from", "0,0", "--to", "90,0", "--obs
 def test_json_is_exactly_the_issue_schema(capsys):
     assert main(BASE + ["--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"path", "switches"}
+    assert set(out) == {"path", "switches", "resolution_deg"}     # + issue 14's resolutions
+    assert out["resolution_deg"] == {"map": 1.0, "A": 1.0, "P": 1.0}
     assert out["switches"] == len(out["path"]) - 1 == 2
     assert [e["strategy"] for e in out["path"]] == ["P", "A", "P"]
     assert [e["controlled"] for e in out["path"]] == [[2], [1], [2]]     # 1-based
@@ -107,7 +108,7 @@ def test_execute_json_reports_the_closed_loop_and_plots_it(tmp_path, capsys):
     png = tmp_path / "executed.png"
     assert main(EXEC + ["--json", "--plot", str(png), "--no-progress"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"path", "switches", "executed"}
+    assert set(out) == {"path", "switches", "resolution_deg", "executed"}
     ex = out["executed"]
     assert {"max_deviation_deg", "min_clearance_m", "collisions", "final_error_deg",
             "completed", "events", "simulated_s", "wall_s"} <= set(ex)

@@ -134,7 +134,8 @@ def test_free_space_plans_take_one_or_two_motions(arm2, roles2):
     assert_valid(two)
     same = plan_path(arm2, roles2, deg(10, 10), deg(10, 10), none)
     assert same.segments == () and same.switches == 0
-    assert same.to_json() == {"path": [], "switches": 0}
+    assert same.to_json() == {"path": [], "switches": 0,
+                              "resolution_deg": {"map": 1.0, "A": 1.0, "P": 1.0}}
 
 
 def test_three_links_one_actuator(arm3):

@@ -52,6 +52,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution", type=float, metavar="DEG",
                    help="cell size of the configuration-space map (default 1 deg for 2 joints, "
                         "5 deg for more)")
+    p.add_argument("--resolution-a", type=float, metavar="DEG",
+                   help="spacing of the A surfaces q_p = const, on the passive joints (deg, a "
+                        "whole multiple of --resolution; default --resolution; section 5.4: 5)")
+    p.add_argument("--resolution-p", type=float, metavar="DEG",
+                   help="spacing of the P/AP surfaces along an A surface, on the active joints "
+                        "(deg, as --resolution-a; section 5.4: 20)")
     p.add_argument("--margin", type=float, default=0.0, metavar="M",
                    help="extra clearance added to the links' half-width (m, default 0)")
     p.add_argument("--max-segments", type=int, default=20, help="longest plan searched (default 20)")
@@ -83,7 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
 _EXEC_ONLY = ("plant", "sensor", "gains", "tolerance", "dt")
 
 
-def _inputs(args: argparse.Namespace) -> tuple[Arm, JointRoles, Obstacles, float]:
+def _inputs(args: argparse.Namespace
+            ) -> tuple[Arm, JointRoles, Obstacles, float, float | None, float | None]:
     try:
         arm = Arm.from_yaml(args.arm)
     except ArmConfigError as exc:
@@ -104,18 +111,27 @@ def _inputs(args: argparse.Namespace) -> tuple[Arm, JointRoles, Obstacles, float
     res = args.resolution if args.resolution is not None else (1.0 if arm.n == 2 else 5.0)
     if not (math.isfinite(res) and 0 < res <= 45):
         raise UsageError(f"--resolution {res}: expected a cell size in (0, 45] deg")
+    surfaces = []
+    for flag, value in (("--resolution-a", args.resolution_a), ("--resolution-p", args.resolution_p)):
+        if value is not None and not (math.isfinite(value) and 0 < value <= 90
+                                      and abs(value / res - round(value / res)) <= 1e-9):
+            raise UsageError(f"{flag} {value:g}: expected a whole multiple of --resolution "
+                             f"({res:g} deg) in (0, 90] deg")
+        surfaces.append(None if value is None else float(deg_to_rad(value)))
     if not (math.isfinite(args.margin) and args.margin >= 0):
         raise UsageError(f"--margin {args.margin}: expected a clearance >= 0 m")
     if args.max_segments < 1:
         raise UsageError(f"--max-segments {args.max_segments}: expected at least 1")
-    return arm, roles, obstacles, float(deg_to_rad(res))
+    return arm, roles, obstacles, float(deg_to_rad(res)), surfaces[0], surfaces[1]
 
 
 def _text(plan: Plan) -> str:
     st = plan.stats
+    res_a, res_p = (float(rad_to_deg(r)) for r in plan.surface_resolutions)
     head = (f"{len(plan.segments)} motions, {plan.switches} switches, length "
             f"{float(rad_to_deg(plan.length)):.1f} deg (resolution "
-            f"{float(rad_to_deg(plan.resolution)):g} deg"
+            f"{float(rad_to_deg(plan.resolution)):g} deg; A surfaces every {res_a:g} deg, P "
+            f"surfaces every {res_p:g} deg"
             + (f", {st.seconds:.2f} s" if st else "") + ")")
     lines = [head, f"  from {[round(float(v), 3) for v in rad_to_deg(plan.start)]} deg"]
     for k, s in enumerate(plan.segments, start=1):
@@ -179,7 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        arm, roles, obstacles, res = _inputs(args)
+        arm, roles, obstacles, res, res_a, res_p = _inputs(args)
         exec_kw = _execution_inputs(args)
         try:
             q0 = parse_degrees(args.start, arm.n, what="--from")
@@ -187,7 +203,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         try:
-            plan = plan_path(arm, roles, q0, qg, obstacles, resolution=res,
+            plan = plan_path(arm, roles, q0, qg, obstacles, resolution=res, resolution_a=res_a,
+                             resolution_p=res_p,
                              max_segments=args.max_segments, margin=args.margin,
                              progress=args.progress)
         except NoPathError as exc:

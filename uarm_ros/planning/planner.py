@@ -6,14 +6,19 @@ its surface (an A surface q_p = const, or a P/AP surface of (5.4)); consecutive
 segments meet at via points where the surfaces cross.
 
 Search. The configuration space inside the joint limits is cut into cells of
-``resolution`` (the bitmap of Figure 5.4). A state is (cell, motion, direction),
+``resolution`` (the bitmap of Figure 5.4). The surfaces a plan can switch between are
+spaced apart separately (section 5.4 used 5 deg for A and 20 deg for P): a P/AP motion can
+stop (and an A motion start) where its passive leading joint reaches a multiple of
+``resolution_a`` (the A surfaces q_p = const), an A motion where its active leading joint
+reaches a multiple of ``resolution_p`` (the P/AP surfaces crossing that A surface); both
+are whole multiples of the cell, and default to it. A state is (cell, motion, direction),
 for the C(n, n_a) motions (every choice of n_a controlled joints) and the
 3^n_a - 1 directions of q_c (each controlled joint -, 0 or +; for one actuator
 just - and +): g^n 2^n_a C(n, n_a) states for n_a = 1, as the text counts.
 The search runs in layers: layer k holds every state first reached with k
 segments. Inside a layer, rays follow their surface from their via point with
 exact configurations: each step brings the leading controlled joint to its next
-grid value (a "section" of the surface), in vectorised midpoint sub-steps of
+grid value (a "section" of the surface, at its surface spacing), in vectorised midpoint sub-steps of
 (5.4) that move no joint by more than a cell; every sub-step point is checked
 against the occupied cells and the joint limits. Cells only serve the
 visited-set test at the sections ("this surface through this cell was already
@@ -123,6 +128,17 @@ class Plan:
     resolution: float
     cspace: CSpaceMap | None = None
     stats: PlanStats | None = None
+    resolution_a: float | None = None
+    resolution_p: float | None = None
+
+    @property
+    def surface_resolutions(self) -> tuple[float, float]:
+        """(A, P) spacing of the surfaces the plan could switch on (rad; section 5.4): A
+        surfaces q_p = const every ``resolution_a`` of the passive joints, P/AP surfaces
+        every ``resolution_p`` of the active joints along an A surface. Both default to the
+        map's ``resolution``."""
+        return (self.resolution if self.resolution_a is None else self.resolution_a,
+                self.resolution if self.resolution_p is None else self.resolution_p)
 
     @property
     def switches(self) -> int:
@@ -160,6 +176,9 @@ class Plan:
                 for s in self.segments
             ],
             "switches": self.switches,
+            "resolution_deg": {"map": round(math.degrees(self.resolution), 9),
+                               "A": round(math.degrees(self.surface_resolutions[0]), 9),
+                               "P": round(math.degrees(self.surface_resolutions[1]), 9)},
         }
 
 
@@ -257,12 +276,14 @@ class _Chain:
 class _Search:
     def __init__(self, arm: Arm, motions: list[Motion], cmap: CSpaceMap,
                  blocked: NDArray[np.bool_], start: Array, goal: Array,
-                 progress: _Progress) -> None:
+                 progress: _Progress, sections: NDArray[np.intp]) -> None:
         self.arm = arm
         self.motions = motions
         self.steppers = [GainStepper(arm, m) for m in motions]
         self.cmap = cmap
         self.h = cmap.resolution
+        self.section = sections          # per joint: cells between its grid values (section 5.4)
+        self.max_sub = 8 * int(sections.max())
         n_a = len(motions[0].controlled)
         dirs = _directions(n_a)
         self.md_motion = np.repeat(np.arange(len(motions)), len(dirs))
@@ -398,9 +419,10 @@ class _Search:
         the lengths travelled and which rays are still alive."""
         lead = self.md_lead[md]
         sign = self.md_sign[md]
-        pos = (q[np.arange(len(q)), lead] - self.lower[lead]) / self.h
+        spacing = self.h * self.section[lead]       # the leading joint's grid step
+        pos = (q[np.arange(len(q)), lead] - self.lower[lead]) / spacing
         nxt = np.where(sign > 0, np.floor(pos + 1e-9) + 1.0, np.ceil(pos - 1e-9) - 1.0)
-        t = np.abs(nxt - pos) * self.h              # displacement of the leading joint
+        t = np.abs(nxt - pos) * spacing             # displacement of the leading joint
         newq = q.copy()
         dL = np.zeros(len(q))
         alive = np.ones(len(q), dtype=bool)
@@ -410,14 +432,18 @@ class _Search:
             stepper = self.steppers[m]
             D = self.md_dir[md[sel]] * t[sel, None]  # the q_c displacement of this step
             Q = q[sel]
-            if not stepper.integrates:
-                Q = Q.copy()
-                Q[:, stepper.c] += D
-                parts = [(Q, np.ones(len(sel), dtype=bool))]
+            if not stepper.integrates:             # a straight line, checked cell by cell
+                n_sub = max(1, math.ceil(float(np.max(np.abs(D))) / self.h - 1e-9))
+                parts = []
+                for j in range(1, n_sub + 1):
+                    Qj = Q.copy()
+                    Qj[:, stepper.c] += D * (j / n_sub)
+                    parts.append((Qj, np.ones(len(sel), dtype=bool)))
             else:
                 k1 = stepper.rate(Q, D)
                 spread = np.max(np.abs(k1[0]), axis=1)      # largest joint change of the step
-                n_sub = int(min(8, max(1, math.ceil(float(np.max(spread)) / self.h - 1e-9))))
+                n_sub = int(min(self.max_sub,
+                                max(1, math.ceil(float(np.max(spread)) / self.h - 1e-9))))
                 parts = []
                 for j in range(n_sub):
                     Q, ok = stepper.midpoint_step(Q, D, 1.0 / n_sub, k1 if j == 0 else None)
@@ -581,15 +607,39 @@ def _violations(arm: Arm, obstacles: Obstacles, segments: list[Segment]) -> Arra
 
 
 # ------------------------------------------------------------------ entry point
+def _sections(roles: JointRoles, resolution: float, resolution_a: float | None,
+              resolution_p: float | None) -> NDArray[np.intp]:
+    """Cells between grid values per joint: ``resolution_a`` on the passive joints (where A
+    surfaces lie), ``resolution_p`` on the active ones (where P/AP surfaces cross an A
+    surface); each a whole multiple of the map's ``resolution``."""
+    out = np.ones(roles.n, dtype=np.intp)
+    for joints, value, name in ((roles.passive, resolution_a, "resolution_a"),
+                                (roles.active, resolution_p, "resolution_p")):
+        if value is None:
+            continue
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name}: {value} rad; must be > 0")
+        m = round(value / resolution)
+        if m < 1 or abs(m * resolution - value) > 1e-9 * value:
+            raise ValueError(f"{name}: {math.degrees(value):g} deg is not a whole multiple of the "
+                             f"map's resolution {math.degrees(resolution):g} deg")
+        out[list(joints)] = m
+    return out
+
+
 def plan_path(arm: Arm, roles: JointRoles, start: ArrayLike, goal: ArrayLike,
               obstacles: Obstacles | None = None, *, resolution: float = math.radians(1.0),
+              resolution_a: float | None = None, resolution_p: float | None = None,
               max_segments: int = 20, margin: float = 0.0, progress: bool | None = None,
               step: float = DEFAULT_STEP, cspace: CSpaceMap | None = None) -> Plan:
     """Plan from ``start`` to ``goal`` (rad) among ``obstacles`` with the fewest switches, then
-    the shortest path (module docstring). ``margin`` (m) thickens the links beyond the file's
-    ``link_radius``. ``progress``: draw a progress bar on stderr (None: when stderr is a tty
-    and the search is big). ``cspace``: a precomputed bitmap at ``resolution`` for these
-    obstacles (it is computed otherwise). Raises :class:`NoPathError` with the reason.
+    the shortest path (module docstring). ``resolution_a`` and ``resolution_p`` (rad, whole
+    multiples of ``resolution``; default ``resolution``) space the A and the P/AP surfaces
+    apart (section 5.4: 5 deg and 20 deg); the plan reports them. ``margin`` (m) thickens the
+    links beyond the file's ``link_radius``. ``progress``: draw a progress bar on stderr
+    (None: when stderr is a tty and the search is big). ``cspace``: a precomputed bitmap at
+    ``resolution`` for these obstacles (it is computed otherwise). Raises
+    :class:`NoPathError` with the reason.
     """
     t0 = time.perf_counter()
     require_gravity_free(arm)
@@ -601,6 +651,9 @@ def plan_path(arm: Arm, roles: JointRoles, start: ArrayLike, goal: ArrayLike,
         raise ValueError(f"max_segments: {max_segments}; must be >= 1")
     if not (math.isfinite(margin) and margin >= 0):
         raise ValueError(f"margin: {margin} m; must be >= 0")
+    sections = _sections(roles, resolution, resolution_a, resolution_p)
+    surfaces = {"resolution_a": resolution_a if resolution_a is not None else resolution,
+                "resolution_p": resolution_p if resolution_p is not None else resolution}
     obs = obstacles if obstacles is not None else Obstacles()
     if margin:
         obs = obs.with_radius(obs.link_radius + margin)
@@ -624,18 +677,20 @@ def plan_path(arm: Arm, roles: JointRoles, start: ArrayLike, goal: ArrayLike,
             cmap = cspace
         if np.allclose(q0, qg, rtol=0.0, atol=1e-12):
             return Plan(arm, roles, obs, q0, qg, (), resolution, cmap,
-                        PlanStats(time.perf_counter() - t0, 0, 0, 0, cmap.occupied.size))
+                        PlanStats(time.perf_counter() - t0, 0, 0, 0, cmap.occupied.size),
+                        **surfaces)
         blocked = cmap.occupied.copy()
         for q in (q0, qg):
             blocked[tuple(cmap.cell_of(q)[0])] = False
         repairs = 0
         while True:
-            search = _Search(arm, motions, cmap, blocked, q0, qg, bar)
+            search = _Search(arm, motions, cmap, blocked, q0, qg, bar, sections)
             result = _run(search, arm, obs, motions, qg, max_segments, step)
             if isinstance(result, list):
                 stats = PlanStats(time.perf_counter() - t0, len(search.layers) - 1,
                                   search.states_reached, repairs, cmap.occupied.size)
-                return Plan(arm, roles, obs, q0, qg, tuple(result), resolution, cmap, stats)
+                return Plan(arm, roles, obs, q0, qg, tuple(result), resolution, cmap, stats,
+                            **surfaces)
             if result is None:
                 raise NoPathError(_why_no_path(search, cmap, blocked, q0, qg, max_segments))
             repairs += 1
