@@ -7,6 +7,9 @@
 # (uarm_ros/model/inverse_kinematics.py), so the configurations, unlike the points, are not
 # mirror images: the text's "the data repeats itself" needs an IK that forgets where the arm
 # was, which "nearest the current configuration" does not.
+# On the ideal plant with Table 4.11's gains one of its 40 runs diverges (motion 11 to 12 with
+# {2,3,1}: the P motion's torque grows past 1e10 N m and the plant stops the run); the tour
+# reports it and leaves the motion out of the totals. Kept as designed, not moved to hide it.
 name: set_a_symmetric
 description: "Example 4.4 set A (our own, mirror-symmetric): 21 points, 20 motions"
 start_deg: [0, 0, 0]
