@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.plant.test_mjcf import mj_terms
+from tests.plant.test_mjcf import arms, mj_terms
 from uarm_ros.analysis.coupling import rho_alpha
-from uarm_ros.model import Arm, ArmConfigError, Link
+from uarm_ros.model import Arm, ArmConfigError
 from uarm_ros.model.locked import lock_joint
 
 UARM3 = Arm.from_yaml("config/arms/uarm3.yaml")     # Table 4.17
@@ -63,19 +63,8 @@ def test_shipped_corrected_file_is_the_locked_arm():
     assert shipped.gravity == locked.gravity == 0.0
 
 
-@st.composite
-def arms(draw: st.DrawFn) -> Arm:
-    n = draw(st.integers(3, 6))
-    links = []
-    for _ in range(n):
-        length = draw(st.floats(0.05, 1.5))
-        links.append(Link(mass=draw(st.floats(0.05, 5.0)), inertia=draw(st.floats(0.0, 0.5)),
-                          length=length, com=draw(st.floats(0.0, 1.0)) * length))
-    return Arm(links=tuple(links), gravity=draw(st.sampled_from([0.0, 9.81])))
-
-
 @settings(max_examples=80, deadline=None)
-@given(arm=arms(), which=st.floats(0.0, 1.0, exclude_max=True),
+@given(arm=arms().filter(lambda a: a.n >= 3), which=st.floats(0.0, 1.0, exclude_max=True),
        angle=st.floats(-math.pi, math.pi), seed=st.integers(0, 2**32 - 1))
 def test_locked_arm_dynamics_are_the_full_arms_restricted(arm, which, angle, seed):
     """For random arms, joints, lock angles and states: M and b (= C qd + G) of the locked arm

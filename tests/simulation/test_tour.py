@@ -163,6 +163,8 @@ def test_a_guard_wraps_the_simulator_and_its_refusals_are_failed_runs():
         assert not refused.ok and refused.status == "refused" and math.isnan(refused.energy)
         assert refused.error == "the guard predicts joint 1 leaving its range"
         assert m.cheapest == ("{3,2,1}",)
+    assert res.to_json_dict()["motions"][0]["energy"]["{2,3,1}"] is None     # JSON has no NaN
+    assert "              -*" in tour_table(res)
 
 
 def test_bad_tour_files_name_the_file_and_the_field(tmp_path):

@@ -122,8 +122,14 @@ class _Joints:
 
     def represent(self, v: Array, j: int) -> Array:
         """The angle v of joint j as the representative modulo a turn: nearest the current
-        angle for a free joint, in (centre - pi, centre + pi] for a limited one."""
+        angle for a free joint, in [centre - pi, centre + pi) for a limited one."""
         return np.asarray(self.centre[j] + _wrap(v - self.centre[j]), dtype=np.float64)
+
+    def distance2(self, Q: Array, q_current: Array) -> Array:
+        """|q - q_current|^2 per row of Q (B, n), modulo a turn on the free joints."""
+        d = Q - q_current
+        d = np.where(self.free, _wrap(d), d)
+        return np.asarray(np.sum(d * d, axis=-1), dtype=np.float64)
 
     def margin(self, v: Array, j: int) -> Array:
         """min(v - lo, hi - v): >= 0 within the limits (inf for a free joint)."""
@@ -135,7 +141,6 @@ def _solve_pair(lengths: Array, Q: Array, i: int, k: int, x: complex, sign: floa
     """Joints i < k of each row of Q (B, n; their entries ignored) that put the tip at x, on
     the elbow branch ``sign`` (+1/-1): (angles (B, 2), cos of the elbow (B,)); rows with
     |cos| > 1 have no solution (NaN angles)."""
-    B, n = Q.shape
     q = Q.copy()
     q[:, i] = 0.0
     q[:, k] = 0.0
@@ -167,7 +172,6 @@ class _Family:
 
     def __init__(self, arm: Arm, x: Array, q_current: Array, q_fixed: Array,
                  free: Sequence[int]) -> None:
-        self.arm = arm
         self.lengths = arm.lengths
         self.x = complex(float(x[0]), float(x[1]))
         self.q_current = q_current
@@ -200,9 +204,7 @@ class _Family:
         return Q, margin, c
 
     def distance2(self, Q: Array) -> Array:
-        d = Q - self.q_current
-        d = np.where(self.joints.free, _wrap(d), d)
-        return np.asarray(np.sum(d * d, axis=1), dtype=np.float64)
+        return self.joints.distance2(Q, self.q_current)
 
     def _scan(self) -> Array:
         m = len(self.params)
@@ -366,13 +368,11 @@ def _vector(v: ArrayLike, n: int, what: str, unit: str) -> Array:
 
 def _solution(arm: Arm, roles: JointRoles, x: Array, q: Array, q_current: Array, rule: str,
               reason: str) -> IKSolution:
-    jt = _Joints.of(arm, q_current)
     q = np.array(q, dtype=float)
-    d = q - q_current
-    d = np.where(jt.free, _wrap(d), d)
     q.flags.writeable = False
+    distance = math.sqrt(float(_Joints.of(arm, q_current).distance2(q, q_current)))
     return IKSolution(q=q, point=x, rule=rule, reason=reason, locked=roles.passive,
-                      distance=float(np.linalg.norm(d)),
+                      distance=distance,
                       tip_error=float(np.hypot(*(arm.tip(q) - x))))
 
 

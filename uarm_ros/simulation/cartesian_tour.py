@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -170,7 +170,6 @@ class TourResult:
     motions: tuple[TourMotion, ...]
     dt: float
     plant: str
-    options: dict[str, Any] = field(default_factory=dict)
 
     @property
     def configurations(self) -> Array:
@@ -210,7 +209,8 @@ class TourResult:
             "ik_rule": sorted({s.rule for s in self.ik}),
             "motions": [{
                 "from": m.index + 1, "to": m.index + 2,
-                "energy": {r.label: round(r.energy, 3) for r in m.runs},
+                "energy": {r.label: round(r.energy, 3) if math.isfinite(r.energy) else None
+                           for r in m.runs},
                 "ok": {r.label: r.ok for r in m.runs},
                 "errors": {r.label: r.error for r in m.runs if not r.ok},
                 "cost": {k: round(v, 6) for k, v in m.costs.items()},
@@ -233,10 +233,6 @@ def ptp_simulator(arm: Arm, roles: JointRoles, gains: GainSet, **options: Any) -
         return simulate_ptp(arm, roles, q_from, q_to, gains, sequence=sequence, **options)
 
     return simulate
-
-
-def _label(seq: ControlSequence) -> str:
-    return seq.label()
 
 
 def tour_configurations(arm: Arm, roles: JointRoles, tour: Tour) -> tuple[IKSolution, ...]:
@@ -274,33 +270,33 @@ def run_tour(arm: Arm, roles: JointRoles, tour: Tour, simulate: MotionSimulator,
         raise TourError(f"{plans[0].counts.ways} candidate sequences per motion; the tour runs "
                         f"at most {max_sequences} (max_sequences)")
     candidates = sorted(plans[0].alternatives, key=lambda s: s.joints, reverse=True)
-    labels = tuple(_label(s) for s in candidates)
+    labels = tuple(s.label() for s in candidates)
     total = tour.motions * len(candidates)
     done = 0
     motions = []
     for k, plan in enumerate(plans):
-        costs = {_label(s): float(s.cost) for s in plan.alternatives}
+        costs = {s.label(): float(s.cost) for s in plan.alternatives}
         runs = []
         for seq in candidates:
             if progress is not None:
                 progress(done, total, f"motion {k + 1} to {k + 2} of {tour.motions}, "
-                                      f"{_label(seq)}")
+                                      f"{seq.label()}")
             done += 1
             try:
                 r = simulate(Q[k], Q[k + 1], seq)
             except MotionRefused as exc:
-                runs.append(SequenceRun(_label(seq), math.nan, False, "refused", str(exc), (),
+                runs.append(SequenceRun(seq.label(), math.nan, False, "refused", str(exc), (),
                                         {}, 0.0))
                 continue
             ok = r.done and not r.slipped and r.status is not PTPStatus.FAILED
-            runs.append(SequenceRun(_label(seq), float(r.energy), ok, r.status.value, r.error,
+            runs.append(SequenceRun(seq.label(), float(r.energy), ok, r.status.value, r.error,
                                     tuple(r.slipped), dict(r.reach_time), float(r.t_end)))
         good = [r for r in runs if r.ok]
         cheapest: tuple[str, ...] = ()
         if good:
             least = min(r.energy for r in good)
             cheapest = tuple(r.label for r in good if r.energy <= least * (1.0 + TIE))
-        motions.append(TourMotion(k, Q[k], Q[k + 1], tuple(runs), costs, _label(plan.best),
+        motions.append(TourMotion(k, Q[k], Q[k + 1], tuple(runs), costs, plan.best.label(),
                                   cheapest))
     if progress is not None:
         progress(total, total, "done")
@@ -323,7 +319,8 @@ def tour_table(result: TourResult) -> str:
         cells = ""
         for r in m.runs:
             mark = "" if r.ok else "*"
-            cells += f"{r.energy:15.1f}{mark or ' '}"
+            value = f"{r.energy:.1f}" if math.isfinite(r.energy) else "-"
+            cells += f"{value:>15}{mark or ' '}"
             if not r.ok:
                 footnotes.append(f"  * motion {m.index + 1} to {m.index + 2}, {r.label}: "
                                  f"{r.status}" + (f" ({r.error})" if r.error else
