@@ -35,8 +35,23 @@ def test_every_shipped_arm_file_holds_the_texts_parameters(name):
         assert {f: getattr(link, f) for f in values} == values
 
 
+DERIVED = {"uarm2_locked.yaml": ("uarm3.yaml", 2, 0.0)}
+"""Files derived from a text file by :meth:`Arm.locked` (file, 0-based joint, angle)."""
+
+
 def test_no_arm_file_is_shipped_without_its_source_in_the_text():
-    assert sorted(p.name for p in ARMS) == sorted(TEXT)
+    assert sorted(p.name for p in ARMS) == sorted([*TEXT, *DERIVED])
+
+
+@pytest.mark.parametrize("name", sorted(DERIVED))
+def test_every_derived_arm_file_is_its_source_with_the_joint_locked(name):
+    source, joint, angle = DERIVED[name]
+    want = Arm.from_yaml(Path("config/arms") / source).locked(joint, angle)
+    got = Arm.from_yaml(Path("config/arms") / name)
+    assert got.n == want.n
+    for a, b in zip(got.links, want.links, strict=True):
+        for f in FIELDS:
+            assert getattr(a, f) == pytest.approx(getattr(b, f), abs=1e-12)
 
 
 def test_table_4_18_is_table_4_17_with_joint_3_locked_except_its_inertia():
