@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from uarm_ros.control import load_gains
-from uarm_ros.control.ptp import PointToPoint
+from uarm_ros.control.goals import PointToPoint, RestCriterion
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.plant import Plant, PlantConfig
 from uarm_ros.simulation import simulate_ptp
@@ -39,10 +39,8 @@ def main() -> None:
                                                               "sensor": "encoder"})):
         kw.setdefault("record", False)
         if kw.get("plant") == "uarm":
-            from uarm_ros.control.ptp import LockCriterion
-
             kw["plant"] = PlantConfig.uarm().replace(bearing_friction=0.0)
-            kw["criterion"] = LockCriterion(tol=np.deg2rad(0.1))
+            kw["criterion"] = RestCriterion(lock_tol=np.deg2rad(0.1))
             kw["sequence"] = "auto"
         else:
             kw["sequence"] = "2,3,1"

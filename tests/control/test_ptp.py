@@ -1,6 +1,8 @@
-"""The point-to-point runner (uarm_ros.control.ptp) cycle by cycle, driven with chosen measured
-states (no plant): what it locks, when, what it commands, what it reports, and every refusal.
-The tables of chapter 4 are reproduced through the simulation in tests/simulation/."""
+"""The sequential point-to-point runner (uarm_ros.control.goals.sequential) cycle by cycle,
+driven with chosen measured states (no plant): what it locks, when, what it commands, what it
+reports, and every refusal. The goals around it (settle window, verdict, slips) are in
+tests/control/test_goals.py; the tables of chapter 4 are reproduced through the simulation in
+tests/simulation/."""
 
 from __future__ import annotations
 
@@ -13,12 +15,12 @@ from hypothesis import strategies as st
 
 from uarm_ros.control import ControlSequence, SequenceError, gains_from_dict, load_gains
 from uarm_ros.control.errors import GainsError
-from uarm_ros.control.ptp import (
+from uarm_ros.control.goals import (
     DEFAULT_LOCK_TOL,
-    LockCriterion,
+    EventKind,
     PointToPoint,
-    PTPEventKind,
     PTPStatus,
+    RestCriterion,
     wrap_angles,
 )
 from uarm_ros.model import Arm, JointRoles, Strategy
@@ -39,12 +41,14 @@ def kinds(events):
     return [e.kind for e in events]
 
 
-def test_default_criterion_is_0_02_deg_of_seed_notes():
+def test_default_lock_criterion_is_the_tables_0_02_deg():
+    """docs/errata.md: the tables' passive-joint errors (0.0200, 0.0199, 0.0202 deg) are those of
+    joints locked where their error first came within 0.02 deg."""
     assert math.degrees(DEFAULT_LOCK_TOL) == pytest.approx(0.02, rel=1e-12)
-    c = LockCriterion()
-    assert c.holds(TOL, 0.0) and c.holds(-TOL, 1e3) and not c.holds(1.0001 * TOL, 0.0)
-    v = LockCriterion(velocity=0.01)
-    assert v.holds(0.0, 0.01) and not v.holds(0.0, -0.0101)
+    c = RestCriterion()
+    assert c.locks(TOL, 0.0) and c.locks(-TOL, 1e3) and not c.locks(1.0001 * TOL, 0.0)
+    v = RestCriterion(lock_velocity=0.01)
+    assert v.locks(0.0, 0.01) and not v.locks(0.0, -0.0101)
 
 
 def test_p_then_a_cycle_by_cycle():
@@ -54,7 +58,7 @@ def test_p_then_a_cycle_by_cycle():
     ptp = PointToPoint(UARM2, ROLES2, GOAL2, G44, sequence="2,1")
     assert ptp.status is PTPStatus.IDLE and ptp.sequence.label() == "{2,1}"
     c0 = ptp.update(0.0, Z2, Z2)
-    assert kinds(c0.events) == [PTPEventKind.PHASE_START]
+    assert kinds(c0.events) == [EventKind.PHASE_START]
     assert c0.strategy is Strategy.P and c0.phase == 0 and c0.brakes.tolist() == [False]
     assert c0.tau[1] == 0.0 and c0.tau[0] != 0.0 and c0.rho_tau > 0
     # joint 2 just outside the tolerance: nothing happens
@@ -64,8 +68,8 @@ def test_p_then_a_cycle_by_cycle():
     # inside: locked at this cycle, the A motion computes this cycle's torque
     q = np.array([-0.5, GOAL2[1] - 0.999 * TOL])
     c2 = ptp.update(0.002, q, Z2)
-    assert kinds(c2.events) == [PTPEventKind.LOCK, PTPEventKind.PHASE_END,
-                                PTPEventKind.PHASE_START]
+    assert kinds(c2.events) == [EventKind.LOCK, EventKind.PHASE_END,
+                                EventKind.PHASE_START]
     assert c2.brakes.tolist() == [True] and c2.strategy is Strategy.A and c2.phase == 1
     assert math.isnan(c2.rho_tau) and c2.tau[1] == 0.0
     assert ptp.reach_times == {1: 0.002}
@@ -74,13 +78,13 @@ def test_p_then_a_cycle_by_cycle():
     # joint 1 reaches: done; the runner keeps holding with the A motion
     q = np.array([GOAL2[0] + 0.5 * TOL, GOAL2[1] - 0.999 * TOL])
     c3 = ptp.update(0.003, q, Z2)
-    assert kinds(c3.events) == [PTPEventKind.REACHED, PTPEventKind.DONE]
+    assert kinds(c3.events) == [EventKind.REACHED, EventKind.DONE]
     assert ptp.done and c3.status is PTPStatus.DONE and ptp.reach_times[0] == 0.003
     c4 = ptp.update(0.004, q, Z2)
     assert c4.events == () and c4.strategy is Strategy.A and c4.status is PTPStatus.DONE
-    assert [e.kind for e in ptp.events] == [PTPEventKind.PHASE_START, PTPEventKind.LOCK,
-                                            PTPEventKind.PHASE_END, PTPEventKind.PHASE_START,
-                                            PTPEventKind.REACHED, PTPEventKind.DONE]
+    assert [e.kind for e in ptp.events] == [EventKind.PHASE_START, EventKind.LOCK,
+                                            EventKind.PHASE_END, EventKind.PHASE_START,
+                                            EventKind.REACHED, EventKind.DONE]
 
 
 def test_p_p_a_locks_each_joint_and_brakes_follow_the_motion():
@@ -114,8 +118,8 @@ def test_auto_sequence_is_the_optimal_one_of_section_4_6():
 def test_a_joint_already_at_its_set_point_is_locked_at_the_start_and_its_phase_skipped():
     ptp = PointToPoint(UARM3, ROLES3, np.deg2rad([90.0, 0.0, 90.0]), G411, sequence="2,3,1")
     c = ptp.update(0.0, np.zeros(3), np.zeros(3))
-    assert kinds(c.events) == [PTPEventKind.LOCK, PTPEventKind.PHASE_END,
-                               PTPEventKind.PHASE_START]
+    assert kinds(c.events) == [EventKind.LOCK, EventKind.PHASE_END,
+                               EventKind.PHASE_START]
     assert c.phase == 1 and c.motion.controlled_joints == [3] and ptp.reach_times == {1: 0.0}
     # nothing to do at all: straight to the A motion, every brake engaged
     ptp = PointToPoint(UARM3, ROLES3, np.deg2rad([90.0, 0.0, 0.0]), G411, sequence="2,3,1")
@@ -125,40 +129,11 @@ def test_a_joint_already_at_its_set_point_is_locked_at_the_start_and_its_phase_s
 
 def test_velocity_bound_delays_the_lock():
     ptp = PointToPoint(UARM2, ROLES2, GOAL2, G44, sequence="2,1",
-                       criterion=LockCriterion(velocity=0.01))
+                       criterion=RestCriterion(lock_velocity=0.01))
     ptp.update(0.0, Z2, Z2)
     q = np.array([0.0, GOAL2[1]])
     assert ptp.update(0.001, q, np.array([0.0, 0.02])).strategy is Strategy.P
     assert ptp.update(0.002, q, np.array([0.0, 0.005])).strategy is Strategy.A
-
-
-def test_measured_slip_of_a_locked_joint_is_reported_once():
-    ptp = PointToPoint(UARM2, ROLES2, GOAL2, G44, sequence="2,1", slip_threshold=0.003)
-    ptp.update(0.0, Z2, Z2)
-    q = np.array([0.0, GOAL2[1]])
-    ptp.update(0.001, q, Z2)                                   # locked at GOAL2[1]
-    assert ptp.update(0.002, q + [0, 0.0029], Z2).events == ()
-    c = ptp.update(0.003, q + [0, -0.0031], Z2)
-    assert kinds(c.events) == [PTPEventKind.SLIP] and c.events[0].joint == 2
-    assert c.events[0].value == pytest.approx(-0.0031)
-    assert "joint 2 slipped" in c.events[0].message and "measured" in c.events[0].message
-    assert ptp.update(0.004, q + [0, -0.01], Z2).events == ()  # once per engagement
-    assert ptp.slipped == (2,) and ptp.status is PTPStatus.RUNNING
-
-
-def test_slip_flagged_by_the_plant_and_on_slip_fail():
-    """A joint held from the start (joint 3 during the P motion of joint 2) slips as the plant
-    reports: with on_slip="fail" the runner turns to FAILED and commands the safe state."""
-    ptp = PointToPoint(UARM3, ROLES3, GOAL3, G411, sequence="2,3,1", on_slip="fail")
-    ptp.update(0.0, np.zeros(3), np.zeros(3), slipped=[False, False])
-    c = ptp.update(0.001, np.zeros(3), np.zeros(3), slipped=np.array([False, True]))
-    assert kinds(c.events) == [PTPEventKind.SLIP, PTPEventKind.REFUSED]
-    assert "reported by the plant" in c.events[0].message and c.events[0].joint == 3
-    assert c.status is PTPStatus.FAILED and ptp.failed and ptp.error.startswith("joint 3 slipped")
-    assert c.tau.tolist() == [0.0, 0.0, 0.0] and c.brakes.tolist() == [True, True]
-    assert c.output is None and math.isnan(c.rho_tau)
-    later = ptp.update(0.002, np.ones(3), np.ones(3))
-    assert later.status is PTPStatus.FAILED and later.tau.tolist() == [0.0] * 3
 
 
 def test_refusal_at_a_phase_start_fails_safe():
@@ -169,7 +144,7 @@ def test_refusal_at_a_phase_start_fails_safe():
     q = np.array([0.0, np.arccos(-(0.01 + 0.001) / 0.03)])
     ptp = PointToPoint(arm, ROLES2, GOAL2, G44, sequence="2,1")
     c = ptp.update(0.0, q, Z2)
-    assert kinds(c.events) == [PTPEventKind.REFUSED] and c.status is PTPStatus.FAILED
+    assert kinds(c.events) == [EventKind.REFUSED] and c.status is PTPStatus.FAILED
     assert "P motion: controlled [2], locked [] refused" in ptp.error
     assert "not controllable" in ptp.error
     assert c.tau.tolist() == [0.0, 0.0] and c.brakes.tolist() == [True]
@@ -180,7 +155,7 @@ def test_refusal_during_a_motion_fails_safe():
     ptp = PointToPoint(UARM2, ROLES2, GOAL2, G44, sequence="2,1")
     ptp.update(0.0, Z2, Z2)
     c = ptp.update(0.001, np.array([0.0, np.nan]), Z2)
-    assert c.status is PTPStatus.FAILED and kinds(c.events) == [PTPEventKind.REFUSED]
+    assert c.status is PTPStatus.FAILED and kinds(c.events) == [EventKind.REFUSED]
     assert "not finite" in ptp.error
 
 
@@ -188,7 +163,7 @@ def test_abort():
     ptp = PointToPoint(UARM2, ROLES2, GOAL2, G44, sequence="2,1")
     ptp.update(0.0, Z2, Z2)
     ev = ptp.abort(0.5, "stop requested")
-    assert kinds(ev) == [PTPEventKind.ABORTED] and ptp.error == "stop requested"
+    assert kinds(ev) == [EventKind.ABORTED] and ptp.error == "stop requested"
     assert ptp.update(0.6, Z2, Z2).tau.tolist() == [0.0, 0.0]
     assert ptp.abort(0.7) == ()
 
@@ -200,7 +175,7 @@ def test_wrapped_joint_is_measured_modulo_a_turn():
     ptp.update(0.0, Z2, Z2)
     ptp.update(0.001, np.array([0.0, GOAL2[1]]), Z2)
     c = ptp.update(0.002, np.array([GOAL2[0] + 2 * np.pi, GOAL2[1]]), Z2)
-    assert ptp.done and kinds(c.events) == [PTPEventKind.REACHED, PTPEventKind.DONE]
+    assert ptp.done and kinds(c.events) == [EventKind.REACHED, EventKind.DONE]
 
 
 def test_group_of_two_passive_joints_locks_joint_by_joint():
@@ -218,7 +193,7 @@ def test_group_of_two_passive_joints_locks_joint_by_joint():
     assert c.strategy is Strategy.P and c.motion.controlled_joints == [3, 4]
     q[2] = goal[2]
     c = ptp.update(0.001, q, np.zeros(4))
-    assert kinds(c.events) == [PTPEventKind.LOCK, PTPEventKind.PHASE_START]
+    assert kinds(c.events) == [EventKind.LOCK, EventKind.PHASE_START]
     assert c.strategy is Strategy.AP and c.motion.controlled_joints == [1, 4]
     assert c.brakes.tolist() == [True, False] and c.phase == 0
     q[3] = goal[3]
@@ -247,8 +222,6 @@ def test_locks_exactly_when_the_error_is_within_the_tolerance(e, q1):
     ({"q_goal": [1.0]}, r"q_goal: expected 2 finite joint angles in rad"),
     ({"q_goal": [1.0, np.inf]}, r"q_goal: expected 2 finite"),
     ({"q0": [0.0]}, r"q0: expected 2 finite"),
-    ({"slip_threshold": 0.0}, r"slip_threshold: 0.0 rad; must be a finite number > 0"),
-    ({"on_slip": "ignore"}, r"on_slip: 'ignore'; allowed: 'report' or 'fail'"),
     ({"wrap": [2]}, r"wrap: \[2\]; expected 0-based joint indices in 0..1"),
 ])
 def test_bad_construction(kw, match):
@@ -263,10 +236,10 @@ def test_bad_sequences_criteria_and_roles():
         PointToPoint(UARM2, ROLES2, GOAL2, G44, sequence="1,2")
     with pytest.raises(ValueError, match=r"roles 3APP are for 3 joints, the model 'uarm2' has 2"):
         PointToPoint(UARM2, ROLES3, GOAL2, G44)
-    with pytest.raises(ValueError, match=r"lock tolerance: 0 rad; must be a finite number > 0"):
-        LockCriterion(tol=0)
-    with pytest.raises(ValueError, match=r"lock velocity bound: -1 rad/s; must be > 0"):
-        LockCriterion(velocity=-1)
+    with pytest.raises(ValueError, match=r"lock_tol: 0; must be a finite number > 0"):
+        RestCriterion(lock_tol=0)
+    with pytest.raises(ValueError, match=r"lock_velocity: -1 rad/s; must be > 0"):
+        RestCriterion(lock_velocity=-1)
     with pytest.raises(GainsError, match=r"no entry for strategy P"):
         PointToPoint(UARM2, ROLES2, GOAL2, gains_from_dict({"gains": {"A": {
             "gamma": 1, "p": 1, "eps": 1}}}), sequence="2,1")
@@ -279,7 +252,5 @@ def test_bad_calls():
     ptp.update(1.0, Z2, Z2)
     with pytest.raises(ValueError, match=r"t: 0.5 s is before the previous cycle at 1.0 s"):
         ptp.update(0.5, Z2, Z2)
-    with pytest.raises(ValueError, match=r"slipped: expected 1 flag\(s\)"):
-        ptp.update(1.1, Z2, Z2, slipped=[False, False])
     with pytest.raises(ValueError, match=r"start: the runner is already running"):
         ptp.start(1.2, Z2)

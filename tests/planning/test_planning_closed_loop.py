@@ -11,7 +11,7 @@ Numbers (measured, deterministic; the tolerances below leave a margin over them)
   controller's. It is geometric: without friction a rest-to-rest P step's path does not
   depend on its speed (time scaling, sensitivity.py's scaling law), so |S| below 1e-3 does
   not bound it; it grows with the step size (0.13/0.26/0.52/1.03 deg for 2.5/5/10/20 deg).
-- uarm plant + encoders: max deviation 2.2 deg (q1 at the goal), q2 within 0.13 deg,
+- uarm plant + encoders: max deviation 2.7 deg (q1 at the goal; locked within half a count), q2 within 0.13 deg,
   clearance 12.8 mm. The passive joint's dry friction (0.001 N m, plant.config) changes the
   momentum of (5.2) like S does, in proportion to the time spent, so section 5.4's faster
   P motions reduce it (exact state: 2.04 deg at 10 deg/s, 0.65 deg at 30 deg/s); the
@@ -27,6 +27,7 @@ import pytest
 
 from tests.planning.conftest import SHELF, deg
 from uarm_ros.analysis.controllability import NotControllableError
+from uarm_ros.control.goals import REST_VELOCITY, RestCriterion
 from uarm_ros.model import Arm, JointRoles, Strategy
 from uarm_ros.planning import (
     check_path,
@@ -41,7 +42,7 @@ from uarm_ros.planning.execution import StepAborted
 from uarm_ros.plant import PlantConfig
 from uarm_ros.simulation import (
     ClosedLoopRunner,
-    RestCriterion,
+    criterion_for,
     SimulationError,
     StepEventKind,
     simulate_plan,
@@ -107,10 +108,12 @@ def test_ideal_plant_closed_loop_agrees_with_the_exact_dynamics(ideal_run, arm2,
 
 def test_every_step_ends_at_rest_with_its_brakes(ideal_run, roles2):
     """The runner contract: A steps keep joint 2 braked (it does not move); P steps bring joint
-    2 to its target within the lock tolerance; every step ends at rest."""
+    2 to its target within the lock tolerance; every step ends at rest (the rest criterion's
+    1 deg/s, exact state)."""
     for rec in ideal_run.records:
         tr = rec.trace
-        assert np.all(np.abs(tr.qd[-1]) <= math.radians(0.5))
+        assert rec.settled and rec.result.state.value == "succeeded"
+        assert np.all(np.abs(tr.qd[-1]) <= REST_VELOCITY)
         if rec.step.strategy is Strategy.A:
             assert np.all(tr.brakes[:, 0])
             assert np.ptp(tr.q[:, 1]) <= 1e-9
@@ -127,7 +130,7 @@ def test_uarm_plant_with_encoders_stays_clear_and_close(uarm_run, arm2, bins):
     q = run.execution.q
     assert not np.any(_touches(arm2, bins, q, CLEARANCE))
     assert len(run.report.colliding) == 0 and len(run.report.outside_limits) == 0
-    assert np.degrees(run.report.max_deviation) <= 3.0       # measured 2.2
+    assert np.degrees(run.report.max_deviation) <= 3.0       # measured 2.7
     err = np.degrees(run.report.final_error)
     assert abs(err[1]) <= 2 * math.degrees(COUNT)            # q2 within two counts
     assert abs(err[0]) <= 2 * math.degrees(COUNT)            # closing A step: measured 0.034
@@ -270,11 +273,12 @@ def test_runner_restarts_the_plant_when_called_from_elsewhere(arm2, roles2, plan
 
 # ------------------------------------------------------------------ errors
 @pytest.mark.parametrize("kw, match", [
-    ({"tol": 0.0}, "tol: 0.0; must be a finite number > 0"),
+    ({"lock_tol": 0.0}, "lock_tol: 0.0; must be a finite number > 0"),
     ({"velocity": math.inf}, "velocity: inf"),
     ({"lock_timeout": -1.0}, "lock_timeout"),
     ({"lock_velocity": 0.0}, "lock_velocity: 0.0 rad/s; must be > 0"),
     ({"hold": -0.1}, "hold: -0.1 s"),
+    ({"lock_tol": 0.01, "tol": 0.005}, "tol: 0.005 rad; must be a finite number >= lock_tol"),
 ])
 def test_bad_rest_criteria(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -282,11 +286,17 @@ def test_bad_rest_criteria(kw, match):
 
 
 def test_rest_criterion_defaults_per_plant_and_sensor():
+    """One factory (uarm_ros.control.goals.criterion): the tables' 0.02 deg on the ideal plant
+    read exactly; one count with dry friction; with encoders half a count to lock, one to
+    judge and a 0.1 s rest hold."""
     ideal, uarm = PlantConfig.ideal(), PlantConfig.uarm()
-    assert RestCriterion.for_run(ideal, "true").tol == pytest.approx(math.radians(0.02))
-    assert RestCriterion.for_run(uarm, "true").tol == pytest.approx(COUNT)
-    enc = RestCriterion.for_run(ideal, "encoder")
-    assert enc.tol == pytest.approx(COUNT) and enc.hold == 0.1
+    exact = criterion_for(ideal, "true")
+    assert exact.lock_tol == exact.band == pytest.approx(math.radians(0.02)) and exact.hold == 0.02
+    friction = criterion_for(uarm, "true")
+    assert friction.lock_tol == friction.band == pytest.approx(COUNT)
+    enc = criterion_for(ideal, "encoder")
+    assert enc.lock_tol == pytest.approx(COUNT / 2) and enc.band == pytest.approx(COUNT)
+    assert enc.hold == 0.1 and enc.velocity == REST_VELOCITY == math.radians(1.0)
 
 
 def test_bad_runner_arguments(arm2, roles2, plan2):

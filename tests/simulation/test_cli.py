@@ -12,6 +12,7 @@ from uarm_ros.simulation.cli import (
     EXIT_DONE,
     EXIT_NOT_REACHED,
     EXIT_REFUSED,
+    EXIT_SETTLED_OUTSIDE,
     EXIT_SLIP,
     EXIT_USAGE,
     main,
@@ -38,6 +39,11 @@ def test_json_of_example_4_1(capsys):
     assert 0 <= data["steady_state_error_deg"]["2"] <= 0.02
     assert data["final_deg"] == pytest.approx([90.0, 90.0], abs=0.02)
     assert data["energy"] > 0 and data["done"] is True and data["slips"] == []
+    assert data["status"] == "succeeded" and data["failure"] is None and data["reached"] is True
+    # the final errors as the encoders would read them: 90 deg is 1024 counts exactly, and the
+    # 0.0198 deg of joint 2 is less than the half count the encoder rounds away
+    assert data["error_counts"] == {"1": 0.0, "2": 0.0}
+    assert data["measured_error_deg"] == data["steady_state_error_deg"]      # true sensor
     assert data["t_end_s"] == pytest.approx(data["reach_time_s"]["1"] + 0.3, abs=1e-6)
     assert any("joint 2 locked" in e for e in data["events"])
 
@@ -53,7 +59,9 @@ def test_explicit_sequence_delta_and_default_gains(capsys):
 def test_not_reached_by_max_time_exits_1(capsys):
     code, data, err = run_json(capsys, EX41 + ["--max-time", "2"])
     assert code == EXIT_NOT_REACHED and data["done"] is False and data["reach_time_s"]["1"] is None
-    assert "joint(s) [1] did not reach their set-points within 0.02 deg by --max-time 2 s" in err
+    assert data["status"] == "failed" and data["failure"] == "timeout"
+    assert "not every joint reached its set-point within 2 s: joints [1] short by {1: +" in err
+    assert "(tolerance 0.0200 deg)" in err and "stopped at [" in err
 
 
 def test_refused_motion_exits_3(capsys, tmp_path):
@@ -64,7 +72,8 @@ def test_refused_motion_exits_3(capsys, tmp_path):
                    "  - {mass: 1, inertia: 0.0225, length: 0.3, com: 0.15}\n")
     code, data, err = run_json(capsys, ["--arm", str(arm), "--active", "1", "--from",
                                         "0,180", "--to", "90,90"])
-    assert code == EXIT_REFUSED and data["status"] == "failed"
+    assert code == EXIT_REFUSED and data["status"] == "rejected"     # before anything moved
+    assert data["energy"] == 0.0 and data["reach_time_s"] == {"1": None, "2": None}
     assert "the run failed" in err and "not controllable" in err
 
 
@@ -193,3 +202,28 @@ def test_progress_bar_only_after_a_second_and_erased():
     assert "[#######" in s.getvalue() and "t =   2.500 s of at most 10 s" in s.getvalue()
     bar.close()
     assert s.getvalue().endswith("\r")
+
+
+def test_delta_0_5_settles_outside_its_band_and_says_so(capsys):
+    """Table 4.5's third row (tests/simulation/test_tables.py): joint 1 crosses its band at
+    speed, counts as reached, and is 0.88 deg (10 counts) off when judged 0.3 s later: status
+    settled_outside, exit 5, and the message says which joint left its band by how much."""
+    code, data, err = run_json(capsys, EX41 + ["--delta", "0.5"])
+    assert code == EXIT_SETTLED_OUTSIDE
+    assert data["status"] == "settled_outside" and data["done"] is False and data["reached"]
+    assert data["steady_state_error_deg"]["1"] == pytest.approx(-0.8803, abs=1e-3)
+    assert data["error_counts"]["1"] == pytest.approx(-0.8803 / (360 / 4096), abs=0.5)
+    assert "joint 1 reached at 2.937 s (error -0.0084 deg), then left its band by 0.8603 deg" \
+        in data["message"]
+    assert data["message"] in err
+
+
+def test_a_pid_run_at_delta_0_5_settles_outside_its_band(capsys, tmp_path):
+    """The PID (4.9) with our default gains at delta = 0.5 ends 4.08 deg off: never "done"."""
+    gains = tmp_path / "pid.yaml"
+    gains.write_text("gains:\n" + "".join(f"  {s}: {{kp: 100, kd: 20, ki: 0}}\n"
+                                          for s in ("P", "AP", "A")))
+    code, data, _ = run_json(capsys, EX41[:-1] + [str(gains), "--delta", "0.5"])
+    assert code == EXIT_SETTLED_OUTSIDE and data["status"] == "settled_outside"
+    assert data["steady_state_error_deg"]["1"] == pytest.approx(4.08, abs=0.01)
+    assert "joint 1 reached at" in data["message"]

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from uarm_ros.control import gains_from_dict, load_gains
-from uarm_ros.control.ptp import LockCriterion, PTPEventKind, PTPStatus
+from uarm_ros.control.goals import EventKind as GoalEventKind
+from uarm_ros.control.goals import GoalState, RestCriterion
 from uarm_ros.model import Arm
 from uarm_ros.plant import EventKind, PlantConfig
 from uarm_ros.simulation import simulate_ptp
@@ -55,7 +56,7 @@ def test_brake_slip_on_the_uarm_plant_is_reported():
                      plant="uarm", max_time=5.0, record=False)
     assert r.slipped == (2,)
     assert any(e.kind is EventKind.SLIP and e.joint == 2 for e in r.plant_events)
-    slips = [e for e in r.events if e.kind is PTPEventKind.SLIP]
+    slips = [e for e in r.events if e.kind is GoalEventKind.SLIP]
     assert len(slips) == 1 and slips[0].joint == 2 and "slipped" in slips[0].message
     assert abs(math.degrees(r.steady_state_error[2])) > 1.0
     ideal = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0, 0.0, 0.0]), g, sequence="2,3,1",
@@ -68,7 +69,7 @@ def test_slip_with_on_slip_fail_stops_the_run():
                                    "A": {"gamma": 30, "p": 200, "eps": 0.2}}})
     r = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0, 0.0, 0.0]), g, sequence="2,3,1",
                      plant="uarm", on_slip="fail", max_time=5.0, record=False)
-    assert r.status is PTPStatus.FAILED and r.error.startswith("joint 2 slipped")
+    assert r.status is GoalState.FAILED and r.error.startswith("joint 2 slipped")
     assert r.t_end < 0.1
 
 
@@ -85,7 +86,7 @@ def test_example_4_3_on_the_uarm_plant_with_encoders():
     stalls about 1 deg short, the VSC drives joint 1 out of its power range and the run fails:
     why the preset's value is what it is (asserted last)."""
     g = load_gains("config/gains/table4_11.yaml")
-    half_count = LockCriterion(tol=math.pi / 4096)
+    half_count = RestCriterion.for_sensor("encoder")
     real = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g, plant="uarm",
                         sensor="encoder", criterion=half_count, max_time=15.0, record=False)
     ideal = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g, record=False)
@@ -97,4 +98,4 @@ def test_example_4_3_on_the_uarm_plant_with_encoders():
     sticky = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0] * 3), g,
                           plant=PlantConfig.uarm().replace(bearing_friction=0.01),
                           sensor="encoder", criterion=half_count, max_time=15.0, record=False)
-    assert sticky.status is PTPStatus.FAILED and "left its power range" in sticky.error
+    assert sticky.status is GoalState.FAILED and "left its power range" in sticky.error

@@ -27,7 +27,7 @@ import pytest
 
 from uarm_ros.control import VariableStructureController, load_gains, optimal_sequence
 from uarm_ros.control.joint_control import JointController
-from uarm_ros.control.ptp import LockCriterion, PTPStatus
+from uarm_ros.control.goals import GoalState, RestCriterion
 from uarm_ros.control.trajectories import SetPoint, Sinusoid
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.plant import Plant, PlantConfig
@@ -73,18 +73,25 @@ def test_example_4_1_delta_0_5_is_not_the_texts():
     all four parameters (the estimate's M is then 0.2-0.5 times the true one), joint 2 arrives
     at the tolerance band at ~28 deg/s and locks while still moving (1.18 s); joint 1's A
     motion overshoots by 2 deg, so the position-only criterion counts it "reached" as it
-    crosses the band at speed (2.94 s) and 0.3 s later it is still 0.9 deg away. No reading
-    of the text's "multiple delta" we tried (m, I only; l, lc only; m only; I only; the plant
-    scaled instead of the model) reproduces both rows of delta = 2 and 0.5.
+    crosses the band at speed (2.94 s) and 0.3 s later it is still 0.9 deg away: the run says
+    so (settled outside its band, joint 1 0.86 deg outside; joint 2, locked at speed, slid
+    0.0009 deg past its band too), it never reports it as done. No reading of the text's
+    "multiple delta" we tried (m, I only; l, lc only; m only; I only; the plant scaled instead
+    of the model) reproduces both rows of delta = 2 and 0.5.
     A velocity bound on the criterion (1 deg/s: 5 times the sliding-mode speed
     Gamma * 0.02 deg = 0.2 deg/s at the band, so it changes nothing at delta = 1 or 2) makes
     the run converge: joint 2 then locks on its way back at 1.53 s (text 1.59), joint 1 at
     3.66 s (text 3.10: not reproduced), errors within the tolerance (the text's claim that
     uncertainty does not spoil the steady state)."""
     fast = run41(0.5)
-    assert fast.done and fast.reach_time[2] < 1.25 and fast.reach_time[1] < 3.0
+    assert fast.reached and fast.reach_time[2] < 1.25 and fast.reach_time[1] < 3.0
     assert abs(deg_errors(fast)[1]) > 0.5             # "reached" while passing through
-    bound = LockCriterion(velocity=D(1.0))
+    assert fast.status is GoalState.SETTLED_OUTSIDE and not fast.done
+    assert fast.t_end == pytest.approx(fast.reach_time[1] + 0.3, abs=1e-9)   # judged then
+    outside = abs(deg_errors(fast)[1]) - LOCK
+    assert f"joint 1 reached at {fast.reach_time[1]:.3f} s" in fast.message
+    assert f"then left its band by {outside:.4f} deg" in fast.message
+    bound = RestCriterion(lock_velocity=D(1.0))
     slow = run41(0.5, criterion=bound)
     assert slow.done and slow.reach_time[2] == pytest.approx(1.59, abs=0.1)
     assert 3.4 < slow.reach_time[1] < 3.9
@@ -205,7 +212,7 @@ def test_example_4_2_delta_2_diverges_for_the_assumed_pair_and_says_so():
     r = simulate_ptp(UARM3, JointRoles.parse([1, 3], n=3), np.zeros(3), GOAL3,
                      load_gains("config/gains/table4_9.yaml"), du=2.0, max_time=15.0,
                      record=False)
-    assert r.status is PTPStatus.FAILED and not r.done
+    assert r.status is GoalState.FAILED and not r.done
     assert "the plant stopped" in r.error
 
 
@@ -303,4 +310,4 @@ def test_vertical_pair_with_the_optimal_sequence_diverges_and_says_so():
     r = simulate_ptp(UARM3.replace(gravity=9.8), "3APP", D([-90.0, 0.0, 0.0]), GOAL3,
                      load_gains("config/gains/table4_13.yaml"), wrap=(0,), record=False)
     assert r.sequence_joints == [3, 2, 1] and r.reach_time[3] == pytest.approx(2.15, abs=0.03)
-    assert r.status is PTPStatus.FAILED and 2 not in r.reach_time
+    assert r.status is GoalState.FAILED and 2 not in r.reach_time

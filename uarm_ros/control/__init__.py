@@ -1,6 +1,7 @@
 """Control of underactuated arms (chapter 4): strategies A/P/AP with feedback
 linearisation, run-time control objects (VSC, PID, torque limiter), gains files,
-trajectories, the optimal control sequence of the passive joints and Cartesian control.
+trajectories, the optimal control sequence of the passive joints, Cartesian control, and the
+goals every driver runs (:mod:`uarm_ros.control.goals`).
 
 Pure Python: no ROS. SI units and radians inside; joints 0-based inside, 1-based in
 every message and result a user reads.
@@ -35,13 +36,14 @@ from uarm_ros.control.optimal_sequence import (
     transition_tree,
     tree_counts,
 )
-from uarm_ros.control.ptp import (
-    LockCriterion,
+from uarm_ros.control.goals import (
+    GoalRunner,
+    GoalState,
     PointToPoint,
     PTPCommand,
-    PTPEvent,
-    PTPEventKind,
     PTPStatus,
+    PtpGoal,
+    RestCriterion,
 )
 from uarm_ros.control.strategies import (
     DEFAULT_MAX_CONDITION,
@@ -63,7 +65,8 @@ from uarm_ros.control.trajectories import (
 )
 
 __all__ = [
-    "LockCriterion", "PTPCommand", "PTPEvent", "PTPEventKind", "PTPStatus", "PointToPoint",
+    "GoalRunner", "GoalState", "PTPCommand", "PTPStatus", "PointToPoint", "PtpGoal",
+    "RestCriterion",
     "CartesianController", "CartesianMotion", "CartesianOutput", "ControlSequence",
     "OptimalSequence", "TransitionTree", "TreeCounts", "optimal_sequence", "parse_sequence",
     "phase_motions", "transition_tree", "tree_counts",

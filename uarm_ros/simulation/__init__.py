@@ -9,25 +9,24 @@ from uarm_ros.simulation.plan_execution import (
     ClosedLoopRunner,
     PlanRun,
     PlanTimings,
-    RestCriterion,
     StepEvent,
     StepEventKind,
     StepRecord,
     simulate_plan,
 )
 from uarm_ros.simulation.run import (
-    SETTLE_TIME,
     CartesianResult,
     PhaseInfo,
     SimulationError,
     SimulationResult,
     Trace,
+    criterion_for,
     plant_config,
     simulate_cartesian,
     simulate_ptp,
 )
 
-__all__ = ["DEFAULT_PLAN_GAINS", "SETTLE_TIME", "CartesianResult", "ClosedLoopRunner",
-           "PhaseInfo", "PlanRun", "PlanTimings", "RestCriterion", "SimulationError",
-           "SimulationResult", "StepEvent", "StepEventKind", "StepRecord", "Trace",
-           "plant_config", "simulate_cartesian", "simulate_plan", "simulate_ptp"]
+__all__ = ["DEFAULT_PLAN_GAINS", "CartesianResult", "ClosedLoopRunner", "PhaseInfo", "PlanRun",
+           "PlanTimings", "SimulationError", "SimulationResult", "StepEvent", "StepEventKind",
+           "StepRecord", "Trace", "criterion_for", "plant_config", "simulate_cartesian",
+           "simulate_plan", "simulate_ptp"]

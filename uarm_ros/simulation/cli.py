@@ -9,16 +9,22 @@ simulated plant, as the text's simulator of Appendix B runs it.
     python -m uarm_ros.simulate --arm FILE --active 1 --from DEG,... --cartesian x
         --center M --amplitude M --period S --duration S [...]
 
-The run ends 0.3 s after every joint has reached its set-point (Appendix B), or at
-``--max-time``. Joints are numbered from 1, angles in degrees. ``--json`` prints
-``{"sequence", "reach_time_s", "steady_state_error_deg", "energy", "final_deg", ...}``:
-reach times per joint (null if not reached), errors q^d - q (signed, deg), the energy of (4.45)
-(sum of |tau| over the steps at --dt), the final angles, plus ``done``, ``status``, ``slips``,
-``events``. Without ``--gains`` every strategy uses Table 4.4's VSC gains.
+The run ends with the goal's verdict, judged 0.3 s (``--settle``) after every joint has
+reached its set-point (Appendix B), or at ``--max-time``. Joints are numbered from 1, angles
+in degrees. ``--json`` prints ``{"sequence", "reach_time_s", "steady_state_error_deg",
+"energy", "final_deg", ...}``: reach times per joint (null if not reached), the final errors
+q^d - q of the true state (signed, deg), as the controller measured them
+(``measured_error_deg``) and as the encoders read them (``error_counts``), the energy of
+(4.45) (sum of |tau| over the steps at --dt), the final angles, plus ``status`` (succeeded,
+settled_outside, failed, rejected), ``failure``, ``message``, ``done`` (succeeded),
+``reached``, ``slips``, ``events``. Without ``--gains`` every strategy uses Table 4.4's VSC
+gains.
 
-Exit status: 0 every joint reached (Cartesian: the run completed); 1 not reached by
---max-time; 2 bad arguments or files; 3 a motion was refused (not controllable, a singular
-matrix) or the plant diverged; 4 a brake slipped (the result is not what was asked for).
+Exit status: 0 every joint within its band and at rest when judged (Cartesian: the run
+completed); 1 not every joint reached by --max-time (or not at rest); 2 bad arguments or
+files; 3 a motion was refused (not controllable, a singular matrix, outside the joint
+limits), the power was cut or the plant diverged; 4 a brake slipped (the result is not what
+was asked for); 5 settled outside its band (a joint reached, then left it).
 """
 
 from __future__ import annotations
@@ -33,22 +39,25 @@ from typing import IO, Any
 
 from uarm_ros.control.errors import GainsError, SequenceError
 from uarm_ros.control.gains import GainSet, gains_from_dict, load_gains
+from uarm_ros.control.goals import Failure, GoalState
 from uarm_ros.control.laws import VariableStructureController
-from uarm_ros.control.ptp import DEFAULT_LOCK_TOL, LockCriterion
+from uarm_ros.control.optimal_sequence import parse_sequence
 from uarm_ros.control.trajectories import Sinusoid
 from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
 from uarm_ros.plant import PlantConfig, PlantConfigError
 from uarm_ros.simulation.run import (
-    SETTLE_TIME,
     CartesianResult,
     SimulationError,
     SimulationResult,
+    criterion_for,
+    plant_config,
     simulate_cartesian,
     simulate_ptp,
 )
 from uarm_ros.units import deg_to_rad, parse_degrees, parse_joint_list
 
-EXIT_DONE, EXIT_NOT_REACHED, EXIT_USAGE, EXIT_REFUSED, EXIT_SLIP = 0, 1, 2, 3, 4
+EXIT_DONE, EXIT_NOT_REACHED, EXIT_USAGE, EXIT_REFUSED, EXIT_SLIP, EXIT_SETTLED_OUTSIDE = \
+    0, 1, 2, 3, 4, 5
 
 DEFAULT_GAINS = {"description": "Table 4.4's VSC gains for every strategy (the default)",
                  "gains": {s: {"gamma": 10, "p": 20, "eps": 0.2} for s in ("P", "AP", "A")}}
@@ -117,14 +126,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sensor", choices=("true", "encoder"), default="true",
                    help="what the controller reads: the plant's state (default) or the "
                         "4096-count encoders with the velocity filter")
-    p.add_argument("--tol", type=float, default=math.degrees(DEFAULT_LOCK_TOL), metavar="DEG",
-                   help="a joint has reached its set-point within this error (deg, default 0.02)")
+    p.add_argument("--tol", type=float, metavar="DEG",
+                   help="a joint has reached its set-point (is locked) within this error (deg; "
+                        "default 0.02 on the ideal plant read exactly, half an encoder count "
+                        "with encoders or dry friction); it is judged in a band of at least this")
     p.add_argument("--lock-velocity", type=float, metavar="DEG/S",
                    help="... and with a speed below this (deg/s; default: no bound)")
     p.add_argument("--max-time", type=float, default=60.0, metavar="S",
                    help="give up after this simulated time (s, default 60)")
-    p.add_argument("--settle", type=float, default=SETTLE_TIME, metavar="S",
-                   help="simulated time after every joint reached (s, default 0.3, Appendix B)")
+    p.add_argument("--settle", type=float, metavar="S",
+                   help="the goal is judged this long after every joint reached (s, default "
+                        "0.3, Appendix B)")
     p.add_argument("--wrap", metavar="JOINTS",
                    help="joints whose measured angle is taken modulo 360 into [-180, 180) "
                         "(continuous joints, as the text's simulator did)")
@@ -209,31 +221,45 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
     if roles.n_p == 0 and args.cartesian is None:
         raise UsageError(f"--active {args.active!r}: every joint is active; an underactuated arm "
                          "needs at least one passive joint")
-    criterion = LockCriterion(
-        tol=float(deg_to_rad(args.tol)),
-        velocity=math.inf if args.lock_velocity is None else float(deg_to_rad(args.lock_velocity)))
+    if args.sequence != "auto" and args.cartesian is None:
+        try:
+            parse_sequence(roles, args.sequence)
+        except SequenceError as exc:
+            raise UsageError(f"--sequence: {exc}") from None
+    try:
+        criterion = criterion_for(plant_config(plant, args.dt), args.sensor)
+    except (SimulationError, PlantConfigError) as exc:
+        raise UsageError(str(exc)) from None
+    if args.tol is not None:
+        tol = float(deg_to_rad(args.tol))
+        criterion = criterion.replace(lock_tol=tol, tol=max(tol, criterion.band))
+    if args.lock_velocity is not None:
+        criterion = criterion.replace(lock_velocity=float(deg_to_rad(args.lock_velocity)))
     return {"arm": arm, "roles": roles, "q0": q0, "q_goal": q_goal, "du": du, "gains": gains,
             "plant": plant, "criterion": criterion, "wrap": wrap, "ap_active": ap_active}
 
 
 def _ptp_text(r: SimulationResult) -> str:
     seq = "{" + ",".join(map(str, r.sequence_joints)) + "}"
-    phases = "-".join(s.value for s in r.sequence.strategies)
+    phases = "-".join(s.value for s in r.sequence.strategies) if r.sequence is not None else "-"
     lines = [f"sequence {seq} ({phases}) on the {r.plant} plant, {r.sensor} sensor, "
              f"du = {list(r.du)}, dt = {r.dt * 1e3:g} ms, lock within "
-             f"{math.degrees(r.lock_tol):g} deg",
-             "joint  reached (s)   error (deg)   final (deg)"]
+             f"{math.degrees(r.lock_tol):g} deg, judged within "
+             f"{math.degrees(r.criterion.band):g} deg",
+             "joint  reached (s)   error (deg)  measured (deg)  encoder (counts)   final (deg)"]
     for j in range(1, r.arm.n + 1):
         t = f"{r.reach_time[j]:11.3f}" if j in r.reach_time else "          -"
         lines.append(f"{j:5d}  {t}   {math.degrees(r.steady_state_error[j]):+11.4f}   "
-                     f"{math.degrees(r.q_final[j - 1]):11.4f}")
+                     f"{math.degrees(r.measured_error[j]):+13.4f}   {r.error_counts[j]:+15.2f}"
+                     f"   {math.degrees(r.q_final[j - 1]):11.4f}")
     steps = round(r.t_end / r.dt)
     lines.append(f"energy (4.45): {r.energy:.1f} N m (sum of |tau| over {steps} steps)")
     rtf = r.t_end / r.wall_time if r.wall_time > 0 else math.inf
     lines.append(f"run ended at t = {r.t_end:.3f} s ({r.status.value}); wall {r.wall_time:.2f} s, "
                  f"{rtf:.0f}x real time")
+    lines.append(f"  {r.message}")
     for e in r.events:
-        if e.kind.value in ("slip", "refused", "aborted"):
+        if e.kind.value in ("slip", "refused", "aborted", "stale"):
             lines.append(f"  {e}")
     return "\n".join(lines)
 
@@ -296,19 +322,25 @@ def _run_ptp(args: argparse.Namespace, inp: dict[str, Any], bar: ProgressBar | N
         bar.close()
     print(json.dumps(result.to_json_dict(), indent=2) if args.json else _ptp_text(result))
     _outputs(args, result, plot_ptp, write_ptp_bag)
-    if result.status.value == "failed":
-        print(f"simulate: the run failed: {result.error}", file=sys.stderr)
+    return exit_code(result)
+
+
+def exit_code(r: SimulationResult) -> int:
+    """The exit status of a PTP run (module docstring); the reason on stderr."""
+    if r.status is GoalState.REJECTED or (r.status is GoalState.FAILED and r.failure in (
+            Failure.REFUSED, Failure.PLANT, Failure.POWER_CUT, Failure.STALE)):
+        print(f"simulate: the run failed: {r.message}", file=sys.stderr)
         return EXIT_REFUSED
-    if result.slipped:
-        print(f"simulate: the brake of joint(s) {list(result.slipped)} slipped: the arm did not "
+    if r.slipped or r.failure is Failure.SLIP:
+        print(f"simulate: the brake of joint(s) {list(r.slipped)} slipped: the arm did not "
               "stay where the controller locked it; the result is not the motion asked for",
               file=sys.stderr)
         return EXIT_SLIP
-    if not result.done:
-        missing = [j for j in range(1, result.arm.n + 1) if j not in result.reach_time]
-        print(f"simulate: joint(s) {missing} did not reach their set-points within "
-              f"{math.degrees(result.lock_tol):g} deg by --max-time {args.max_time:g} s",
-              file=sys.stderr)
+    if r.status is GoalState.SETTLED_OUTSIDE:
+        print(f"simulate: {r.message}", file=sys.stderr)
+        return EXIT_SETTLED_OUTSIDE
+    if not r.done:
+        print(f"simulate: {r.message}", file=sys.stderr)
         return EXIT_NOT_REACHED
     return EXIT_DONE
 

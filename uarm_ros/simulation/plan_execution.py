@@ -6,34 +6,28 @@ polynomials (:func:`uarm_ros.planning.execution_steps`). :class:`ClosedLoopRunne
 :data:`~uarm_ros.planning.StepRunner` that executes those steps one after the other on one
 :class:`~uarm_ros.plant.Plant`, each from the state the last one left, through the same
 cycle loop as :func:`~uarm_ros.simulation.simulate_ptp` (``run._loop``: read the sensor,
-compute, record, step the plant with a zero-order hold).
+compute, record, step the plant with a zero-order hold) and the same goal runner as the
+simulation and the controller node (:mod:`uarm_ros.control.goals`).
 
-One step, cycle by cycle (t in plant time, t0 the step's first cycle, T its duration):
-
-1. *move* (t0 <= t < t0 + T): brakes engaged on every passive joint the motion keeps locked,
-   released on its unlocked ones; the controlled joints follow the quintic
-   :class:`~uarm_ros.control.QuinticTrajectory` from their measured angles at t0 to
-   ``step.q_c_target``, the VSC tracking q_d, qd_d and qdd_d ((4.38)); feedback
-   linearisation of the step's strategy (A, P or AP) on the estimated model.
-2. *lock* (t >= t0 + T; the reference holds the target): each unlocked passive joint is
-   locked (brake on) at the first cycle its measured error is within ``criterion.tol`` (and
-   its measured speed below ``criterion.lock_velocity``, no bound by default, as chapter 4's
-   lock criterion); while some remain, the others are controlled on (an AP motion for the
-   rest of a group, n_a > 1). One not locked ``lock_timeout`` s after t0 + T is locked where
-   it is (a TIMEOUT event): while a passive joint stays unlocked at rest, the momentum left
-   in it keeps the uncontrolled joints moving off the planned surface, so waiting is worse.
-3. *hold*: once every passive joint is locked, the active joints are held by an A motion at
-   their target (those the step controlled) or where they were at the switch (the others:
-   "stopped where they are"). The step ends at the first cycle at which every controlled
-   target is within ``tol`` and every measured joint speed below ``velocity``, and has been
-   for ``hold`` s; or, with a TIMEOUT event, ``timeout`` s after the hold began (the
-   residual velocity is then in the samples).
+Each step is a :class:`~uarm_ros.control.goals.FollowGoal` on a quintic reference
+(:meth:`FollowGoal.step <uarm_ros.control.goals.FollowGoal.step>`): *move* along the
+fifth-order polynomial from the measured angles to ``step.q_c_target`` in ``step.duration``,
+brakes engaged on every passive joint the motion keeps locked; *lock* each unlocked passive
+joint once within the rest criterion's lock band after the polynomial's end (or where it is
+``lock_timeout`` s later: a TIMEOUT event); *hold* the active joints by the A motion at
+their targets (or where they were) until at rest within the band (the follow goal's
+verdict; the module docstring of :mod:`uarm_ros.control.goals.follow`). A step that comes
+to rest outside its band, or is still moving within it at the rest timeout, is reported
+(SETTLED_OUTSIDE, TIMEOUT) and the next step goes on from where it stopped, as a plan's
+execution must; a refused motion (controllability, a singular matrix, a non-finite torque),
+the power cut or the plant stopping (divergence) aborts the step:
+:class:`~uarm_ros.planning.StepAborted`, and the runner commands the safe state.
+:meth:`ClosedLoopRunner.run_goal` runs any goal (a point-to-point goal, for instance) the
+same way.
 
 The plant runs the nominal arm; the controller the estimate ``arm.scaled(du)`` (B.1). The
 samples are of the *true* state (for the checks); the controller reads the true state or
-the encoders. A refused motion (controllability, a singular matrix, a non-finite torque) or
-the plant stopping (divergence, joint 1 leaving its power range) aborts the step:
-:class:`~uarm_ros.planning.StepAborted`, and the runner commands the safe state.
+the encoders.
 
 :func:`simulate_plan` plans nothing: it cuts a plan into steps, runs them through this
 runner with :func:`~uarm_ros.planning.execute` and checks the executed path with
@@ -59,15 +53,24 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uarm_ros.analysis.controllability import NotControllableError, require_controllable
-from uarm_ros.control.errors import ControlError, GainsError
+from uarm_ros.analysis.controllability import require_controllable
 from uarm_ros.control.gains import GainSet, gains_from_dict
-from uarm_ros.control.joint_control import JointController, Precheck
-from uarm_ros.control.laws import TorqueLimiter
-from uarm_ros.control.ptp import DEFAULT_LOCK_TOL
+from uarm_ros.control.goals import (
+    EventKind,
+    Failure,
+    FollowGoal,
+    Goal,
+    GoalContext,
+    GoalEvent,
+    GoalResult,
+    GoalRunner,
+    GoalState,
+    RestCriterion,
+)
+from uarm_ros.control.goals.events import angles_deg
+from uarm_ros.control.joint_control import Precheck
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
-from uarm_ros.control.trajectories import QuinticTrajectory, Reference, SetPoint, Trajectory
-from uarm_ros.model import Arm, JointRoles, Motion
+from uarm_ros.model import Arm, JointRoles
 from uarm_ros.planning.execution import (
     DeviationReport,
     Execution,
@@ -80,7 +83,8 @@ from uarm_ros.planning.execution import (
 from uarm_ros.planning.obstacles import Obstacles
 from uarm_ros.planning.planner import Plan
 from uarm_ros.planning.sensitivity import MotionSamples
-from uarm_ros.plant import EventKind, Plant, PlantConfig
+from uarm_ros.plant import EventKind as PlantEventKind
+from uarm_ros.plant import Plant, PlantConfig
 from uarm_ros.sensing import Encoder, EncoderConfig
 from uarm_ros.simulation.run import (
     SimulationError,
@@ -90,7 +94,9 @@ from uarm_ros.simulation.run import (
     _loop,
     _Recorder,
     _sensor,
+    criterion_for,
     plant_config,
+    power_range,
 )
 from uarm_ros.units import rad_to_deg
 
@@ -103,62 +109,13 @@ DEFAULT_PLAN_GAINS = gains_from_dict(
 """Table 4.4 (Example 4.1's VSC) for A, P and AP: gamma 10 1/s, P 20 rad/s^2, eps 0.2 rad/s."""
 
 
-# ------------------------------------------------------------------ configuration
-@dataclass(frozen=True)
-class RestCriterion:
-    """When a step's joints are locked and when it has come to rest (module docstring,
-    phases 2-3); measured values, SI units.
-
-    ``tol`` (rad): a controlled joint is at its target when its measured error is within it
-    (default 0.02 deg, the lock criterion of chapter 4; see :meth:`for_run`).
-    ``lock_velocity`` (rad/s): a passive joint is locked only below this speed (default inf:
-    no bound, as chapter 4). ``lock_timeout`` (s after the polynomial's end, default 0.5):
-    lock it anyway. ``velocity`` (rad/s): at rest when every joint is slower (default
-    0.5 deg/s) ... ``hold`` (s): ... for this long (default 20 ms). ``timeout`` (s after the
-    hold began, default 2): end the step anyway."""
-
-    tol: float = DEFAULT_LOCK_TOL
-    lock_velocity: float = math.inf
-    lock_timeout: float = 0.5
-    velocity: float = math.radians(0.5)
-    hold: float = 0.02
-    timeout: float = 2.0
-
-    def __post_init__(self) -> None:
-        for name in ("tol", "velocity", "timeout", "lock_timeout"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"rest criterion {name}: {v!r}; must be a finite number > 0")
-        if not self.lock_velocity > 0:
-            raise ValueError(f"rest criterion lock_velocity: {self.lock_velocity!r} rad/s; must "
-                             "be > 0 (inf for no bound)")
-        if not (math.isfinite(self.hold) and self.hold >= 0):
-            raise ValueError(f"rest criterion hold: {self.hold!r} s; must be a finite number >= 0")
-
-    @classmethod
-    def for_run(cls, config: PlantConfig, sensor: str) -> RestCriterion:
-        """The default for a plant and sensor. Read exactly (sensor "true"): ``tol`` 0.02 deg
-        on a frictionless plant, one encoder count (0.088 deg) with dry friction (the "uarm"
-        preset's friction stops the VSC within a count, not within 0.02 deg:
-        :mod:`uarm_ros.plant.plant_config`). With encoders: ``tol`` one count (an angle between
-        two counts is read up to half a count off) and ``hold`` 0.1 s: a joint creeping at
-        v changes count only every 1.5e-3 rad / v, and the filtered speed falls below
-        ``velocity`` between counts, so a short hold would call a creeping arm at rest (the
-        next P step would then start with momentum and leave its surface)."""
-        count = 2.0 * math.pi / config.counts_per_rev
-        if sensor == "encoder":
-            return cls(tol=count, hold=0.1)
-        if config.motor_coulomb > 0 or config.bearing_friction > 0:
-            return cls(tol=count)
-        return cls()
-
-
 class StepEventKind(StrEnum):
     STEP_START = "step_start"   # a step begins (its motion installed)
     LOCK = "lock"               # an unlocked passive joint reached its target: brake engaged
-    REST = "rest"               # the step came to rest
-    TIMEOUT = "timeout"         # it did not within the criterion's timeout: ended anyway
-    SLIP = "slip"               # the plant reports an engaged joint moving (brake slip)
+    REST = "rest"               # the step came to rest within its band
+    SETTLED_OUTSIDE = "settled_outside"  # it came to rest outside its band: next step
+    TIMEOUT = "timeout"         # a lock or the rest did not come in time: went on anyway
+    SLIP = "slip"               # an engaged joint moved (brake slip)
     LIMIT = "limit"             # a joint reached its mechanical limiter
     SATURATION = "saturation"   # the actuator was asked for more than it can give
     REFUSED = "refused"         # a motion could not be controlled/computed: step aborted
@@ -167,6 +124,13 @@ class StepEventKind(StrEnum):
 
 
 _ROUTINE = (StepEventKind.STEP_START, StepEventKind.LOCK, StepEventKind.REST)
+_FROM_GOAL = {EventKind.START: StepEventKind.STEP_START, EventKind.LOCK: StepEventKind.LOCK,
+              EventKind.LOCK_TIMEOUT: StepEventKind.TIMEOUT,
+              EventKind.SUCCEEDED: StepEventKind.REST,
+              EventKind.SETTLED_OUTSIDE: StepEventKind.SETTLED_OUTSIDE,
+              EventKind.SLIP: StepEventKind.SLIP, EventKind.REJECTED: StepEventKind.REFUSED,
+              EventKind.REFUSED: StepEventKind.REFUSED}
+"""The goal events a plan run logs (FAILED: TIMEOUT when not at rest, REFUSED, ABORTED)."""
 
 
 @dataclass(frozen=True)
@@ -192,10 +156,11 @@ class StepEvent:
 @dataclass(frozen=True, eq=False)
 class StepRecord:
     """How one step went: times (s since the runner's first step) of its start, of the
-    polynomial's end and of its end; ``settled`` False after a TIMEOUT or an abort;
-    ``target_error`` (n_a,) rad: target - true angle of the controlled joints at the end;
-    ``residual_qd`` (n,) the true velocity at the end (rad/s); ``energy`` (4.45) over the
-    step; ``trace`` every cycle (:class:`~uarm_ros.simulation.Trace`, plant time)."""
+    polynomial's end and of its end; ``settled`` True when it came to rest within its band
+    (the follow goal succeeded); ``target_error`` (n_a,) rad: target - true angle of the
+    controlled joints at the end; ``residual_qd`` (n,) the true velocity at the end (rad/s);
+    ``energy`` (4.45) over the step; ``result`` the goal's; ``trace`` every cycle
+    (:class:`~uarm_ros.simulation.Trace`, plant time)."""
 
     index: int
     step: ExecutionStep
@@ -206,7 +171,15 @@ class StepRecord:
     target_error: Array
     residual_qd: Array
     energy: float
+    result: GoalResult
     trace: Trace
+
+
+def _continues(result: GoalResult) -> bool:
+    """A step result after which a plan goes on: at rest (within its band or not), or
+    within its band but still moving at the rest timeout."""
+    return result.state in (GoalState.SUCCEEDED, GoalState.SETTLED_OUTSIDE) or \
+        result.failure is Failure.NOT_AT_REST
 
 
 # ------------------------------------------------------------------ the runner
@@ -232,199 +205,6 @@ class _OncePerInstant(Encoder):
         return self._last
 
 
-class _Step:
-    """The cycle callback of one step (module docstring): move, lock, hold until at rest."""
-
-    def __init__(self, runner: ClosedLoopRunner, index: int, step: ExecutionStep,
-                 t0: float) -> None:
-        self.r = runner
-        self.index = index
-        self.step = step
-        crit = runner.criterion
-        self.t_motion_end = t0 + step.duration
-        self.t_lock_timeout = self.t_motion_end + crit.lock_timeout
-        self.t_timeout = self.t_motion_end + crit.timeout      # moved on when the hold begins
-        roles = runner.roles
-        self.targets = {j: float(v) for j, v in zip(step.motion.controlled, step.q_c_target,
-                                                     strict=True)}
-        self.engaged = {j: j not in step.motion.unlocked for j in roles.passive}
-        self.pending = list(step.motion.unlocked)     # passive joints still to lock
-        self.since: float | None = None               # rest criterion holding since
-        self.done = False
-        self.settled = False
-        self.failure: str | None = None
-        self.ref: Trajectory | None = None
-        self.controlled: list[int] = list(step.motion.controlled)
-        self.goal_idx: list[int] = []                 # controlled joints with a target
-        self.goal_val: Array = np.zeros(0)
-        self._brakes = self._brake_array()
-        self._seen = len(runner.plant.events)
-        self._ref_row = np.full(roles.n, np.nan)
-        self._last_ref: Reference | None = None
-
-    # -- helpers
-    def _brake_array(self) -> NDArray[np.bool_]:
-        a = np.array([self.engaged[j] for j in self.r.roles.passive], dtype=bool)
-        a.flags.writeable = False
-        return a
-
-    def _event(self, kind: StepEventKind, t: float, joint: int | None, message: str) -> None:
-        self.r.events.append(StepEvent(kind, self.r.t_offset + t, self.index, joint, message))
-
-    def _abort(self, kind: StepEventKind, t: float, message: str) -> _Cycle:
-        self.failure = message
-        self.done = True
-        self._event(kind, t, None, message)
-        for j in self.engaged:
-            self.engaged[j] = True
-        self._brakes = self._brake_array()
-        return self._safe()
-
-    def _safe(self) -> _Cycle:
-        return _Cycle(np.zeros(self.r.roles.n), self._brakes, self.index, math.nan)
-
-    def _install(self, motion: Motion, ref: Trajectory, t: float, q: Array) -> bool:
-        """Switch the controller to ``motion`` with a fresh law; False (and aborted) if refused."""
-        r = self.r
-        try:
-            law = r.gains.law(motion)
-            if r.ctl is None:
-                r.ctl = JointController(r.estimate, motion, law, r.limiter,
-                                        max_condition=r.max_condition, precheck=r.precheck, q=q)
-            else:
-                r.ctl.switch(motion, law, q=q)
-        except (ControlError, NotControllableError, GainsError, ValueError) as exc:
-            self._abort(StepEventKind.REFUSED, t, f"{motion.describe()} refused at "
-                        f"{_deg(q)}: {exc}")
-            return False
-        self.ref = ref
-        self.controlled = list(motion.controlled)
-        self.goal_idx = [j for j in self.controlled if j in self.targets]
-        self.goal_val = np.array([self.targets[j] for j in self.goal_idx])
-        return True
-
-    def start(self, t: float, q: Array) -> bool:
-        st = self.step
-        c = list(st.motion.controlled)
-        ref = QuinticTrajectory(q[c], st.q_c_target, t, self.t_motion_end)
-        if not self._install(st.motion, ref, t, q):
-            return False
-        self._event(StepEventKind.STEP_START, t, None,
-                    f"{st.motion.describe()} to {_deg(st.q_c_target)} in {st.duration:.3f} s")
-        return True
-
-    def _plant_events(self, t: float) -> bool:
-        """Report the plant's new events; False when one aborts the step."""
-        evs = self.r.plant.events
-        if len(evs) == self._seen:
-            return True
-        new, self._seen = evs[self._seen:], len(evs)
-        for ev in new:
-            j = ev.joint
-            if ev.kind is EventKind.SLIP:
-                self._event(StepEventKind.SLIP, t, j,
-                            f"joint {j} slipped: its brake is engaged but it moved "
-                            f"{math.degrees(ev.value):+.4f} deg (the brake cannot hold the load)")
-            elif ev.kind is EventKind.LIMIT:
-                self._event(StepEventKind.LIMIT, t, j, f"joint {j} reached its mechanical "
-                            f"limiter at {math.degrees(ev.value):+.2f} deg")
-            elif ev.kind is EventKind.SATURATION:
-                self._event(StepEventKind.SATURATION, t, j, f"joint {j}'s actuator saturated "
-                            f"(asked {ev.value:+.3g} N m)")
-            elif ev.kind is EventKind.POWER_CUT:
-                self._abort(StepEventKind.ABORTED, t, f"joint {j} left its power range at "
-                            f"{math.degrees(ev.value):+.2f} deg: the motor is off and the arm "
-                            "coasts; the plan cannot go on")
-                return False
-        return True
-
-    # -- the cycle
-    def __call__(self, t: float, q: Array, qd: Array, slipped: Any) -> _Cycle:
-        if self.done:                       # the loop's last call after an abort or the rest
-            return self._safe()
-        if not self._plant_events(t):
-            return self._safe()
-        if t >= self.t_motion_end - 1e-12:
-            self._settle(t, q, qd)
-            if self.failure is not None:
-                return self._safe()
-        ctl = self.r.ctl
-        assert ctl is not None and self.ref is not None
-        self._last_ref = ref = self.ref.sample(t)
-        try:
-            out = ctl.compute(t, q, qd, ref)
-        except ControlError as exc:
-            return self._abort(StepEventKind.REFUSED, t, f"{ctl.motion.describe()} refused: {exc}")
-        return _Cycle(out.tau, self._brakes, self.index, out.rho_tau)
-
-    def _settle(self, t: float, q: Array, qd: Array) -> None:
-        crit = self.r.criterion
-        if self.pending:
-            late = t >= self.t_lock_timeout - 1e-12
-            newly = [j for j in self.pending if late or (
-                abs(self.targets[j] - q[j]) <= crit.tol and abs(qd[j]) <= crit.lock_velocity)]
-            if newly:
-                for j in newly:
-                    self.pending.remove(j)
-                    self.engaged[j] = True
-                    e = math.degrees(self.targets[j] - q[j])
-                    if abs(self.targets[j] - q[j]) <= crit.tol and abs(qd[j]) <= crit.lock_velocity:
-                        self._event(StepEventKind.LOCK, t, j + 1,
-                                    f"joint {j + 1} locked: error {e:+.4f} deg")
-                    else:
-                        self._event(StepEventKind.TIMEOUT, t, j + 1,
-                                    f"joint {j + 1} locked where it is, {crit.lock_timeout:g} s "
-                                    f"after the polynomial's end: error {e:+.4f} deg, speed "
-                                    f"{math.degrees(qd[j]):+.3f} deg/s (criterion "
-                                    f"{math.degrees(crit.tol):.4f} deg)")
-                self._brakes = self._brake_array()
-                if not self._install(*self._rest_motion(q), t, q):
-                    return
-                self.since = None
-                if not self.pending:
-                    self.t_timeout = t + crit.timeout
-            return
-        if not self.done:
-            ok = bool(np.all(np.abs(qd) <= crit.velocity))
-            if ok and self.goal_idx:
-                ok = bool(np.all(np.abs(self.goal_val - q[self.goal_idx]) <= crit.tol))
-            if ok:
-                if self.since is None:
-                    self.since = t
-                if t - self.since >= crit.hold - 1e-12:
-                    self.done = self.settled = True
-                    self._event(StepEventKind.REST, t, None, "at rest")
-                    return
-            else:
-                self.since = None
-        if t >= self.t_timeout - 1e-12 and not self.done:
-            err = {j + 1: round(math.degrees(self.targets[j] - q[j]), 4) for j in self.targets}
-            speed = round(math.degrees(float(np.max(np.abs(qd)))), 3)
-            self._event(StepEventKind.TIMEOUT, t, None,
-                        f"not at rest {crit.timeout:g} s after the hold began (errors "
-                        f"{err} deg, max speed {speed} deg/s): next step")
-            self.done = True
-
-    def _rest_motion(self, q: Array) -> tuple[Motion, Trajectory]:
-        """The motion once some unlocked joints are locked: the rest of them with enough active
-        joints (those of the step first), or the A motion holding the active joints."""
-        roles = self.r.roles
-        k = roles.n_a - len(self.pending)
-        mine = [j for j in self.step.motion.controlled if j in roles.active]
-        extra = (mine + [j for j in roles.active if j not in mine])[:k]
-        motion = roles.motion(controlled=tuple(extra) + tuple(self.pending))
-        ref = np.array([self.targets.get(j, float(q[j])) for j in motion.controlled])
-        return motion, SetPoint(ref)
-
-    def reference_row(self) -> Array:
-        """The last cycle's reference of the controlled joints (nan elsewhere), for the trace."""
-        row = self._ref_row
-        row[:] = np.nan
-        if self._last_ref is not None:
-            row[self.controlled] = self._last_ref.q
-        return row
-
-
 class ClosedLoopRunner:
     """A :data:`~uarm_ros.planning.StepRunner` on the simulated plant (module docstring).
 
@@ -432,8 +212,9 @@ class ClosedLoopRunner:
     or ``estimate``. ``gains``: per strategy (default :data:`DEFAULT_PLAN_GAINS`; a file's
     ``torque_limit`` makes the limiter). ``plant``: "ideal", "uarm" or a
     :class:`~uarm_ros.plant.PlantConfig`; ``sensor``: "true" or "encoder"; ``criterion``:
-    :class:`RestCriterion` (default :meth:`RestCriterion.for_sensor`); ``dt``: control cycle
-    and plant step (s). ``precheck``: the controllability test before every motion.
+    the :class:`~uarm_ros.control.goals.RestCriterion` (default
+    :func:`~uarm_ros.simulation.run.criterion_for` the plant and sensor); ``dt``: control
+    cycle and plant step (s). ``precheck``: the controllability test before every motion.
 
     State: the plant (created at the first call, at rest at ``q_now`` with the first step's
     brakes), ``t_offset`` (s of simulated time before the current plant run), ``events``,
@@ -466,24 +247,25 @@ class ClosedLoopRunner:
         self.estimate = estimate if estimate is not None else (
             arm if self.du == (1.0, 1.0, 1.0, 1.0) else arm.scaled(self.du))
         self.gains = gains if gains is not None else DEFAULT_PLAN_GAINS
-        self.limiter: TorqueLimiter | None = self.gains.limiter(roles.n_a)
         self.config = plant_config(plant, dt)
         self.sensor = sensor
         base = _sensor(sensor, arm.n, self.config, encoder)
         self._encoder: Encoder | None = None if base is None else _OncePerInstant(base)
-        self.criterion = criterion if criterion is not None else RestCriterion.for_run(
+        self.criterion = criterion if criterion is not None else criterion_for(
             self.config, sensor)
-        if sensor == "encoder" and self.criterion.tol < math.pi / self.config.counts_per_rev:
+        if sensor == "encoder" and \
+                self.criterion.lock_tol < math.pi / self.config.counts_per_rev - 1e-15:
             raise SimulationError(
-                f"rest criterion tol {math.degrees(self.criterion.tol):.4f} deg is below half an "
-                f"encoder count ({180.0 / self.config.counts_per_rev:.4f} deg): a target between "
-                "two counts could never be reached; use at least half a count")
-        self.max_condition = max_condition
-        self.precheck = precheck
+                f"rest criterion lock_tol {math.degrees(self.criterion.lock_tol):.4f} deg is "
+                f"below half an encoder count ({180.0 / self.config.counts_per_rev:.4f} deg): a "
+                "target between two counts could never be reached; use at least half a count")
+        ctx = GoalContext(self.estimate, roles, self.gains, criterion=self.criterion,
+                          limiter=self.gains.limiter(roles.n_a), precheck=precheck,
+                          max_condition=max_condition)
+        self.runner = GoalRunner(ctx, power_range=power_range(arm, roles, self.config))
         self.restart_tol = float(restart_tol)
         self.plant: Plant = Plant(arm, roles, self.config)
         self._started = False
-        self.ctl: JointController | None = None
         self.t_offset = 0.0
         self.events: list[StepEvent] = []
         self.records: list[StepRecord] = []
@@ -500,10 +282,9 @@ class ClosedLoopRunner:
         """Simulated time since the first step (s)."""
         return self.t_offset + self.plant.t
 
-    def _restart(self, q: Array, step: ExecutionStep, why: str | None) -> None:
+    def _restart(self, q: Array, brakes: NDArray[np.bool_], why: str | None) -> None:
         if self._started:
             self.t_offset += self.plant.t
-        brakes = np.array([j not in step.motion.unlocked for j in self.roles.passive])
         self.plant.reset(q, 0.0, brakes)
         if self._encoder is not None:
             self._encoder.reset()
@@ -519,56 +300,122 @@ class ClosedLoopRunner:
         if step.motion.roles != self.roles:
             raise ValueError(f"step {step.motion.describe()} is for roles "
                              f"{step.motion.roles.label()}; this runner's are {self.roles.label()}")
-        index = len(self.records)
         if self.failed:
             raise StepAborted(f"not run: an earlier step was aborted ({self.error})",
                               MotionSamples(np.zeros(1), q_now[None, :].copy(),
                                             np.zeros((1, self.arm.n))))
-        if not self._started:
-            self._restart(q_now, step, None)
-        elif float(np.max(np.abs(self.plant.state.q - q_now))) > self.restart_tol:
-            self._restart(q_now, step, f"called from {_deg(q_now)}, not from where the plant "
-                                       f"is ({_deg(self.plant.state.q)}): restarted there at rest")
-        wall = time.perf_counter()
-        plant = self.plant
-        t0 = plant.t
-        cyc = _Step(self, index, step, t0)
-        q0 = plant.state.q if self._encoder is None else \
-            self._encoder.update(plant.counts(), t0)[0]
-        ok = cyc.start(t0, q0)
         crit = self.criterion
-        max_steps = int(math.ceil((step.duration + crit.lock_timeout + crit.timeout)
-                                  / self.config.dt)) + 3
+        goal = FollowGoal.step(step)
+        rec = self.run_goal(goal, q_now, step.duration + crit.lock_timeout + crit.rest_timeout,
+                            step=step)
+        samples = MotionSamples(t=rec.trace.t - rec.trace.t[0], q=rec.trace.q, qd=rec.trace.qd)
+        if not _continues(rec.result):
+            self.error = rec.result.message
+            raise StepAborted(rec.result.message, samples)
+        return samples
+
+    def run_goal(self, goal: Goal, q_now: ArrayLike, max_time: float, *,
+                 step: ExecutionStep | None = None) -> StepRecord:
+        """Run ``goal`` from ``q_now`` (rad; the plant is restarted there at rest when it is
+        elsewhere) until its verdict, at most ``max_time`` s; its record (``step``: the plan
+        step it executes, else None)."""
+        q_now = np.asarray(q_now, dtype=float)
+        index = len(self.records)
+        brakes = np.ones(self.roles.n_p, dtype=bool) if step is None else \
+            np.array([j not in step.motion.unlocked for j in self.roles.passive])
+        if not self._started:
+            self._restart(q_now, brakes, None)
+        elif float(np.max(np.abs(self.plant.state.q - q_now))) > self.restart_tol:
+            self._restart(q_now, brakes, f"called from {angles_deg(q_now)}, not from where the plant "
+                                         f"is ({angles_deg(self.plant.state.q)}): restarted there at "
+                                         "rest")
+        wall = time.perf_counter()
+        plant, runner = self.plant, self.runner
+        t0 = plant.t
+        seen = len(plant.events)
+        last: dict[str, Any] = {"q": q_now}
+        ref_row = np.full(self.arm.n, np.nan)
+
+        def log(t: float) -> None:
+            nonlocal seen
+            for ev in plant.events[seen:]:
+                if ev.kind is PlantEventKind.LIMIT:
+                    self._event(StepEventKind.LIMIT, t, index, ev.joint, f"joint {ev.joint} "
+                                f"reached its mechanical limiter at "
+                                f"{math.degrees(ev.value):+.2f} deg")
+                elif ev.kind is PlantEventKind.SATURATION:
+                    self._event(StepEventKind.SATURATION, t, index, ev.joint,
+                                f"joint {ev.joint}'s actuator saturated (asked {ev.value:+.3g} N m)")
+            seen = len(plant.events)
+            for g, ev in runner.take():
+                if g is goal:
+                    self._goal_event(ev, goal, index, step)
+
+        def cycle(t: float, q: Array, qd: Array, slipped: Any) -> _Cycle:
+            last["q"] = q
+            if goal.state is GoalState.IDLE:
+                runner.start(goal, t, q, qd)
+            if goal.state is GoalState.REJECTED:
+                log(t)
+                return _Cycle(runner.ctx.zero_tau, runner.ctx.all_brakes, index, math.nan)
+            cmd = runner.update(t, q, qd, slipped)
+            log(t)
+            return _Cycle(cmd.tau, cmd.brakes, index, cmd.rho_tau)
+
+        def reference_row() -> Array:
+            ref_row[:] = np.nan
+            if isinstance(goal, FollowGoal) and not goal.terminal:
+                ref = goal.hold_ref.sample(0.0) if goal.holding else None
+                if ref is None and goal.state is GoalState.RUNNING:
+                    ref = goal.reference.sample(plant.t)
+                if ref is not None:
+                    ref_row[list(goal.motion.controlled)] = ref.q
+            return ref_row
+
+        max_steps = int(math.ceil(max_time / self.config.dt)) + 3
         rec = _Recorder(max_steps + 1, self.arm.n, self.roles.n_p, self.arm.n)
-        failure: str | None = None
-        energy = 0.0
-        if ok:
-            energy, _, failure = _loop(plant, self._encoder, cyc, lambda t: cyc.done,
-                                       max_steps + 1, rec, cyc.reference_row, None, 0.0)
-        else:       # refused before anything moved: one sample of where it stands
-            rec.t[0], rec.q[0], rec.qd[0] = t0, plant.state.q, plant.state.qd
-            rec.k = 1
+        energy, _, failure = _loop(plant, self._encoder, cycle, lambda t: goal.terminal,
+                                   max_steps + 1, rec, reference_row, None, 0.0)
         if failure is not None:
-            cyc._abort(StepEventKind.ABORTED, plant.t, failure)
+            runner.fault(Failure.PLANT, failure, plant.t, last["q"])
+        elif not goal.terminal:
+            runner.fault(Failure.TIMEOUT, f"no verdict within {max_time:g} s", plant.t, last["q"])
+        log(plant.t)
         self.energy += energy
         tr = rec.trace()
         state = plant.state
-        c = list(step.motion.controlled)
-        self.records.append(StepRecord(
-            index=index, step=step, t_start=self.t_offset + t0,
-            t_motion_end=self.t_offset + t0 + step.duration, t_end=self.t_offset + plant.t,
-            settled=cyc.settled, target_error=step.q_c_target - state.q[c],
-            residual_qd=state.qd, energy=energy, trace=tr))
+        res = goal.result
+        assert res is not None
+        c = list(step.motion.controlled) if step is not None else []
+        target_error = step.q_c_target - state.q[c] if step is not None else np.zeros(0)
+        record = StepRecord(
+            index=index, step=step,  # type: ignore[arg-type]
+            t_start=self.t_offset + t0,
+            t_motion_end=self.t_offset + t0 + (step.duration if step is not None else 0.0),
+            t_end=self.t_offset + plant.t, settled=res.state is GoalState.SUCCEEDED,
+            target_error=target_error, residual_qd=state.qd, energy=energy, result=res,
+            trace=tr)
+        self.records.append(record)
         self.wall_time += time.perf_counter() - wall
-        samples = MotionSamples(t=tr.t - t0, q=tr.q, qd=tr.qd)
-        if cyc.failure is not None:
-            self.error = cyc.failure
-            raise StepAborted(cyc.failure, samples)
-        return samples
+        return record
 
+    def _event(self, kind: StepEventKind, t: float, index: int, joint: int | None,
+               message: str) -> None:
+        self.events.append(StepEvent(kind, self.t_offset + t, index, joint, message))
 
-def _deg(q: ArrayLike) -> str:
-    return "[" + ", ".join(f"{v:.3f}" for v in np.asarray(rad_to_deg(np.asarray(q)))) + "] deg"
+    def _goal_event(self, ev: GoalEvent, goal: Goal, index: int,
+                    step: ExecutionStep | None) -> None:
+        kind = _FROM_GOAL.get(ev.kind)
+        message = ev.message
+        if ev.kind is EventKind.FAILED:
+            failure = goal.result.failure if goal.result is not None else None
+            kind = StepEventKind.TIMEOUT if failure is Failure.NOT_AT_REST else \
+                StepEventKind.REFUSED if failure is Failure.REFUSED else StepEventKind.ABORTED
+        elif ev.kind is EventKind.START and step is not None:
+            message = (f"{step.motion.describe()} to {angles_deg(step.q_c_target)} in "
+                       f"{step.duration:.3f} s")
+        if kind is not None:
+            self._event(kind, ev.t, index, ev.joint, message)
 
 
 # ------------------------------------------------------------------ a whole plan
@@ -714,5 +561,5 @@ def simulate_plan(arm: Arm, roles: JointRoles | str, plan: Plan,
                    sensor=sensor, energy=runner.energy)
 
 
-__all__ = ["DEFAULT_PLAN_GAINS", "ClosedLoopRunner", "PlanRun", "PlanTimings", "RestCriterion",
+__all__ = ["DEFAULT_PLAN_GAINS", "ClosedLoopRunner", "PlanRun", "PlanTimings",
            "StepEvent", "StepEventKind", "StepRecord", "simulate_plan"]

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uarm_ros.control.ptp import PTPEventKind
+from uarm_ros.control.goals import EventKind
 from uarm_ros.simulation.run import CartesianResult, SimulationResult
 
 
@@ -45,7 +45,7 @@ def plot_ptp(result: SimulationResult, out: str | Path, title: str | None = None
         f"{result.arm.name} {result.roles.label()}, sequence {seq}, du = {list(result.du)}, "
         f"{result.plant} plant, {result.sensor} sensor"))
 
-    locks = [e for e in result.events if e.kind in (PTPEventKind.LOCK, PTPEventKind.REACHED)]
+    locks = [e for e in result.events if e.kind in (EventKind.LOCK, EventKind.REACHED)]
     for j in range(n):
         ax_q.plot(t, q[:, j], color=colors[j], label=f"joint {j + 1}")
         ax_q.axhline(goal[j], color=colors[j], ls="--", lw=0.8)

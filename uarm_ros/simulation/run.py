@@ -2,15 +2,17 @@
 on the MuJoCo plant of :mod:`uarm_ros.plant`).
 
 Every cycle k at t_k = k dt: read the sensor (the true state, or the encoder counts through
-:class:`~uarm_ros.sensing.Encoder`), call the cycle object (the
-:class:`~uarm_ros.control.ptp.PointToPoint` runner, or the Cartesian controller), add its
-torque to the energy (4.45), step the plant one dt with that torque and the brake flags (a
-zero-order hold). The plant always runs the nominal arm; the controller gets
-``arm.scaled(du)`` (B.1).
+:class:`~uarm_ros.sensing.Encoder`), call the cycle object (the goal runner of
+:mod:`uarm_ros.control.goals` with a :class:`~uarm_ros.control.goals.PtpGoal`, or the
+Cartesian controller), add its torque to the energy (4.45), step the plant one dt with that
+torque and the brake flags (a zero-order hold). The plant always runs the nominal arm; the
+controller gets ``arm.scaled(du)`` (B.1).
 
-- :func:`simulate_ptp`: a whole PTP motion; it ends 0.3 s (``settle``) after every joint has
-  reached its set-point (Appendix B), when the runner fails (a refused motion, a slip with
-  ``on_slip="fail"``) or at ``max_time`` (then ``done`` is False).
+- :func:`simulate_ptp`: a whole PTP motion, the goal the controller node runs on the graph;
+  it ends with the goal's verdict: judged ``criterion.settle`` (0.3 s, Appendix B) after
+  every joint has reached its set-point (succeeded, or settled outside its band), or failed
+  (a refused motion, the power cut, a slip with ``on_slip="fail"``, not every joint reached
+  by ``max_time``).
 - :func:`simulate_cartesian`: the Cartesian mode (section 4.7, Example 4.5): the active tip
   coordinates follow a trajectory for ``duration`` seconds, the passive joints not unlocked
   held by their brakes.
@@ -18,7 +20,7 @@ zero-order hold). The plant always runs the nominal arm; the controller gets
 Energy (4.45): W = sum_k sum_i |tau_i(k dt)| over the cycles of the run and the active joints
 (the text has one, joint 1), with the torque the plant applied (after saturation and power
 cut; on the ideal plant the commanded one). It is a sum, not an integral: it scales with 1/dt
-(SEED-NOTES: Tables 4.15-4.16 are consistent with dt = 1 ms).
+(docs/errata.md: Tables 4.15-4.16 are consistent with dt = 1 ms).
 """
 
 from __future__ import annotations
@@ -32,29 +34,34 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uarm_ros.analysis.controllability import require_controllable
 from uarm_ros.control.cartesian import CartesianController, CartesianMotion
 from uarm_ros.control.errors import ControlError
 from uarm_ros.control.gains import GainSet
-from uarm_ros.control.laws import ControlLaw, PIDController
-from uarm_ros.control.optimal_sequence import ControlSequence
-from uarm_ros.control.ptp import (
-    LockCriterion,
-    PointToPoint,
-    PTPEvent,
-    PTPStatus,
+from uarm_ros.control.goals import (
+    EventKind,
+    Failure,
+    FinalErrors,
+    GoalContext,
+    GoalEvent,
+    GoalRunner,
+    GoalState,
+    PtpGoal,
+    RestCriterion,
     wrap_angles,
 )
+from uarm_ros.control.laws import ControlLaw, PIDController
+from uarm_ros.control.optimal_sequence import ControlSequence
 from uarm_ros.control.trajectories import Trajectory
 from uarm_ros.model import Arm, JointRoles
-from uarm_ros.plant import EventKind, Plant, PlantConfig, PlantError, PlantEvent
+from uarm_ros.plant import Plant, PlantConfig, PlantError, PlantEvent
+from uarm_ros.plant.mjcf import power_cut_joints
 from uarm_ros.sensing import Encoder, EncoderConfig
 
 Array = NDArray[np.float64]
 Progress = Callable[[float, float], None]
 """``progress(t_sim, t_max)``, called about every 100 ms of simulated time."""
 
-SETTLE_TIME = 0.3
-"""s the run goes on after every joint reached (Appendix B)."""
 
 
 class SimulationError(RuntimeError):
@@ -102,63 +109,94 @@ class PhaseInfo:
 class SimulationResult:
     """A PTP run. Joint keys are 1-based; angles in rad (``*_deg`` helpers for the edge).
 
-    ``reach_time``: joint -> s (absent: not reached; definition in :mod:`uarm_ros.control.ptp`);
-    ``steady_state_error``: joint -> q^d - q (rad, signed, at the end of the run; the wrapped
-    angle for the runner's ``wrap`` joints); ``q_final``: the true final angles; ``energy``:
-    (4.45) at ``dt``; ``done``: every joint reached; ``status``/``error``: the runner's final
-    status and failure message; ``slipped``: passive joints whose brake slipped (as the
-    runner measured it or the plant reported it)."""
+    ``status``: the goal's verdict (:class:`~uarm_ros.control.goals.GoalState`: succeeded,
+    settled_outside, failed, rejected), ``failure`` why it failed, ``message`` the verdict's
+    text, ``error`` the same when it did not succeed; ``done``: succeeded; ``reached``: every
+    joint reached its set-point at some time. ``reach_time``: joint -> s (absent: not
+    reached; definition in :mod:`uarm_ros.control.goals.sequential`). Final errors q^d - q
+    (rad, signed; the wrapped angle for the ``wrap`` joints): ``steady_state_error`` of the
+    true final state, ``measured_error`` as the controller read it, ``error_counts`` as the
+    plant's encoders read it (counts). ``q_final``: the true final angles; ``energy``: (4.45)
+    at ``dt``; ``slipped``: passive joints whose brake slipped (measured or flagged)."""
 
     arm: Arm
     roles: JointRoles
     q0: Array
     q_goal: Array
-    sequence: ControlSequence
+    sequence: ControlSequence | None
     reach_time: dict[int, float]
     steady_state_error: dict[int, float]
+    measured_error: dict[int, float]
+    error_counts: dict[int, float]
     energy: float
     q_final: Array
-    done: bool
-    status: PTPStatus
-    error: str | None
+    status: GoalState
+    failure: Failure | None
+    message: str
     t_end: float
     dt: float
     du: tuple[float, float, float, float]
     plant: str
     sensor: str
     slipped: tuple[int, ...]
-    events: tuple[PTPEvent, ...]
+    events: tuple[GoalEvent, ...]
     plant_events: tuple[PlantEvent, ...]
     phases: tuple[PhaseInfo, ...]
     trace: Trace | None
     wall_time: float
-    lock_tol: float
+    criterion: RestCriterion
+
+    @property
+    def done(self) -> bool:
+        """Every joint within its band and at rest when judged (the goal succeeded)."""
+        return self.status is GoalState.SUCCEEDED
+
+    @property
+    def reached(self) -> bool:
+        return len(self.reach_time) == self.arm.n
+
+    @property
+    def error(self) -> str | None:
+        return None if self.done else self.message
+
+    @property
+    def lock_tol(self) -> float:
+        return self.criterion.lock_tol
 
     @property
     def sequence_joints(self) -> list[int]:
         """The sequence as 1-based joints in control order (the ``--sequence`` syntax)."""
-        return [j for g in self.sequence.joints for j in g]
+        return [] if self.sequence is None else [j for g in self.sequence.joints for j in g]
 
     def to_json_dict(self) -> dict[str, Any]:
         """The CLI's ``--json`` object (degrees and 1-based joints)."""
         n = self.arm.n
+
+        def deg(errors: dict[int, float]) -> dict[str, float]:
+            return {str(j): round(math.degrees(e), 6) for j, e in sorted(errors.items())}
+
         return {
             "sequence": self.sequence_joints,
             "reach_time_s": {str(j): (round(self.reach_time[j], 6) if j in self.reach_time
                                       else None) for j in range(1, n + 1)},
-            "steady_state_error_deg": {str(j): round(math.degrees(self.steady_state_error[j]), 6)
-                                       for j in range(1, n + 1)},
+            "steady_state_error_deg": deg(self.steady_state_error),
+            "measured_error_deg": deg(self.measured_error),
+            "error_counts": {str(j): c for j, c in sorted(self.error_counts.items())},
             "energy": round(self.energy, 6),
             "final_deg": [round(v, 6) for v in np.degrees(self.q_final).tolist()],
             "done": self.done,
+            "reached": self.reached,
             "status": self.status.value,
+            "failure": None if self.failure is None else self.failure.value,
+            "message": self.message,
             "error": self.error,
             "t_end_s": round(self.t_end, 6),
             "dt_s": self.dt,
             "du": list(self.du),
             "plant": self.plant,
             "sensor": self.sensor,
-            "lock_tol_deg": math.degrees(self.lock_tol),
+            "lock_tol_deg": math.degrees(self.criterion.lock_tol),
+            "band_deg": math.degrees(self.criterion.band),
             "slips": list(self.slipped),
             "events": [str(e) for e in self.events],
             "plant_events": [str(e) for e in self.plant_events],
@@ -217,6 +255,37 @@ def plant_config(plant: str | PlantConfig, dt: float) -> PlantConfig:
         if ref[0] < 2 * dt:
             changes[name] = (2 * dt, ref[1])
     return cfg.replace(**changes)
+
+
+def criterion_for(config: PlantConfig, sensor: str) -> RestCriterion:
+    """The rest criterion's defaults for a plant and what the controller reads
+    (:meth:`~uarm_ros.control.goals.RestCriterion.for_sensor`: the tables' 0.02 deg on the
+    frictionless plant read exactly, the encoder's counts otherwise)."""
+    return RestCriterion.for_sensor(
+        "encoder" if sensor == "encoder" else "true", counts_per_rev=config.counts_per_rev,
+        dry_friction=config.motor_coulomb > 0 or config.bearing_friction > 0)
+
+
+def goal_context(estimate: Arm, roles: JointRoles, gains: GainSet,
+                 criterion: RestCriterion) -> GoalContext:
+    """The goals' context of a simulated run: the gains file's torque limiter, the
+    controllability precheck of Theorems 4.2/4.3."""
+    return GoalContext(estimate, roles, gains, criterion=criterion,
+                       limiter=gains.limiter(roles.n_a), precheck=require_controllable)
+
+
+def power_range(arm: Arm, roles: JointRoles, config: PlantConfig) -> Array | None:
+    """(n_a, 2) rad: where the plant cuts the motors' power (infinite for joints it does not
+    cut; None when it cuts none)."""
+    cut = power_cut_joints(arm, roles, config)
+    if not cut:
+        return None
+    lim = arm.joint_limits(default=(-math.inf, math.inf))
+    out = np.full((roles.n_a, 2), [-math.inf, math.inf])
+    for i, j in enumerate(roles.active):
+        if j in cut:
+            out[i] = lim[j]
+    return out
 
 
 def _sensor(kind: str, n: int, cfg: PlantConfig, encoder: EncoderConfig | None) -> Encoder | None:
@@ -323,100 +392,109 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
                  plant: str | PlantConfig = "ideal",
                  sensor: Literal["true", "encoder"] = "true",
                  encoder: EncoderConfig | None = None,
-                 criterion: LockCriterion | None = None,
-                 dt: float = 1e-3, settle: float = SETTLE_TIME, max_time: float = 60.0,
+                 criterion: RestCriterion | None = None,
+                 dt: float = 1e-3, settle: float | None = None, max_time: float = 60.0,
                  on_slip: Literal["report", "fail"] = "report",
                  ap_active: Sequence[int] | None = None, wrap: Sequence[int] = (),
                  stop_on_power_cut: bool = True,
                  record: bool = True, progress: Progress | None = None) -> SimulationResult:
     """Simulate the PTP motion q0 -> q_goal (rad) of ``arm`` (nominal, run by the plant) with
-    the runner of :mod:`uarm_ros.control.ptp` on the estimate ``arm.scaled(du)`` (or
+    the goal of :mod:`uarm_ros.control.goals` on the estimate ``arm.scaled(du)`` (or
     ``estimate``, a model given as is). See the module docstring for the loop and the end.
 
-    ``criterion``, ``on_slip``, ``ap_active``, ``wrap``: passed to the runner. An active joint
-    leaving its power range (the plant's POWER_CUT, "uarm" plant) fails the run unless
-    ``stop_on_power_cut`` is False. ``record``: keep the :class:`Trace` (for plots and bags).
-    Steady-state errors are q^d - q of the final state, wrapped for the ``wrap`` joints as the
-    runner sees them."""
+    ``criterion``: the rest criterion (default :func:`criterion_for` the plant and sensor);
+    ``settle`` (s) replaces its settle window. ``max_time``: the goal's timeout. ``on_slip``,
+    ``ap_active``, ``wrap``: the goal's and the runner's. An active joint measured outside
+    the plant's power range (the "uarm" plant cuts joint 1's motor outside +-120 deg) fails
+    the run unless ``stop_on_power_cut`` is False. ``record``: keep the :class:`Trace`
+    (for plots and bags)."""
     if isinstance(roles, str):
         roles = JointRoles.parse(roles, n=arm.n)
     d = _du(du)
     if not (math.isfinite(max_time) and max_time > 0):
         raise SimulationError(f"max_time: {max_time!r} s; must be a finite number > 0")
-    if not (math.isfinite(settle) and settle >= 0):
+    if settle is not None and not (math.isfinite(settle) and settle >= 0):
         raise SimulationError(f"settle: {settle!r} s; must be a finite number >= 0")
     cfg = plant_config(plant, dt)
+    crit = criterion if criterion is not None else criterion_for(cfg, sensor)
+    if settle is not None:
+        crit = crit.replace(settle=float(settle))
     q0_ = np.asarray(q0, dtype=float)
     est = estimate if estimate is not None else (arm if d == (1.0, 1.0, 1.0, 1.0) else arm.scaled(d))
-    runner = PointToPoint(est, roles, q_goal, gains, sequence=sequence, q0=q0_,
-                          criterion=criterion, on_slip=on_slip, ap_active=ap_active, wrap=wrap)
+    goal = PtpGoal(q_goal, sequence=sequence, timeout=max_time, wrap=wrap, ap_active=ap_active)
+    runner = GoalRunner(goal_context(est, roles, gains, crit),
+                        power_range=power_range(arm, roles, cfg) if stop_on_power_cut else None,
+                        on_slip=on_slip)
     sim = Plant(arm, roles, cfg)
-    brakes0 = np.ones(roles.n_p, dtype=bool)     # the runner engages every brake at the start
+    brakes0 = np.ones(roles.n_p, dtype=bool)     # the goal engages every brake at the start
     sim.reset(q0_, 0.0, brakes0 if roles.n_p else None)
     sensor_obj = _sensor(sensor, arm.n, cfg, encoder)
     max_steps = int(math.ceil(max_time / cfg.dt - 1e-9))
     rec = _Recorder(max_steps + 1, arm.n, roles.n_p, arm.n) if record else None
-    t_done: list[float] = []
     phases: list[PhaseInfo] = []
-    last: dict[str, Any] = {"cmd": None, "motion": None}
-    goal = runner.q_goal
-
-    seen_events = [0]
+    events: list[GoalEvent] = []
+    last: dict[str, Any] = {"motion": None, "q": q0_}
+    q_goal_ = goal.q_goal
 
     def cycle(t: float, q: Array, qd: Array, slipped: Any) -> _Cycle:
-        if len(sim.events) > seen_events[0]:
-            for ev in sim.events[seen_events[0]:]:
-                if ev.kind is EventKind.POWER_CUT and stop_on_power_cut:
-                    runner.abort(t, f"joint {ev.joint} left its power range at "
-                                    f"{math.degrees(ev.value):+.2f} deg (t = {ev.t:.4f} s): the "
-                                    "motor is off and the arm coasts; the motion cannot go on")
-            seen_events[0] = len(sim.events)
+        last["q"] = q
+        if goal.state is GoalState.IDLE:
+            runner.start(goal, t, q, qd)
         cmd = runner.update(t, q, qd, slipped if roles.n_p else None)
-        last["cmd"] = cmd
-        if cmd.motion is not last["motion"]:
+        events.extend(ev for _, ev in runner.take())
+        if cmd.motion is not None and cmd.motion is not last["motion"] and not goal.terminal:
             last["motion"] = m = cmd.motion
-            law = runner.ctl.law if runner.ctl is not None else None
+            law = runner.ctx.ctl.law if runner.ctx.ctl is not None else None
             phases.append(PhaseInfo(cmd.phase, m.strategy.value, tuple(m.controlled_joints),
                                     tuple(m.locked_joints), t,
                                     "pid" if isinstance(law, PIDController) else "vsc"))
-        if runner.status is PTPStatus.DONE and not t_done:
-            t_done.append(t)
         return _Cycle(cmd.tau, cmd.brakes, cmd.phase, cmd.rho_tau)
-
-    def finished(t: float) -> bool:
-        if runner.status is PTPStatus.FAILED:
-            return True
-        return bool(t_done) and t >= t_done[0] + settle - 1e-9
 
     ref_row = np.full(arm.n, np.nan)
 
     def ref_of() -> Array:
-        cmd = last["cmd"]
         ref_row[:] = np.nan
-        if cmd is not None:
-            c = list(cmd.motion.controlled)
-            ref_row[c] = goal[c]
+        m = last["motion"]
+        if m is not None:
+            c = list(m.controlled)
+            ref_row[c] = q_goal_[c]
         return ref_row
 
     wall = time.perf_counter()
-    energy, _, plant_failure = _loop(sim, sensor_obj, cycle, finished, max_steps + 1, rec, ref_of,
-                                     progress, max_time)
+    energy, _, plant_failure = _loop(sim, sensor_obj, cycle, lambda t: goal.terminal,
+                                     max_steps + 1, rec, ref_of, progress, max_time)
     wall = time.perf_counter() - wall
     if plant_failure is not None:
-        runner.abort(sim.t, plant_failure)
+        runner.fault(Failure.PLANT, plant_failure, sim.t, last["q"])
+    elif not goal.terminal:
+        runner.fault(Failure.TIMEOUT, f"the run reached --max-time {max_time:g} s before the goal "
+                     "was judged (still in its settle window)", sim.t, last["q"])
+    events.extend(ev for _, ev in runner.take())
+    res = goal.result
+    assert res is not None
     q_final = sim.state.q
-    assert runner.sequence is not None
-    q_seen = wrap_angles(q_final, runner.wrap) if runner.wrap else q_final
-    err = {j + 1: float(goal[j] - q_seen[j]) for j in range(arm.n)}
+    seen = wrap_angles(q_final, goal.wrap) if goal.wrap else q_final
+    count = 2.0 * math.pi / cfg.counts_per_rev
+    q_enc = np.asarray(sim.counts(), dtype=float) * count
+    q_meas = np.asarray(last["q"], dtype=float)
+    if goal.wrap:
+        q_meas = wrap_angles(q_meas, goal.wrap)
+        q_enc = wrap_angles(q_enc, goal.wrap)
+    fe = FinalErrors.of(goal.targets(), q_meas, seen, cfg.counts_per_rev, q_enc)
+    assert fe.true is not None and fe.counts is not None
+    message = res.message if res.state is GoalState.REJECTED else \
+        f"{res.message}; final errors {fe.describe()}"
     return SimulationResult(
-        arm=arm, roles=roles, q0=q0_.copy(), q_goal=np.array(goal), sequence=runner.sequence,
-        reach_time={j + 1: t for j, t in sorted(runner.reach_times.items())},
-        steady_state_error=err, energy=energy, q_final=q_final, done=bool(t_done),
-        status=runner.status, error=runner.error, t_end=sim.t, dt=cfg.dt, du=d,
-        plant=cfg.name, sensor=sensor, slipped=tuple(sorted(set(runner.slipped))),
-        events=tuple(runner.events), plant_events=tuple(sim.events), phases=tuple(phases),
-        trace=rec.trace() if rec is not None else None, wall_time=wall,
-        lock_tol=runner.criterion.tol)
+        arm=arm, roles=roles, q0=q0_.copy(), q_goal=np.array(q_goal_),
+        sequence=goal.runner.sequence if goal.runner is not None else None,
+        reach_time=dict(sorted(res.reach_times.items())),
+        steady_state_error=fe.true, measured_error=fe.measured, error_counts=fe.counts,
+        energy=energy, q_final=q_final, status=res.state, failure=res.failure,
+        message=message, t_end=sim.t, dt=cfg.dt, du=d, plant=cfg.name, sensor=sensor,
+        slipped=tuple(sorted({ev.joint for ev in events
+                              if ev.kind is EventKind.SLIP and ev.joint is not None})),
+        events=tuple(events), plant_events=tuple(sim.events), phases=tuple(phases),
+        trace=rec.trace() if rec is not None else None, wall_time=wall, criterion=crit)
 
 
 # ------------------------------------------------------------------ Cartesian
