@@ -27,18 +27,28 @@ the trajectory node publishes, until another goal replaces it (it never ends by 
 
 Statuses (``ControllerStatus``)::
 
-    {"id": int, "kind": str, "state": "running" | "succeeded" | "failed", "message": str,
+    {"id": int, "kind": str, "message": str,
+     "state": "running" | "succeeded" | "settled_outside" | "failed" | "rejected",
+     "failure": str | null,           # why it failed or was rejected (uarm_ros.control.goals
+                                      #   Failure: timeout, slip, power_cut, stale, refused,
+                                      #   not_at_rest, trajectory, cancelled, replaced)
      "t": s,                          # the node's clock when it was published
      "reach_times": {"1": s, ...},    # joint -> time after the goal's start it reached its
                                       #   set-point (ptp: locked/reached; follow: at rest)
-     "errors": {"1": rad, ...},       # joint -> q^d - q measured at the end (succeeded)
+     "errors": {"1": rad, ...},       # joint -> q^d - q as the controller measured it at the
+                                      #   end (the encoders)
+     "error_counts": {"1": c, ...},   # ... the same in encoder counts
+     "true_errors": {"1": rad, ...} | null,   # ... of the simulator's true state (null: not
+                                      #   available, as on the real arm)
      "slipped": [int, ...]}           # joints whose engaged brake slipped during the goal
 
 A goal gets ``running`` when it starts (and again with a new message for each event of its
-progress: a phase, a lock), then one ``succeeded`` or ``failed`` (with the reason). Mode
-requests (``/uarm/controller/mode_request``) carrying an ``id`` get one status of kind
-``mode`` too. Ids are the sender's; the sequencer numbers goals and mode requests from one
-counter so that they never collide.
+progress: a phase, a lock), then one verdict: ``succeeded`` (every joint within its band and
+at rest when judged), ``settled_outside`` (it reached, then left its band), ``failed`` or
+``rejected`` (refused before anything moved), with the reason. Mode requests
+(``/uarm/controller/mode_request``) carrying an ``id`` get one status of kind ``mode`` too.
+Ids are the sender's; the sequencer numbers goals and mode requests from one counter so that
+they never collide.
 
 Gains table (latched, on every change)::
 
@@ -54,21 +64,19 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from dataclasses import dataclass, field
 from typing import Any
 
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.errors import json_object as _object
-from uarm_msgs_py.mode import CONTROLLERS
+from uarm_msgs_py.mode import CONTROLLERS, GAIN_NAMES, STRATEGY_KEY
 
 GOAL_KINDS = ("ptp", "follow", "cartesian", "cancel", "hold", "gains")
-STATUS_STATES = ("running", "succeeded", "failed")
+STATUS_STATES = ("running", "succeeded", "settled_outside", "failed", "rejected")
+"""A goal's states: ``settled_outside``: it reached, then left its band (judged outside);
+``rejected``: refused before anything moved (no torque was applied)."""
 STATUS_KINDS = (*GOAL_KINDS, "mode")
-GAIN_NAMES = {"vsc": ("gamma", "p", "eps"), "pid": ("kp", "kd", "ki")}
-"""The keys of one gains entry, per control object (uarm_ros.control.gains)."""
 AXES = ("x", "y")
-_STRATEGY_KEY = re.compile(r"A|AP|P|P[1-9][0-9]*")
 
 _GOAL_KEYS = {
     "ptp": {"target", "sequence"},
@@ -191,7 +199,7 @@ class ControllerGoal:
             if self.controller not in CONTROLLERS:
                 raise MessageError(f"controller goal gains controller: {self.controller!r}; "
                                    f"allowed: {', '.join(CONTROLLERS)}")
-            if not _STRATEGY_KEY.fullmatch(self.strategy):
+            if not STRATEGY_KEY.fullmatch(self.strategy):
                 raise MessageError(f"controller goal gains strategy: {self.strategy!r}; allowed: "
                                    "A, P, AP, P1, P2, ...")
             object.__setattr__(self, "values", check_gain_entry(
@@ -291,6 +299,9 @@ class ControllerStatus:
     reach_times: dict[int, float] = field(default_factory=dict)
     errors: dict[int, float] = field(default_factory=dict)
     slipped: tuple[int, ...] = ()
+    failure: str | None = None
+    error_counts: dict[int, float] = field(default_factory=dict)
+    true_errors: dict[int, float] | None = None
 
     def __post_init__(self) -> None:
         _id(self.id, "controller status id")
@@ -306,10 +317,16 @@ class ControllerStatus:
         return self.state != "running"
 
     def to_json(self) -> str:
+        def joints(d: dict[int, float]) -> dict[str, float]:
+            return {str(j): v for j, v in sorted(d.items())}
+
         return json.dumps({"id": self.id, "kind": self.kind, "state": self.state,
-                           "message": self.message, "t": self.t,
-                           "reach_times": {str(j): v for j, v in sorted(self.reach_times.items())},
-                           "errors": {str(j): v for j, v in sorted(self.errors.items())},
+                           "failure": self.failure, "message": self.message, "t": self.t,
+                           "reach_times": joints(self.reach_times),
+                           "errors": joints(self.errors),
+                           "error_counts": joints(self.error_counts),
+                           "true_errors": None if self.true_errors is None
+                           else joints(self.true_errors),
                            "slipped": list(self.slipped)},
                           ensure_ascii=False, separators=(", ", ": "))
 
@@ -334,10 +351,16 @@ def parse_controller_status(text: str) -> ControllerStatus:
     if not isinstance(slipped, list) or any(
             isinstance(j, bool) or not isinstance(j, int) for j in slipped):
         raise MessageError(f"controller status slipped: {slipped!r}; expected joint numbers")
+    failure = d.get("failure")
+    if failure is not None and not isinstance(failure, str):
+        raise MessageError(f"controller status failure: {failure!r}; expected a string or null")
+    true = d.get("true_errors")
     return ControllerStatus(d["id"], str(d["kind"]), str(d["state"]), str(d.get("message", "")),
                             _number(d.get("t", 0.0), "controller status t"),
                             _joint_map(d.get("reach_times", {}), "reach_times"),
-                            _joint_map(d.get("errors", {}), "errors"), tuple(slipped))
+                            _joint_map(d.get("errors", {}), "errors"), tuple(slipped), failure,
+                            _joint_map(d.get("error_counts", {}), "error_counts"),
+                            None if true is None else _joint_map(true, "true_errors"))
 
 
 # ------------------------------------------------------------------ gains table

@@ -16,6 +16,7 @@ vocabularies below are the one list of these names (the command language uses th
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,6 +28,13 @@ STRATEGIES = ("A", "P", "AP")
 """Control strategies of Table 4.1 (the values of ``uarm_ros.model.Strategy``)."""
 PROFILES = ("setpoint", "linear", "cubic", "quintic")
 """Trajectory-generation objects (section 4.8.2; quintic of chapter 5)."""
+GAIN_NAMES = {"vsc": ("gamma", "p", "eps"), "pid": ("kp", "kd", "ki")}
+"""The keys of one gains entry of each control object (VSC (4.38): 1/s, rad/s^2, rad/s; PID
+(4.9): 1/s^2, 1/s, 1/s^3): gains files, the gains table on the wire, ``gains(...)``
+commands. A new control object adds its entry here."""
+STRATEGY_KEY = re.compile(r"A|AP|P|P[1-9][0-9]*")
+"""A gains entry's strategy key: A, P, AP, or P<k> for the k-th P phase of a sequence
+(Tables 4.11 and 4.13 give gains per P phase); match with ``fullmatch``."""
 
 _KEYS = ("id", "controller", "strategy", "controlled", "locked", "trajectory")
 

@@ -1,4 +1,5 @@
-"""Gains files (config/gains/*.yaml): the tables' values, laws built from them, every error."""
+"""Gains files (config/gains/*.yaml): the tables' values, laws built from them, every error;
+the controller's run-time gains table (GainsTable) with partial updates."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from uarm_ros.control import (
     parse_sequence,
     phase_motions,
 )
+from uarm_ros.control.gains import DEFAULT_PID, GAIN_KINDS, GainsTable
 from uarm_ros.model import JointRoles
 
 
@@ -153,3 +155,58 @@ def test_file_errors_name_the_file(tmp_path):
     neg.write_text("gains:\n  P: {gamma: 10, p: 20, eps: -0.2}\n")
     with pytest.raises(GainsError, match=r"neg.yaml: gains.P.eps: -0.2; must be"):
         load_gains(neg)
+
+
+UARM = JointRoles.parse("3APP")
+
+
+def test_the_gains_table_of_the_files_and_the_pid_default():
+    t = GainsTable.from_files("config/gains/table4_11.yaml")
+    assert set(t.entries["vsc"]) == {"P1", "P2", "A"}
+    assert t.entries["pid"] == {k: DEFAULT_PID for k in ("A", "P", "AP")}
+    law = t.gain_set("vsc").law(UARM.motion(controlled=(1,)), phase=1)
+    assert isinstance(law, VariableStructureController)
+    assert isinstance(t.gain_set("pid").law(UARM.motion(controlled=(0,))), PIDController)
+    assert "table4_11.yaml + default PID" in t.source
+
+
+def test_partial_gains_are_completed_from_the_current_entry():
+    """gains(A, gamma=5): p and eps stay Table 4.11's; gains(P3, p=30): from P (fallback)."""
+    t = GainsTable.from_files("config/gains/table4_4.yaml")
+    assert t.merged("vsc", "A", {"gamma": 5.0}) == {"gamma": 5.0, "p": 20.0, "eps": 0.2}
+    assert t.merged("vsc", "P3", {"p": 30.0}) == {"gamma": 10.0, "p": 30.0, "eps": 0.2}
+    assert t.merged("pid", "A", {"ki": (1.0,)}) == {"kp": 100.0, "kd": 20.0, "ki": (1.0,)}
+    t.set("vsc", "AP", {"gamma": 1, "p": 2, "eps": 3})
+    assert t.gain_set("vsc").entries["AP"].p == 2.0 and t.source.endswith("(changed)")
+
+
+@pytest.mark.parametrize(("kind", "key", "values", "match"), [
+    ("vsc", "AP", {"gamma": 5.0}, r"no vsc entry for AP yet, so give every gain; missing "
+                                  r"\['p', 'eps'\]"),
+    ("vsc", "A", {"kp": 5.0}, r"\['kp'\] are not vsc gains"),
+    ("vsc", "B", {"gamma": 5.0}, r"strategy 'B'; allowed: A, P, AP, P1"),
+    ("vsc", "A", {"gamma": -5.0}, r"gains.A.gamma: -5.0; must be a finite number > 0"),
+])
+def test_bad_gains_are_refused(kind, key, values, match):
+    t = GainsTable.from_files("config/gains/table4_4.yaml")
+    with pytest.raises(GainsError, match=match):
+        t.merged(kind, key, values)
+
+
+def test_a_kind_without_entries():
+    t = GainsTable({"vsc": {}, "pid": {}})
+    with pytest.raises(GainsError, match=r"no pid gains: set them with gains\(strategy, kp=, "
+                                         r"kd=, ki=\)"):
+        t.gain_set("pid")
+
+
+def test_the_gain_names_and_strategy_keys_are_the_interfaces():
+    """One vocabulary: the gains files, the wire and the command language use the same."""
+    from uarm_msgs_py import controller_msgs
+    from uarm_msgs_py.mode import CONTROLLERS, GAIN_NAMES, STRATEGY_KEY
+    from uarm_ros.sequencing import validate
+
+    assert tuple(GAIN_KINDS) == tuple(GAIN_NAMES) == CONTROLLERS
+    assert controller_msgs.GAIN_NAMES is GAIN_NAMES and validate.STRATEGY_KEY is STRATEGY_KEY
+    assert all(STRATEGY_KEY.fullmatch(k) for k in ("A", "P", "AP", "P1", "P12"))
+    assert not any(STRATEGY_KEY.fullmatch(k) for k in ("P0", "B", "PA", "a"))

@@ -1,20 +1,12 @@
 """What the controller and sequencer nodes agree on (uarm_ros.control.motions): the motion of a
 move and of a brake command (section 4.2: unlocked passive joints are controlled, the others
-locked), Cartesian control's free joints (section 4.7), and the gains table with partial
-updates."""
+locked) and Cartesian control's free joints (section 4.7)."""
 
 from __future__ import annotations
 
 import pytest
 
-from uarm_ros.control import GainsError, PIDController, VariableStructureController
-from uarm_ros.control.motions import (
-    DEFAULT_PID,
-    GainsTable,
-    brake_motion,
-    cartesian_motion,
-    move_motion,
-)
+from uarm_ros.control.motions import brake_motion, cartesian_motion, move_motion
 from uarm_ros.model import JointRoles, JointRolesError, Strategy
 
 UARM = JointRoles.parse("3APP")
@@ -59,43 +51,3 @@ def test_cartesian_control_frees_two_joints():
     assert cartesian_motion(JointRoles.parse("2AP"), "x").unlocked == (1,)
     with pytest.raises(JointRolesError, match=r"exactly 2 free joints"):
         cartesian_motion(UARM, "x", unlocked=(1, 2))
-
-
-def test_the_gains_table_of_the_files_and_the_pid_default():
-    t = GainsTable.from_files("config/gains/table4_11.yaml")
-    assert set(t.entries["vsc"]) == {"P1", "P2", "A"}
-    assert t.entries["pid"] == {k: DEFAULT_PID for k in ("A", "P", "AP")}
-    law = t.gain_set("vsc").law(UARM.motion(controlled=(1,)), phase=1)
-    assert isinstance(law, VariableStructureController)
-    assert isinstance(t.gain_set("pid").law(UARM.motion(controlled=(0,))), PIDController)
-    assert "table4_11.yaml + default PID" in t.source
-
-
-def test_partial_gains_are_completed_from_the_current_entry():
-    """gains(A, gamma=5): p and eps stay Table 4.11's; gains(P3, p=30): from P (fallback)."""
-    t = GainsTable.from_files("config/gains/table4_4.yaml")
-    assert t.merged("vsc", "A", {"gamma": 5.0}) == {"gamma": 5.0, "p": 20.0, "eps": 0.2}
-    assert t.merged("vsc", "P3", {"p": 30.0}) == {"gamma": 10.0, "p": 30.0, "eps": 0.2}
-    assert t.merged("pid", "A", {"ki": (1.0,)}) == {"kp": 100.0, "kd": 20.0, "ki": (1.0,)}
-    t.set("vsc", "AP", {"gamma": 1, "p": 2, "eps": 3})
-    assert t.gain_set("vsc").entries["AP"].p == 2.0 and t.source.endswith("(changed)")
-
-
-@pytest.mark.parametrize(("kind", "key", "values", "match"), [
-    ("vsc", "AP", {"gamma": 5.0}, r"no vsc entry for AP yet, so give every gain; missing "
-                                  r"\['p', 'eps'\]"),
-    ("vsc", "A", {"kp": 5.0}, r"\['kp'\] are not vsc gains"),
-    ("vsc", "B", {"gamma": 5.0}, r"strategy 'B'; allowed: A, P, AP, P1"),
-    ("vsc", "A", {"gamma": -5.0}, r"gains.A.gamma: -5.0; must be a finite number > 0"),
-])
-def test_bad_gains_are_refused(kind, key, values, match):
-    t = GainsTable.from_files("config/gains/table4_4.yaml")
-    with pytest.raises(GainsError, match=match):
-        t.merged(kind, key, values)
-
-
-def test_a_kind_without_entries():
-    t = GainsTable({"vsc": {}, "pid": {}})
-    with pytest.raises(GainsError, match=r"no pid gains: set them with gains\(strategy, kp=, "
-                                         r"kd=, ki=\)"):
-        t.gain_set("pid")

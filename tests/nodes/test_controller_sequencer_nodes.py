@@ -89,7 +89,11 @@ def test_controller_parameters_are_validated(make):
     assert not r.successful and "torque_limit: 2 values; give one for every active joint" \
         in r.reason
     [r] = node.set_parameters([Parameter("lock_tol_deg", value=0.1)])
-    assert r.successful and node.tol == pytest.approx(math.radians(0.1))
+    crit = node.ctx.criterion
+    assert r.successful and crit.lock_tol == pytest.approx(math.radians(0.1))
+    assert crit.band == crit.lock_tol          # judged within at least the lock tolerance
+    [r] = node.set_parameters([Parameter("stale_cycles", value=1)])
+    assert not r.successful and r.reason == "stale_cycles: 1; must be >= 2"
 
 
 def test_at_rest_the_passive_joints_are_braked_and_nothing_moves(make):
@@ -123,13 +127,13 @@ def test_the_control_object_switches_in_the_same_cycle(make):
     c = controller(make)
     c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
     c.run_cycle(0.0)
-    assert isinstance(c.ctl.law, VariableStructureController)
+    assert isinstance(c.ctx.ctl.law, VariableStructureController)
     c.mode_in._callback(String(data=Mode(id=3, controller="pid").to_json()))
     c.joints._callback(joint_state([0.01, 0.0, 0.0], 0.001))
     c.run_cycle(0.001)
-    assert isinstance(c.ctl.law, PIDController) and c.kind == "pid"
+    assert isinstance(c.ctx.ctl.law, PIDController) and c.driver.kind == "pid"
     # this very cycle's torque is the PID's: u = kp (0 - 0.01) = -1 rad/s^2 (Kd e' = 0)
-    M = c.estimate.inertia(np.array([0.01, 0.0, 0.0]))
+    M = c.ctx.arm.inertia(np.array([0.01, 0.0, 0.0]))
     assert actuation(c).tau[0] == pytest.approx(M[0, 0] * -1.0, rel=1e-9)
     [st] = [s for s in statuses(c) if s.kind == "mode"]
     assert (st.id, st.state) == (3, "succeeded")
@@ -149,9 +153,10 @@ def test_a_follow_goal_waits_for_its_trajectory_then_follows_and_rests(make):
     c.joints._callback(joint_state([0.1, 0.0, 0.0], 0.51))
     c.run_cycle(0.51)
     c.joints._callback(joint_state([0.1, 0.0, 0.0], 0.54))
-    c.run_cycle(0.54)                                      # the hold began at 0.51
+    c.run_cycle(0.54)                  # the hold began at 0.51, judged from 0.54 on
+    c.run_cycle(0.639)
     assert statuses(c)[-1].state == "running"
-    c.run_cycle(0.561)                                     # at rest for 20 ms: done
+    c.run_cycle(0.641)                 # at rest for the encoders' 0.1 s hold: done
     st = statuses(c)[-1]
     assert (st.id, st.state) == (4, "succeeded") and st.errors == {1: 0.0}
 
@@ -179,11 +184,14 @@ def test_bad_goals_are_refused_with_a_failed_status(make):
     c.goal_in._callback(String(data='{"id": 4, "kind": "jump"}'))      # dropped: no id known
     c.run_cycle(0.0)
     st = statuses(c)
-    assert [(s.id, s.state) for s in st] == [(2, "failed"), (3, "failed")]
+    assert [(s.id, s.state) for s in st] == [(2, "rejected"), (3, "rejected")]
+    assert [s.failure for s in st] == ["refused", "refused"]
     assert "joint 3 target 171.887 deg is outside its limits [-120.0, 120.0] deg" in \
         st[0].message
     assert "at most n_a passive joints may be unlocked" in st[1].message
-    assert c.task.name == "rest"
+    assert c.runner.goal.kind == "rest"
+    act = actuation(c)                      # nothing of the refused goals was ever applied
+    assert act.tau.tolist() == [0.0, 0.0, 0.0] and act.brakes.tolist() == [False, True, True]
 
 
 # ---------------------------------------------------------------- sequencer

@@ -15,7 +15,7 @@ import pytest
 from uarm_msgs_py.controller_msgs import ControllerStatus, parse_controller_goal
 from uarm_msgs_py.mode import Mode, parse_mode
 from uarm_msgs_py.trajectory_goal import parse_goal
-from uarm_ros.control.motions import GainsTable
+from uarm_ros.control.gains import GainsTable
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.planning import NoPathError, execution_steps, plan_path
 from uarm_ros.sequencing import MotionState, RobotError

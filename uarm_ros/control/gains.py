@@ -14,16 +14,27 @@ Schema::
 Strategy keys are ``A``, ``P``, ``AP`` and ``P1``, ``P2``, ... (Tables 4.11 and 4.13 give
 gains per P phase). Units: gamma 1/s, p rad/s^2, eps rad/s (the tables' "rd s^-1");
 kp 1/s^2, kd 1/s, ki 1/s^3. Every error names the file, the field and what is allowed.
+The entries' keys and the strategy keys are the interfaces' (:data:`uarm_msgs_py.mode.GAIN_NAMES`,
+:data:`~uarm_msgs_py.mode.STRATEGY_KEY`); each control object is one entry of
+:data:`GAIN_KINDS` (its gains record and its law), so a new one (an integral term, a
+friction compensation) is one entry more.
+
+:class:`GainsTable` is the controller's run-time table: entries by control object (``vsc``,
+``pid``) and strategy key; :meth:`GainsTable.gain_set` gives the :class:`GainSet` of one
+kind; :meth:`GainsTable.merged` completes a partial ``gains(...)`` command from the current
+entry (of the key, else of the strategy it falls back to: P1 -> P). The PID defaults
+(:data:`DEFAULT_PID`: kp 100 1/s^2, kd 20 1/s, ki 0: a critically damped outer loop at 10
+rad/s) are our choice; the text gives no PID gains.
 """
 
 from __future__ import annotations
 
-import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
+from uarm_msgs_py.mode import GAIN_NAMES, STRATEGY_KEY
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.laws import ControlLaw, PIDController, TorqueLimiter, VariableStructureController
 from uarm_ros.model import Motion, Strategy
@@ -31,10 +42,7 @@ from uarm_ros.yaml_files import read_yaml
 
 Value = float | tuple[float, ...]       # a scalar applies to every joint, a tuple is per joint
 
-_VSC_KEYS = ("gamma", "p", "eps")
-_PID_KEYS = ("kp", "kd", "ki")
 _TOP_KEYS = {"description", "gains", "torque_limit"}
-_STRATEGY_KEY = re.compile(r"A|AP|P|P[1-9][0-9]*")
 
 
 @dataclass(frozen=True)
@@ -58,6 +66,32 @@ class PIDGains:
 Gains = VSCGains | PIDGains
 
 
+class GainKind(NamedTuple):
+    """One control object of the gains files: its gains record, whether a gain may be 0,
+    and the law it makes for ``n`` controlled coordinates."""
+
+    record: type
+    allow_zero: bool
+    law: Callable[[Any, int], ControlLaw]
+
+
+GAIN_KINDS: dict[str, GainKind] = {
+    "vsc": GainKind(VSCGains, False,
+                    lambda g, n: VariableStructureController(g.gamma, g.p, g.eps, n=n)),
+    "pid": GainKind(PIDGains, True, lambda g, n: PIDController(g.kp, g.kd, g.ki, n=n)),
+}
+"""The control objects by name (the keys of :data:`~uarm_msgs_py.mode.GAIN_NAMES`)."""
+
+
+def kind_of(gains: Gains) -> str:
+    """The control object ("vsc", "pid") of a gains record."""
+    return next(k for k, v in GAIN_KINDS.items() if isinstance(gains, v.record))
+
+
+def _expected() -> str:
+    return " or ".join(f"{list(GAIN_NAMES[k])} ({k.upper()})" for k in GAIN_KINDS)
+
+
 def _number(value: Any, where: str, allow_zero: bool) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise GainsError(f"{where}: {value!r} is not a number")
@@ -77,22 +111,19 @@ def _value(raw: Any, where: str, allow_zero: bool) -> Value:
 
 def _entry(raw: Any, where: str) -> Gains:
     if not isinstance(raw, dict):
-        raise GainsError(f"{where}: expected a mapping with keys {list(_VSC_KEYS)} (VSC) "
-                         f"or {list(_PID_KEYS)} (PID)")
+        raise GainsError(f"{where}: expected a mapping with keys {_expected()}")
     keys = set(raw)
-    if keys == set(_VSC_KEYS):
-        values = {k: _value(raw[k], f"{where}.{k}", allow_zero=False) for k in _VSC_KEYS}
-        gains: Gains = VSCGains(**values)
-    elif keys == set(_PID_KEYS):
-        values = {k: _value(raw[k], f"{where}.{k}", allow_zero=True) for k in _PID_KEYS}
-        gains = PIDGains(**values)
-    else:
-        raise GainsError(f"{where}: keys {sorted(keys)}; expected exactly {list(_VSC_KEYS)} (VSC) "
-                         f"or {list(_PID_KEYS)} (PID)")
+    kind = next((k for k in GAIN_KINDS if keys == set(GAIN_NAMES[k])), None)
+    if kind is None:
+        raise GainsError(f"{where}: keys {sorted(keys)}; expected exactly {_expected()}")
+    spec = GAIN_KINDS[kind]
+    values = {k: _value(raw[k], f"{where}.{k}", allow_zero=spec.allow_zero)
+              for k in GAIN_NAMES[kind]}
     lengths = {len(v) for v in values.values() if isinstance(v, tuple)}
     if len(lengths) > 1:
         raise GainsError(f"{where}: lists of different lengths {sorted(lengths)}; give one value "
                          "per controlled joint in each list")
+    gains: Gains = spec.record(**values)
     return gains
 
 
@@ -133,9 +164,7 @@ class GainSet:
                     f"{motion.strategy.value} motion controls {n} joints "
                     f"{motion.controlled_joints}; give one number or one per controlled joint"
                 )
-        if isinstance(g, VSCGains):
-            return VariableStructureController(g.gamma, g.p, g.eps, n=n)
-        return PIDController(g.kp, g.kd, g.ki, n=n)
+        return GAIN_KINDS[kind_of(g)].law(g, n)
 
     def laws(self, motions: Sequence[Motion]) -> tuple[ControlLaw, ...]:
         """A fresh law for each phase of a sequence (e.g. ``phase_motions(...)``), the P
@@ -174,7 +203,7 @@ def gains_from_dict(data: Any, source: str = "<dict>") -> GainSet:
                          "to its gains")
     entries: dict[str, Gains] = {}
     for key, value in raw.items():
-        if not isinstance(key, str) or not _STRATEGY_KEY.fullmatch(key):
+        if not isinstance(key, str) or not STRATEGY_KEY.fullmatch(key):
             raise GainsError(f"{source}: gains.{key}: unknown strategy; allowed: A, P, AP, "
                              "P1, P2, ... (the k-th P phase)")
         entries[key] = _entry(value, f"{source}: gains.{key}")
@@ -192,3 +221,96 @@ def load_gains(path: str | Path) -> GainSet:
     p = Path(path)
     data = read_yaml(p, GainsError, "gains file")
     return gains_from_dict(data, source=str(p))
+
+
+# ------------------------------------------------------------------ the run-time table
+DEFAULT_PID = {"kp": 100.0, "kd": 20.0, "ki": 0.0}
+"""Our PID default for every strategy: u = qdd_d + 20 e' + 100 e (critically damped, 10 rad/s)."""
+
+
+def _as_value(v: Any) -> float | tuple[float, ...]:
+    return tuple(float(x) for x in v) if isinstance(v, list | tuple) else float(v)
+
+
+def _as_json(v: Any) -> Any:
+    return list(v) if isinstance(v, tuple) else v
+
+
+class GainsTable:
+    """Gains entries by control object (``vsc``, ``pid``) and strategy key."""
+
+    def __init__(self, entries: Mapping[str, Mapping[str, Mapping[str, Any]]],
+                 source: str = "") -> None:
+        self.entries: dict[str, dict[str, dict[str, Any]]] = {
+            kind: {k: {n: _as_value(v) for n, v in e.items()} for k, e in
+                   entries.get(kind, {}).items()} for kind in GAIN_NAMES}
+        self.source = source
+        self._sets: dict[str, GainSet] = {}
+
+    @classmethod
+    def from_files(cls, vsc_file: str, pid_file: str = "") -> GainsTable:
+        """Entries of ``vsc_file`` (any kind; usually VSC) and ``pid_file`` ('' = our PID
+        default for A, P and AP)."""
+        files = [load_gains(vsc_file)]
+        source = vsc_file
+        if pid_file:
+            files.append(load_gains(pid_file))
+            source += f" + {pid_file}"
+        else:
+            files.append(gains_from_dict({"gains": {k: dict(DEFAULT_PID) for k in
+                                                    ("A", "P", "AP")}}, "default PID"))
+            source += " + default PID (kp 100, kd 20, ki 0)"
+        entries: dict[str, dict[str, dict[str, Any]]] = {k: {} for k in GAIN_KINDS}
+        for gs in files:
+            for key, g in gs.entries.items():
+                entries[kind_of(g)][key] = dict(vars(g))
+        return cls(entries, source)
+
+    def to_json_table(self) -> dict[str, dict[str, dict[str, Any]]]:
+        return {kind: {k: {n: _as_json(v) for n, v in e.items()} for k, e in table.items()}
+                for kind, table in self.entries.items()}
+
+    def gain_set(self, kind: str) -> GainSet:
+        """The core's GainSet of the ``kind`` entries (GainsError when there are none)."""
+        hit = self._sets.get(kind)
+        if hit is None:
+            table = self.entries[kind]
+            if not table:
+                raise GainsError(f"no {kind} gains: set them with gains(strategy, "
+                                 f"{'=, '.join(GAIN_NAMES[kind])}=)")
+            hit = self._sets[kind] = gains_from_dict(
+                {"gains": {k: {n: _as_json(v) for n, v in e.items()} for k, e in table.items()}},
+                source=f"{kind} gains ({self.source})")
+        return hit
+
+    def merged(self, kind: str, strategy: str, values: Mapping[str, Any]) -> dict[str, Any]:
+        """The complete entry ``gains(strategy, **values)`` gives: the values given over the
+        current entry of ``strategy`` (or of the key it falls back to, P<k> -> P). ValueError
+        when something is missing, of the wrong kind or not a valid gain."""
+        if not STRATEGY_KEY.fullmatch(strategy):
+            raise GainsError(f"gains: strategy {strategy!r}; allowed: A, P, AP, P1, P2, ...")
+        names = GAIN_NAMES[kind]
+        wrong = sorted(set(values) - set(names))
+        if wrong:
+            raise GainsError(f"gains {strategy}: {wrong} are not {kind} gains (the {kind} "
+                             f"controller takes {list(names)})")
+        table = self.entries[kind]
+        base = table.get(strategy)
+        if base is None and strategy.startswith("P") and strategy[1:].isdigit():
+            base = table.get("P")
+        missing = [n for n in names if n not in values and (base is None or n not in base)]
+        if missing:
+            raise GainsError(f"gains {strategy}: no {kind} entry for {strategy} yet, so give "
+                             f"every gain; missing {missing}")
+        entry = {n: _as_value(values[n]) if n in values else base[n]  # type: ignore[index]
+                 for n in names}
+        check = {"gains": {strategy: {n: _as_json(v) for n, v in entry.items()}}}
+        gains_from_dict(check, f"gains({strategy}, ...)")      # GainsError with the reason
+        return entry
+
+    def set(self, kind: str, strategy: str, entry: Mapping[str, Any]) -> None:
+        """Replace (or add) one complete entry."""
+        self.entries[kind][strategy] = {n: _as_value(v) for n, v in entry.items()}
+        self._sets.pop(kind, None)
+        if "(changed)" not in self.source:
+            self.source += " (changed)"

@@ -1,6 +1,6 @@
 """What the controller and the sequencer nodes agree on, in pure Python: the motion of a
-``move`` or a brake command, the Cartesian motion's unlocked joints, and the gains table
-(VSC and PID entries per strategy) with its partial updates.
+``move`` or a brake command and the Cartesian motion's unlocked joints (the gains table
+they share is :class:`uarm_ros.control.gains.GainsTable`).
 
 - :func:`move_motion`: ``move(j, ...)`` of an active joint is the A motion of the active
   joints (every brake engaged); of a passive joint the motion controlling it with the
@@ -11,31 +11,16 @@
   completed by the lowest-numbered active joints.
 - :func:`cartesian_motion`: section 4.7 needs exactly two free joints: the active ones and
   the lowest-numbered passive joints that make two, unless the goal names them.
-- :class:`GainsTable`: the control objects' gains by kind (``vsc``, ``pid``) and strategy
-  key (A, P, AP, P1, ...); :meth:`GainsTable.gain_set` gives the core's
-  :class:`~uarm_ros.control.GainSet` of one kind; :meth:`GainsTable.merged` completes a
-  partial ``gains(...)`` command from the current entry (of the key, else of the strategy
-  it falls back to: P1 -> P). The PID defaults (kp 100 1/s^2, kd 20 1/s, ki 0: a critically
-  damped outer loop at 10 rad/s) are our choice; the text gives no PID gains.
 
-Joints 0-based. Raises ValueError (JointRolesError, GainsError) with the reason.
+Joints 0-based. Raises ValueError (JointRolesError) with the reason.
 """
 
 from __future__ import annotations
 
-import re
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Sequence
 
-from uarm_msgs_py.controller_msgs import GAIN_NAMES
 from uarm_ros.control.cartesian import CartesianMotion
-from uarm_ros.control.errors import GainsError
-from uarm_ros.control.gains import GainSet, VSCGains, gains_from_dict, load_gains
 from uarm_ros.model import JointRoles, JointRolesError, Motion
-
-DEFAULT_PID = {"kp": 100.0, "kd": 20.0, "ki": 0.0}
-"""Our PID default for every strategy: u = qdd_d + 20 e' + 100 e (critically damped, 10 rad/s)."""
-_KEY = re.compile(r"A|AP|P|P[1-9][0-9]*")
 
 
 def move_motion(roles: JointRoles, joint: int) -> Motion:
@@ -75,92 +60,3 @@ def cartesian_motion(roles: JointRoles, axis: str,
                                   f"the arm has {roles.passive_joints}")
         unlocked = roles.passive[:need]
     return CartesianMotion.make(roles, axis, tuple(unlocked))
-
-
-def _as_value(v: Any) -> float | tuple[float, ...]:
-    return tuple(float(x) for x in v) if isinstance(v, list | tuple) else float(v)
-
-
-def _as_json(v: Any) -> Any:
-    return list(v) if isinstance(v, tuple) else v
-
-
-class GainsTable:
-    """Gains entries by control object (``vsc``, ``pid``) and strategy key."""
-
-    def __init__(self, entries: Mapping[str, Mapping[str, Mapping[str, Any]]],
-                 source: str = "") -> None:
-        self.entries: dict[str, dict[str, dict[str, Any]]] = {
-            kind: {k: {n: _as_value(v) for n, v in e.items()} for k, e in
-                   entries.get(kind, {}).items()} for kind in GAIN_NAMES}
-        self.source = source
-        self._sets: dict[str, GainSet] = {}
-
-    @classmethod
-    def from_files(cls, vsc_file: str, pid_file: str = "") -> GainsTable:
-        """Entries of ``vsc_file`` (any kind; usually VSC) and ``pid_file`` ('' = our PID
-        default for A, P and AP)."""
-        files = [load_gains(vsc_file)]
-        source = vsc_file
-        if pid_file:
-            files.append(load_gains(pid_file))
-            source += f" + {pid_file}"
-        else:
-            files.append(gains_from_dict({"gains": {s: dict(DEFAULT_PID) for s in
-                                                    ("A", "P", "AP")}}, "default PID"))
-            source += " + default PID (kp 100, kd 20, ki 0)"
-        entries: dict[str, dict[str, dict[str, Any]]] = {"vsc": {}, "pid": {}}
-        for gs in files:
-            for key, g in gs.entries.items():
-                kind = "vsc" if isinstance(g, VSCGains) else "pid"
-                entries[kind][key] = dict(vars(g))
-        return cls(entries, source)
-
-    def to_json_table(self) -> dict[str, dict[str, dict[str, Any]]]:
-        return {kind: {k: {n: _as_json(v) for n, v in e.items()} for k, e in table.items()}
-                for kind, table in self.entries.items()}
-
-    def gain_set(self, kind: str) -> GainSet:
-        """The core's GainSet of the ``kind`` entries (GainsError when there are none)."""
-        hit = self._sets.get(kind)
-        if hit is None:
-            table = self.entries[kind]
-            if not table:
-                raise GainsError(f"no {kind} gains: set them with gains(strategy, "
-                                 f"{'=, '.join(GAIN_NAMES[kind])}=)")
-            hit = self._sets[kind] = gains_from_dict(
-                {"gains": {k: {n: _as_json(v) for n, v in e.items()} for k, e in table.items()}},
-                source=f"{kind} gains ({self.source})")
-        return hit
-
-    def merged(self, kind: str, strategy: str, values: Mapping[str, Any]) -> dict[str, Any]:
-        """The complete entry ``gains(strategy, **values)`` gives: the values given over the
-        current entry of ``strategy`` (or of the key it falls back to, P<k> -> P). ValueError
-        when something is missing, of the wrong kind or not a valid gain."""
-        if not _KEY.fullmatch(strategy):
-            raise GainsError(f"gains: strategy {strategy!r}; allowed: A, P, AP, P1, P2, ...")
-        names = GAIN_NAMES[kind]
-        wrong = sorted(set(values) - set(names))
-        if wrong:
-            raise GainsError(f"gains {strategy}: {wrong} are not {kind} gains (the {kind} "
-                             f"controller takes {list(names)})")
-        table = self.entries[kind]
-        base = table.get(strategy)
-        if base is None and strategy.startswith("P") and strategy[1:].isdigit():
-            base = table.get("P")
-        missing = [n for n in names if n not in values and (base is None or n not in base)]
-        if missing:
-            raise GainsError(f"gains {strategy}: no {kind} entry for {strategy} yet, so give "
-                             f"every gain; missing {missing}")
-        entry = {n: _as_value(values[n]) if n in values else base[n]  # type: ignore[index]
-                 for n in names}
-        check = {"gains": {strategy: {n: _as_json(v) for n, v in entry.items()}}}
-        gains_from_dict(check, f"gains({strategy}, ...)")      # GainsError with the reason
-        return entry
-
-    def set(self, kind: str, strategy: str, entry: Mapping[str, Any]) -> None:
-        """Replace (or add) one complete entry."""
-        self.entries[kind][strategy] = {n: _as_value(v) for n, v in entry.items()}
-        self._sets.pop(kind, None)
-        if "(changed)" not in self.source:
-            self.source += " (changed)"

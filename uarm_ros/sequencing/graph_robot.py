@@ -28,7 +28,12 @@ counter numbers every goal and request, so that the controller's status ids neve
   from the controller's latched gains table (refused when it cannot be), sent whole.
 
 A motion whose controller goal gets no status within ``ack_timeout`` s of the node's clock
-fails ("is the controller running?").
+fails ("is the controller running?"). The controller's verdicts map to the executor's: a
+goal that ``succeeded`` succeeds; one that ``settled_outside`` (reached, then left its band),
+``failed`` or was ``rejected`` fails with the controller's message, which says what
+happened. A plan step that came to rest outside its band (or is still moving within it)
+is reported and the next step goes on from where it stopped, as in the simulated plan
+execution; the plan's final check (``plan_tol``, re-planning) judges the whole.
 """
 
 from __future__ import annotations
@@ -46,7 +51,8 @@ from uarm_msgs_py.controller_msgs import ControllerGoal, ControllerStatus, Sinus
 from uarm_msgs_py.mode import Mode
 from uarm_msgs_py.trajectory_goal import Goal
 from uarm_ros.control.errors import GainsError
-from uarm_ros.control.motions import GainsTable, brake_motion, move_motion
+from uarm_ros.control.gains import GainsTable
+from uarm_ros.control.motions import brake_motion, move_motion
 from uarm_ros.model import Arm, JointRoles, JointRolesError, Motion
 from uarm_ros.planning import ExecutionStep, Plan
 from uarm_ros.sequencing.commands import Cartesian, GainValue
@@ -397,10 +403,12 @@ class GraphRobot:
             return
         st = rec.result
         assert st is not None and rec.plan is not None
-        if st.state != "succeeded":
-            step = rec.steps[rec.step]
-            self._end(rec, MotionState.FAILED, f"segment {step.segment + 1} step {rec.step + 1}"
-                      f"/{len(rec.steps)} failed: {st.message}")
+        step = rec.steps[rec.step]
+        where = f"segment {step.segment + 1} step {rec.step + 1}/{len(rec.steps)}"
+        if st.state == "settled_outside" or st.failure == "not_at_rest":
+            rec.news.append(f"{where}: {st.message}; the next step goes on from there")
+        elif st.state != "succeeded":
+            self._end(rec, MotionState.FAILED, f"{where} {st.state}: {st.message}")
             return
         if rec.step + 1 < len(rec.steps):
             self._start_step(rec, rec.step + 1)

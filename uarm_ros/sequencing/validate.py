@@ -31,11 +31,10 @@ from __future__ import annotations
 
 import difflib
 import math
-import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from uarm_msgs_py.mode import CONTROLLERS, PROFILES
+from uarm_msgs_py.mode import CONTROLLERS, GAIN_NAMES, PROFILES, STRATEGY_KEY
 from uarm_ros.model import Arm, JointRoles, JointRolesError
 from uarm_ros.sequencing.commands import (
     Abort,
@@ -61,9 +60,8 @@ _ANGLE_UNITS = {"": math.pi / 180.0, "deg": math.pi / 180.0, "rad": 1.0}
 _TIME_UNITS = {"": 1.0, "s": 1.0, "ms": 1e-3}
 _LENGTH_UNITS = {"": 1.0, "m": 1.0, "cm": 1e-2, "mm": 1e-3}
 _AXES = ("x", "y")
-_STRATEGY_KEY = re.compile(r"A|AP|P|P[1-9][0-9]*")
-_VSC_KEYS = ("gamma", "p", "eps")
-_PID_KEYS = ("kp", "kd", "ki")
+_VSC_KEYS = GAIN_NAMES["vsc"]
+_PID_KEYS = GAIN_NAMES["pid"]
 _LIMIT_TOL = 1e-9     # rad: 120 deg converted twice must still be inside [-120, 120] deg
 
 
@@ -376,7 +374,7 @@ def _build_gains(call: Call, arm: ArmSpec) -> Command:
     b = _bind(call, Signature(("strategy",) + _VSC_KEYS, 1, _PID_KEYS), usage)
     sv = b.get("strategy")
     assert sv is not None
-    if not isinstance(sv, Word) or not _STRATEGY_KEY.fullmatch(sv.name):
+    if not isinstance(sv, Word) or not STRATEGY_KEY.fullmatch(sv.name):
         raise _err(f"gains: strategy: {sv.text!r}; allowed: A, P, AP, or P1, P2, ... for the "
                    "P phases of a sequence", sv.span)
     strategy, roles = sv.name, arm.roles

@@ -12,7 +12,7 @@ the reason it was stopped (:mod:`uarm_ros.control.goals.base`).
 - :class:`FollowGoal` (:mod:`.follow`): a motion tracking a reference (its own, or a
   published one: :class:`ExternalReference`), then lock, hold, rest.
 - :class:`CartesianGoal` (:mod:`.cartesian`): a tip coordinate (section 4.7).
-- :class:`HoldGoal`, :class:`SafeGoal` (:mod:`.hold`): between goals.
+- :class:`RestGoal`, :class:`SafeGoal` (:mod:`.hold`): between goals.
 - :class:`GoalRunner` (:mod:`.runner`): holds the current goal, replaces it, checks the
   staleness of the measurements, the power range and the brakes' slips, and turns failures
   into the hold or the safe state.
@@ -44,7 +44,7 @@ from uarm_ros.control.goals.events import (
 )
 from uarm_ros.control.goals.external import ExternalReference
 from uarm_ros.control.goals.follow import FollowGoal, ReferenceSource, TrajectoryReference
-from uarm_ros.control.goals.hold import HoldGoal, SafeGoal
+from uarm_ros.control.goals.hold import RestGoal, SafeGoal
 from uarm_ros.control.goals.ptp import PtpGoal, StepsGoal
 from uarm_ros.control.goals.rest_motion import rest_motion
 from uarm_ros.control.goals.runner import GoalRunner
@@ -61,7 +61,7 @@ __all__ = [
     "DEFAULT_LOCK_TOL", "DEFAULT_SLIP_THRESHOLD", "ENCODER_COUNTS", "REST_VELOCITY",
     "CartesianGoal", "EventKind", "ExternalReference", "Failure", "FinalErrors", "FollowGoal",
     "Goal", "GoalCommand", "GoalContext", "GoalEvent", "GoalRejected", "GoalResult",
-    "GoalRunner", "GoalState", "HoldGoal", "PTPCommand", "PTPStatus", "PointToPoint", "PtpGoal",
+    "GoalRunner", "GoalState", "RestGoal", "PTPCommand", "PTPStatus", "PointToPoint", "PtpGoal",
     "ReferenceSource", "RestCriterion", "SafeGoal", "Settle", "SlipMonitor", "StepsGoal",
     "TrajectoryReference", "rest_motion", "setpoint_profile", "wrap_angles",
 ]

@@ -135,7 +135,7 @@ class GoalContext:
 class Goal:
     """The base of every goal (module docstring). Subclasses implement :meth:`initialise`
     and :meth:`update`, and set ``kind`` (the controller goal kinds: ptp, follow, cartesian;
-    hold for the runner's own)."""
+    rest and safe for the runner's own)."""
 
     kind: ClassVar[str] = "goal"
     follows_gains: ClassVar[bool] = False
@@ -197,6 +197,10 @@ class Goal:
     def describe(self) -> str:
         """The message of the goal's start (``running``)."""
         return f"{self.kind} started"
+
+    def progress(self, event: GoalEvent) -> str:
+        """The text a progress status gives for ``event``."""
+        return event.message
 
     def mode(self) -> tuple[str | None, tuple[int, ...] | None, tuple[int, ...] | None]:
         """(strategy, controlled, locked) of the motion running now, for the mode topic."""

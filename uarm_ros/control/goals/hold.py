@@ -1,6 +1,6 @@
-"""What the arm does between goals: hold, or the safe state.
+"""What the arm does between goals: rest (held), or the safe state.
 
-- :class:`HoldGoal` (rest): a joint motion holding its controlled joints at set-points --
+- :class:`RestGoal`: a joint motion holding its controlled joints at set-points --
   by default the A motion of the active joints where they are, every brake engaged. It
   never ends by itself (a new goal replaces it). The runner holds the arm with it at start,
   after a goal succeeded (at the goal's targets), after a failure that leaves the arm
@@ -23,11 +23,11 @@ from uarm_ros.control.trajectories import SetPoint
 from uarm_ros.model import Motion
 
 
-class HoldGoal(Goal):
+class RestGoal(Goal):
     """Hold ``motion``'s controlled joints (default: the A motion) at ``targets`` (0-based
     joint -> rad; the others where they are when it starts)."""
 
-    kind = "hold"
+    kind = "rest"
     follows_gains = True
 
     def __init__(self, motion: Motion | None = None,

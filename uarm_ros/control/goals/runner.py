@@ -40,7 +40,7 @@ from uarm_ros.control.goals.events import (
     GoalResult,
     GoalState,
 )
-from uarm_ros.control.goals.hold import HoldGoal, SafeGoal
+from uarm_ros.control.goals.hold import RestGoal, SafeGoal
 from uarm_ros.model import Motion
 
 Report = tuple[Goal | None, GoalEvent]
@@ -49,7 +49,7 @@ Report = tuple[Goal | None, GoalEvent]
 def _running(goal: Goal | None) -> bool:
     """A goal of the user's running now (not the runner's own hold or safe state)."""
     return goal is not None and goal.state is GoalState.RUNNING and \
-        not isinstance(goal, HoldGoal | SafeGoal)
+        not isinstance(goal, RestGoal | SafeGoal)
 
 
 class GoalRunner:
@@ -130,7 +130,7 @@ class GoalRunner:
     def rest(self, motion: Motion, reason: str, t: float, q: Array, qd: Array) -> None:
         """Hold with ``motion`` (its brakes; a mode request): replaces the running goal (it
         fails with ``reason``). Raises GoalRejected when the motion is refused at ``q``."""
-        hold = HoldGoal(motion)
+        hold = RestGoal(motion)
         hold.initialise(self.ctx, t, q, qd)
         g = self.goal
         if _running(g):
@@ -167,7 +167,7 @@ class GoalRunner:
         if go_safe:
             self._safe(t, q)
         else:
-            self._hold_here(t, q, q * 0.0 if qd is None else qd)
+            self._rest_here(t, q, q * 0.0 if qd is None else qd)
 
     # ------------------------------------------------------------ the cycle
     def update(self, t: float, q: Array, qd: Array, slipped: ArrayLike | None = None,
@@ -187,9 +187,9 @@ class GoalRunner:
             self.stale = False
             self._report(None, GoalEvent(EventKind.FRESH, t, 0, None, age,
                                          "fresh joint state again: holding where it is"))
-            self._hold_here(t, q, qd)
+            self._rest_here(t, q, qd)
         if self.goal is None:
-            self._hold_here(t, q, qd)
+            self._rest_here(t, q, qd)
         goal = self.goal
         assert goal is not None
         if self.power_range is not None and not isinstance(goal, SafeGoal):
@@ -229,7 +229,7 @@ class GoalRunner:
         res = goal.result
         assert res is not None
         if res.state in (GoalState.SUCCEEDED, GoalState.SETTLED_OUTSIDE):
-            hold = HoldGoal(goal.hold_motion(), goal.targets())
+            hold = RestGoal(goal.hold_motion(), goal.targets())
             try:
                 hold.initialise(self.ctx, t, q, qd)
             except GoalRejected:
@@ -239,10 +239,10 @@ class GoalRunner:
         elif res.failure is not None and res.failure.safe:
             self._safe(t, q)
         else:
-            self._hold_here(t, q, qd)
+            self._rest_here(t, q, qd)
 
-    def _hold_here(self, t: float, q: Array, qd: Array) -> None:
-        hold = HoldGoal()
+    def _rest_here(self, t: float, q: Array, qd: Array) -> None:
+        hold = RestGoal()
         try:
             hold.initialise(self.ctx, t, q, qd)
         except GoalRejected as exc:
@@ -263,6 +263,11 @@ class GoalRunner:
 
     def _report(self, goal: Goal | None, event: GoalEvent) -> None:
         self.log.append((goal, event))
+
+    @property
+    def running(self) -> Goal | None:
+        """The user's goal running now (None: at rest, in the safe state, or judged)."""
+        return self.goal if _running(self.goal) else None
 
     @property
     def result(self) -> GoalResult | None:
