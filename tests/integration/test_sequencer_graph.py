@@ -6,7 +6,7 @@ one in-process executor, driven as a user drives it: command texts on
   gains, 0 -> [90, 90, 90] deg) through ``ptp``: done, the true final angles within one
   encoder count of the set-point, the times to set-point within 5 % of the core simulation
   (:func:`~uarm_ros.simulation.simulate_ptp` on the same "uarm" plant preset, with the
-  4096-count encoders and the same half-count lock criterion). Example 4.1 runs the servo
+  4096-count encoders and the same rest criterion, the factory's: half a count to lock). Example 4.1 runs the servo
   nodes at 1 kHz (the simulation's control rate) and records a bag, read back with rosbags;
   Example 4.3 runs the shipped configuration (servo nodes at 500 Hz).
 - (test_sequencer_commands.py: parallel lists, rejected commands, a run-time failure.)
@@ -35,7 +35,7 @@ from uarm_msgs_py.names import (
     SEQUENCER_STATUS,
 )
 from uarm_msgs_py.status import State, parse_status
-from uarm_ros.control import LockCriterion, load_gains
+from uarm_ros.control import load_gains
 from uarm_ros.model import Arm
 from uarm_ros.recording.bagfile import typestore
 from uarm_ros.simulation import simulate_ptp
@@ -44,13 +44,12 @@ UARM2 = "config/arms/uarm2.yaml"
 UARM3 = "config/arms/uarm3.yaml"
 TABLE_4_4 = "config/gains/table4_4.yaml"
 TABLE_4_11 = "config/gains/table4_11.yaml"
-HALF_COUNT = LockCriterion(tol=math.pi / 4096)     # the controller node's default, in rad
 
 
 def simulated(arm_file: str, roles: str, goal_deg: list[float], gains: str):
     arm = Arm.from_yaml(arm_file)
     return simulate_ptp(arm, roles, np.zeros(arm.n), np.radians(goal_deg), load_gains(gains),
-                        plant="uarm", sensor="encoder", criterion=HALF_COUNT, max_time=15.0,
+                        plant="uarm", sensor="encoder", max_time=15.0,
                         record=False)
 
 
@@ -156,7 +155,7 @@ def test_abort_mid_motion_stops_everything_and_holds_the_arm_on_its_brakes(ctx, 
         assert actuator.last_tau.tolist() == [0.0, 0.0, 0.0]
         assert actuator.last_brakes.tolist() == [False, True, True]
         assert plant.command.brakes[1:].all()
-        assert s.graph["controller"].task.name == "safe"
+        assert s.graph["controller"].runner.goal.kind == "safe"
         ptp = [c for c in s.controller if c.kind == "ptp" and c.terminal]
         assert ptp[-1].state == "failed" and "cancelled" in ptp[-1].message
     assert moving > 0.1                     # it was aborted mid-motion (rad/s)

@@ -18,6 +18,7 @@ from uarm_msgs_py.mode import Mode, parse_mode
 from uarm_msgs_py.status import parse_status
 from uarm_msgs_py.trajectory_goal import GoalStatus, parse_goal
 from uarm_ros.control import PIDController, VariableStructureController
+from uarm_ros.nodes.base import Tick
 from uarm_ros.nodes.controller_node import ControllerNode
 from uarm_ros.nodes.param_file import ConfigError
 from uarm_ros.nodes.params import ParamError
@@ -253,3 +254,70 @@ def test_brakes_hold_from_where_a_new_task_finds_the_joints(make):
     c.joints._callback(joint_state([0.0, 0.0, 0.31], 0.004))        # now it does slip
     c.run_cycle(0.004)
     assert "joint 3 slipped" in statuses(c)[-1].message and statuses(c)[-1].slipped == (3,)
+
+
+def test_a_stale_joint_state_holds_the_arm_on_its_brakes_until_fresh_ones_arrive(make):
+    """Issue 13 through the node: the age of the joint state is its arrival on the node's
+    clock against the cycle's time; 40 ms old at 1 kHz with stale_cycles = 5 (limit 5 ms),
+    the running ptp fails with the reason, every brake engaged and zero torque, a new goal is
+    refused; the next fresh state rests the arm and a new goal runs."""
+    c = controller(make)
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    arrival = c.joints._latest_arrival
+
+    def at(dt: float, since: int = arrival) -> Tick:
+        t_ns = since + round(dt * 1e9)
+        return Tick(0, t_ns, t_ns * 1e-9)
+
+    c.run_cycle(at(0.0))
+    c.goal_in._callback(String(data=ControllerGoal(7, "ptp", target=(0.5,) * 3).to_json()))
+    c.run_cycle(at(0.001))
+    assert actuation(c).tau[0] != 0.0 and statuses(c)[-1].state == "running"
+    c.run_cycle(at(0.040))
+    st = statuses(c)[-1]
+    assert (st.id, st.state, st.failure) == (7, "failed", "stale")
+    assert st.message.startswith("joint state 0.040 s old, limit 0.005 s: holding on the brakes")
+    act = actuation(c)
+    assert act.tau.tolist() == [0.0] * 3 and act.brakes.tolist() == [False, True, True]
+    c.goal_in._callback(String(data=ControllerGoal(8, "ptp", target=(0.5,) * 3).to_json()))
+    c.run_cycle(at(0.041))
+    st = statuses(c)[-1]
+    assert (st.id, st.state) == (8, "rejected") and "stale" in st.message
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.05))          # the encoder is back
+    fresh = c.joints._latest_arrival
+    c.run_cycle(at(0.0005, fresh))
+    assert c.runner.goal.kind == "rest"
+    c.goal_in._callback(String(data=ControllerGoal(9, "ptp", target=(0.5,) * 3).to_json()))
+    c.run_cycle(at(0.001, fresh))
+    assert statuses(c)[-1].id == 9 and statuses(c)[-1].state == "running"
+    assert actuation(c).tau[0] != 0.0
+
+
+def test_a_ptp_verdict_reports_the_true_state_when_the_plant_publishes_it(make):
+    """The final errors of a verdict: measured (the joint states), in counts, and true (the
+    simulator's true state); without /uarm/plant/true_state they are said to be unavailable."""
+    c = controller(make, settle_s=0.0, rest_hold_s=0.0)
+    goal = (0.5, 0.0, 0.0)
+    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    c.goal_in._callback(String(data=ControllerGoal(3, "ptp", target=goal).to_json()))
+    c.run_cycle(0.001)
+    count = 2 * math.pi / 4096
+    measured = 0.5 - 0.4 * count                                   # within half a count
+    c.joints._callback(joint_state([measured, 0.0, 0.0], 0.002))
+    c.true_state._callback(joint_state([0.5 - 0.3 * count, 0.0, 0.0], 0.002))
+    c.run_cycle(0.002)                          # joint 1 reached: every joint reached
+    c.run_cycle(0.003)                          # the (zero) settle window ends: judged
+    st = statuses(c)[-1]
+    assert (st.id, st.state) == (3, "succeeded")
+    assert st.errors[1] == pytest.approx(0.4 * count) and st.error_counts[1] == pytest.approx(0.4)
+    assert st.true_errors[1] == pytest.approx(0.3 * count)
+    assert "counts), true {1: +0.0264, 2: +0.0000, 3: +0.0000} deg" in st.message
+    c2 = controller(make)
+    c2.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c2.run_cycle(0.0)
+    c2.goal_in._callback(String(data=ControllerGoal(4, "ptp", target=(0.5,) * 3).to_json()))
+    c2.goal_in._callback(String(data=ControllerGoal(5, "hold").to_json()))
+    c2.run_cycle(0.001)
+    [failed] = [s for s in statuses(c2) if s.id == 4 and s.terminal]
+    assert failed.true_errors is None and "true state not available" in failed.message
