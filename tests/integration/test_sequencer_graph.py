@@ -3,13 +3,16 @@ one in-process executor, driven as a user drives it: command texts on
 /uarm/sequencer/command, statuses back on /uarm/sequencer/status.
 
 - Example 4.1 (uarm2, Table 4.4 gains, 0 -> [90, 90] deg) and Example 4.3 (uarm3, Table 4.11
-  gains, 0 -> [90, 90, 90] deg) through ``ptp``: done, the true final angles within one
-  encoder count of the set-point, the times to set-point within 5 % of the core simulation
+  gains, 0 -> [90, 90, 90] deg) through ``ptp``: succeeded, the true final angles within one
+  encoder count of the set-point; at the simulation's 1 kHz the reach times within one
+  control cycle and the final errors of the core simulation, and within 5 % of it at 500 Hz
   (:func:`~uarm_ros.simulation.simulate_ptp` on the same "uarm" plant preset, with the
   4096-count encoders and the same rest criterion, the factory's: half a count to lock). Example 4.1 runs the servo
   nodes at 1 kHz (the simulation's control rate) and records a bag, read back with rosbags;
   Example 4.3 runs the shipped configuration (servo nodes at 500 Hz).
 - (test_sequencer_commands.py: parallel lists, rejected commands, a run-time failure.)
+- Table 4.5's delta = 0.5 row: settled outside its band, in the controller's and the
+  sequencer's statuses, as in the simulation.
 - ``abort()`` mid-motion: the motion and the queued command aborted, every brake engaged
   and zero torque at the actuator.
 - The encoder node restarted in the middle of a ``ptp``: the motion resumes and ends at its
@@ -46,11 +49,25 @@ TABLE_4_4 = "config/gains/table4_4.yaml"
 TABLE_4_11 = "config/gains/table4_11.yaml"
 
 
-def simulated(arm_file: str, roles: str, goal_deg: list[float], gains: str):
+def simulated(arm_file: str, roles: str, goal_deg: list[float], gains: str, **kw):
     arm = Arm.from_yaml(arm_file)
+    kw.setdefault("plant", "uarm")
     return simulate_ptp(arm, roles, np.zeros(arm.n), np.radians(goal_deg), load_gains(gains),
-                        plant="uarm", sensor="encoder", max_time=15.0,
-                        record=False)
+                        sensor="encoder", max_time=15.0, record=False, **kw)
+
+
+def assert_same_verdict(result, sim, cycle: float = 1e-3):
+    """The graph's verdict equals the simulation's: state, reach times within one control
+    cycle, the final errors the encoders read (counts) equal, the true ones within 0.001 deg
+    (the controller reads the plant's true state of the verdict's tick)."""
+    assert result.state == sim.status.value
+    assert set(result.reach_times) == set(sim.reach_time)
+    for j, t in sim.reach_time.items():
+        assert result.reach_times[j] == pytest.approx(t, abs=cycle + 1e-9), j
+    assert result.error_counts == sim.error_counts
+    assert result.true_errors is not None
+    for j, e in sim.steady_state_error.items():
+        assert math.degrees(result.true_errors[j]) == pytest.approx(math.degrees(e), abs=1e-3)
 
 
 def ptp_result(s: Session):
@@ -83,6 +100,8 @@ def test_example_4_1_through_ptp_matches_the_simulation_and_its_bag_reads_back(c
         assert result.reach_times[j] == pytest.approx(sim.reach_time[j], abs=1.5e-3)
     assert np.all(np.abs(np.radians([90.0, 90.0]) - q_final) <= COUNT)
     assert np.degrees(q_final) == pytest.approx(np.degrees(sim.q_final), abs=1e-3)
+    assert_same_verdict(result, sim)
+    assert "counts), true {1: " in end.message          # the sequencer's status says them
     # the bag, read with rosbags alone
     store = typestore()
     with Reader(bag) as reader:
@@ -133,6 +152,40 @@ def test_example_4_3_through_ptp_matches_the_simulation(ctx, tmp_path):
                   "A motion: controlled [1]", "joint 3 locked", "joint 2 locked",
                   "joint 1 reached"):
         assert phase in text
+
+
+def test_example_4_3_at_the_simulations_rate_equals_it_within_a_cycle(ctx, tmp_path):
+    """The same goal in the two drivers: the graph in lockstep with its servo nodes at the
+    simulation's 1 kHz gives the simulation's sequence, reach times (within one control
+    cycle), verdict and final errors (counts equal; true within 0.001 deg)."""
+    cfg = write_config(tmp_path / "graph.yaml", servo_hz=1000.0)
+    with Session(ctx, cfg) as s:
+        cid, end = s.run("ptp(90, 90, 90)")
+        assert end.state is State.SUCCEEDED, end.message
+        result = ptp_result(s)
+    sim = simulated(UARM3, "3APP", [90.0] * 3, TABLE_4_11)
+    assert sim.done and sim.sequence_joints == [3, 2, 1]
+    assert_same_verdict(result, sim)
+
+
+def test_delta_0_5_settles_outside_its_band_through_the_graph(ctx, tmp_path):
+    """Table 4.5's third row on the graph (the ideal plant, the encoders, du = 0.5 in the
+    controller, 1 kHz): joint 1 crosses its band at speed and is 7 counts off when judged.
+    The controller's status says settled_outside, the sequencer's command fails with the
+    same words; the simulation of the same loop agrees."""
+    cfg = write_config(tmp_path / "graph.yaml", arm=UARM2, roles="2AP", servo_hz=1000.0,
+                       controller={"gains": TABLE_4_4, "du": [0.5]}, plant={"preset": "ideal"})
+    with Session(ctx, cfg) as s:
+        cid, end = s.run("ptp(90, 90)")
+        result = ptp_result(s)
+    sim = simulated(UARM2, "2AP", [90.0, 90.0], TABLE_4_4, plant="ideal", du=0.5)
+    assert sim.status.value == "settled_outside"
+    assert_same_verdict(result, sim)
+    assert result.failure is None and result.error_counts[1] == -7.0
+    assert end.state is State.FAILED
+    assert end.message.startswith("settled outside its band at the end of the 0.3 s settle "
+                                  "window: joint 1 reached at ")
+    assert "then left its band by 0.5273 deg" in end.message
 
 
 # ---------------------------------------------------------------- abort
