@@ -27,7 +27,7 @@ def core_modules() -> list[str]:
 
 def test_core_modules_import_without_rclpy():
     modules = core_modules()
-    assert "uarm_ros.model.arm" in modules
+    assert "uarm_ros.model.arm" in modules and "uarm_ros.control.goals.messages" in modules
     code = (
         "import importlib, sys\n"
         f"for name in {modules!r}:\n"

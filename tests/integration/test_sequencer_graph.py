@@ -7,9 +7,10 @@ one in-process executor, driven as a user drives it: command texts on
   encoder count of the set-point; at the simulation's 1 kHz the reach times within one
   control cycle and the final errors of the core simulation, and within 5 % of it at 500 Hz
   (:func:`~uarm_ros.simulation.simulate_ptp` on the same "uarm" plant preset, with the
-  4096-count encoders and the same rest criterion, the factory's: half a count to lock). Example 4.1 runs the servo
-  nodes at 1 kHz (the simulation's control rate) and records a bag, read back with rosbags;
-  Example 4.3 runs the shipped configuration (servo nodes at 500 Hz).
+  4096-count encoders and the same rest criterion, the factory's: half a count to lock).
+  Example 4.1 runs the servo nodes at 1 kHz (the simulation's control rate) and records a
+  bag, read back with rosbags; Example 4.3 runs at 1 kHz and in the shipped configuration
+  (servo nodes at 500 Hz).
 - (test_sequencer_commands.py: parallel lists, rejected commands, a run-time failure.)
 - Table 4.5's delta = 0.5 row: settled outside its band, in the controller's and the
   sequencer's statuses, as in the simulation.

@@ -11,9 +11,10 @@ Numbers (measured, deterministic; the tolerances below leave a margin over them)
   controller's. It is geometric: without friction a rest-to-rest P step's path does not
   depend on its speed (time scaling, sensitivity.py's scaling law), so |S| below 1e-3 does
   not bound it; it grows with the step size (0.13/0.26/0.52/1.03 deg for 2.5/5/10/20 deg).
-- uarm plant + encoders: max deviation 2.7 deg (q1 at the goal; locked within half a count), q2 within 0.13 deg,
-  clearance 12.8 mm. The passive joint's dry friction (0.001 N m, plant.config) changes the
-  momentum of (5.2) like S does, in proportion to the time spent, so section 5.4's faster
+- uarm plant + encoders (locked within half a count): max deviation 2.7 deg (q1 at the
+  goal), q2 within 0.13 deg, clearance 12.8 mm. The passive joint's dry friction (0.001 N m,
+  plant.config) changes the momentum of (5.2) like S does, in proportion to the time spent,
+  so section 5.4's faster
   P motions reduce it (exact state: 2.04 deg at 10 deg/s, 0.65 deg at 30 deg/s); the
   encoders' quantisation adds 1-2 deg that does not follow the speed.
 """
@@ -42,9 +43,9 @@ from uarm_ros.planning.execution import StepAborted
 from uarm_ros.plant import PlantConfig
 from uarm_ros.simulation import (
     ClosedLoopRunner,
-    criterion_for,
     SimulationError,
     StepEventKind,
+    criterion_for,
     simulate_plan,
 )
 

@@ -26,8 +26,8 @@ import numpy as np
 import pytest
 
 from uarm_ros.control import VariableStructureController, load_gains, optimal_sequence
-from uarm_ros.control.joint_control import JointController
 from uarm_ros.control.goals import GoalState, RestCriterion
+from uarm_ros.control.joint_control import JointController
 from uarm_ros.control.trajectories import SetPoint, Sinusoid
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.plant import Plant, PlantConfig

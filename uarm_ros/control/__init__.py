@@ -17,6 +17,15 @@ from uarm_ros.control.errors import (
     TrajectoryError,
 )
 from uarm_ros.control.gains import GainSet, PIDGains, VSCGains, gains_from_dict, load_gains
+from uarm_ros.control.goals import (
+    GoalRunner,
+    GoalState,
+    PointToPoint,
+    PTPCommand,
+    PtpGoal,
+    PTPStatus,
+    RestCriterion,
+)
 from uarm_ros.control.joint_control import ControlOutput, JointController
 from uarm_ros.control.laws import (
     ControlLaw,
@@ -35,15 +44,6 @@ from uarm_ros.control.optimal_sequence import (
     phase_motions,
     transition_tree,
     tree_counts,
-)
-from uarm_ros.control.goals import (
-    GoalRunner,
-    GoalState,
-    PointToPoint,
-    PTPCommand,
-    PTPStatus,
-    PtpGoal,
-    RestCriterion,
 )
 from uarm_ros.control.strategies import (
     DEFAULT_MAX_CONDITION,

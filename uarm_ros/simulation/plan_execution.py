@@ -338,14 +338,14 @@ class ClosedLoopRunner:
 
         def log(t: float) -> None:
             nonlocal seen
-            for ev in plant.events[seen:]:
-                if ev.kind is PlantEventKind.LIMIT:
-                    self._event(StepEventKind.LIMIT, t, index, ev.joint, f"joint {ev.joint} "
+            for pe in plant.events[seen:]:
+                if pe.kind is PlantEventKind.LIMIT:
+                    self._event(StepEventKind.LIMIT, t, index, pe.joint, f"joint {pe.joint} "
                                 f"reached its mechanical limiter at "
-                                f"{math.degrees(ev.value):+.2f} deg")
-                elif ev.kind is PlantEventKind.SATURATION:
-                    self._event(StepEventKind.SATURATION, t, index, ev.joint,
-                                f"joint {ev.joint}'s actuator saturated (asked {ev.value:+.3g} N m)")
+                                f"{math.degrees(pe.value):+.2f} deg")
+                elif pe.kind is PlantEventKind.SATURATION:
+                    self._event(StepEventKind.SATURATION, t, index, pe.joint,
+                                f"joint {pe.joint}'s actuator saturated (asked {pe.value:+.3g} N m)")
             seen = len(plant.events)
             for g, ev in runner.take():
                 if g is goal:

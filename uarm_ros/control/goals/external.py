@@ -33,11 +33,18 @@ MAX_EXTRAPOLATION_S = 0.05
 
 
 class Sample(Protocol):
-    names: tuple[str, ...]
-    t: float
-    q: Array
-    qd: Array
-    qdd: Array
+    """One published sample of the reference (e.g. ``uarm_msgs_py.convert.ReferenceArrays``)."""
+
+    @property
+    def names(self) -> tuple[str, ...]: ...
+    @property
+    def t(self) -> float: ...
+    @property
+    def q(self) -> Array: ...
+    @property
+    def qd(self) -> Array: ...
+    @property
+    def qdd(self) -> Array: ...
 
 
 class ExternalReference:

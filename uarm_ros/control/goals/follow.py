@@ -76,10 +76,14 @@ class StepLike(Protocol):
     """A point-to-point step (:class:`~uarm_ros.planning.ExecutionStep`): a motion, the
     target of its controlled joints, the duration of its quintic, its planned end."""
 
-    motion: Motion
-    q_c_target: Array
-    duration: float
-    end_q: Array
+    @property
+    def motion(self) -> Motion: ...
+    @property
+    def q_c_target(self) -> Array: ...
+    @property
+    def duration(self) -> float: ...
+    @property
+    def end_q(self) -> Array: ...
 
 
 class TrajectoryReference:

@@ -63,14 +63,14 @@ def goal_of(msg: ControllerGoal, arm: Arm, roles: JointRoles,
         return FollowGoal(motion, ref, targets=msg.target or None, id=msg.id)
     if msg.kind != "cartesian":
         raise ValueError(f"controller goal {msg.kind}: not a goal of motion")
-    motion = cartesian_motion(roles, msg.axis, msg.unlocked)
+    tip = cartesian_motion(roles, msg.axis, msg.unlocked)
     if msg.sinusoid is not None:
         s = msg.sinusoid
-        return CartesianGoal(motion, amplitude=s.amplitude, period=s.period, center=s.center,
+        return CartesianGoal(tip, amplitude=s.amplitude, period=s.period, center=s.center,
                              duration=msg.duration, kinematics=arm, id=msg.id)
     ref = ExternalReference((msg.axis,), latest, trajectory_goal=msg.trajectory_goal,
                             duration=msg.duration, wait=wait)
-    return CartesianGoal(motion, reference=ref, kinematics=arm, id=msg.id)
+    return CartesianGoal(tip, reference=ref, kinematics=arm, id=msg.id)
 
 
 def status_of(goal: Goal, event: GoalEvent, t: float, q: ArrayLike,

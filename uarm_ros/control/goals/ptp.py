@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -37,7 +38,6 @@ from uarm_ros.control.errors import GainsError, SequenceError
 from uarm_ros.control.goals.base import REFUSALS, Array, Goal, GoalCommand, GoalContext
 from uarm_ros.control.goals.criterion import Settle
 from uarm_ros.control.goals.events import (
-    EventKind,
     Failure,
     GoalEvent,
     GoalRejected,

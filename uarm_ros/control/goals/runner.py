@@ -25,7 +25,7 @@ goes on and no torque of the refused one is ever applied. What happened is in
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Literal, TypeGuard
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -46,7 +46,7 @@ from uarm_ros.model import Motion
 Report = tuple[Goal | None, GoalEvent]
 
 
-def _running(goal: Goal | None) -> bool:
+def _running(goal: Goal | None) -> TypeGuard[Goal]:
     """A goal of the user's running now (not the runner's own hold or safe state)."""
     return goal is not None and goal.state is GoalState.RUNNING and \
         not isinstance(goal, RestGoal | SafeGoal)

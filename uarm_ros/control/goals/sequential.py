@@ -66,8 +66,8 @@ from numpy.typing import ArrayLike, NDArray
 from uarm_ros.analysis.controllability import NotControllableError, require_controllable
 from uarm_ros.control.errors import ControlError, GainsError
 from uarm_ros.control.gains import GainSet
-from uarm_ros.control.goals.criterion import RestCriterion
 from uarm_ros.control.goals.base import frozen as _ro
+from uarm_ros.control.goals.criterion import RestCriterion
 from uarm_ros.control.goals.events import EventKind, GoalEvent
 from uarm_ros.control.goals.rest_motion import rest_motion
 from uarm_ros.control.joint_control import ControlOutput, JointController, Precheck
