@@ -58,9 +58,9 @@ def kinds(r):
 
 # ------------------------------------------------------------------ the rest criterion
 def test_one_factory_for_the_defaults():
-    """docs/errata.md: the tables' 0.02 deg read exactly; the encoders' half count to lock,
-    one count to judge, a 0.1 s hold (a joint creeping at v changes count every count / v s);
-    one rest velocity, 1 deg/s, everywhere."""
+    """docs/errata.md#lock-criterion: the tables' 0.02 deg read exactly; the encoders' half
+    count to lock, one count to judge, a 0.1 s hold (a joint creeping at v changes count every
+    count / v s); one rest velocity, 1 deg/s, everywhere."""
     exact = RestCriterion.for_sensor("true")
     assert exact == RestCriterion() and exact.band == exact.lock_tol == TOL
     enc = RestCriterion.for_sensor("encoder")

@@ -41,9 +41,9 @@ def kinds(events):
     return [e.kind for e in events]
 
 
-def test_default_lock_criterion_is_the_tables_0_02_deg():
-    """docs/errata.md: the tables' passive-joint errors (0.0200, 0.0199, 0.0202 deg) are those of
-    joints locked where their error first came within 0.02 deg."""
+def test_default_criterion_is_the_0_02_deg_the_tables_are_consistent_with():
+    """docs/errata.md#lock-criterion: the tables' passive-joint errors (0.0200, 0.0199,
+    0.0202 deg) are those of joints locked where their error first came within 0.02 deg."""
     assert math.degrees(DEFAULT_LOCK_TOL) == pytest.approx(0.02, rel=1e-12)
     c = RestCriterion()
     assert c.locks(TOL, 0.0) and c.locks(-TOL, 1e3) and not c.locks(1.0001 * TOL, 0.0)

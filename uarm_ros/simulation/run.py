@@ -20,7 +20,7 @@ controller gets ``arm.scaled(du)`` (B.1).
 Energy (4.45): W = sum_k sum_i |tau_i(k dt)| over the cycles of the run and the active joints
 (the text has one, joint 1), with the torque the plant applied (after saturation and power
 cut; on the ideal plant the commanded one). It is a sum, not an integral: it scales with 1/dt
-(docs/errata.md: Tables 4.15-4.16 are consistent with dt = 1 ms).
+(docs/errata.md#eq-4-45: Tables 4.15-4.16 are consistent with dt = 1 ms).
 """
 
 from __future__ import annotations

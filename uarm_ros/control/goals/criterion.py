@@ -18,8 +18,8 @@ Defaults (:meth:`RestCriterion.for_sensor`, the only place they depend on the pl
 the sensor):
 
 - the text's ideal simulator read exactly: ``lock_tol = tol = 0.02 deg``, the criterion the
-  steady-state errors of Tables 4.5-4.14 are consistent with (docs/errata.md), ``hold``
-  20 ms;
+  steady-state errors of Tables 4.5-4.14 are consistent with
+  (docs/errata.md#lock-criterion), ``hold`` 20 ms;
 - with 4096-count encoders: ``lock_tol`` half a count (0.044 deg: a target between two
   counts is read within half a count at the nearest one; the controller node's lock
   criterion), ``tol`` one count (an angle between two counts is read up to a count low),

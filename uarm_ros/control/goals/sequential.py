@@ -29,10 +29,10 @@ the one slip monitor (:mod:`uarm_ros.control.goals.slips`) of whoever drives the
 Definitions (the text gives none; these reproduce Tables 4.5-4.14, tests/simulation/test_tables.py)
 - Lock criterion (:meth:`RestCriterion.locks <uarm_ros.control.goals.RestCriterion.locks>`):
   a joint "reaches its set-point" at the first cycle at which |q^d_j - q_j| <= ``lock_tol``
-  (default 0.02 deg) and |qd_j| <= ``lock_velocity`` (default: no bound). docs/errata.md:
-  the tables' steady-state errors of the passive joints are 0.0200, 0.0199, 0.0202,
-  -0.0199 deg: a joint frozen where its error first came within 0.02 deg (the ideal brake
-  holds it there), so 0.02 deg is the default.
+  (default 0.02 deg) and |qd_j| <= ``lock_velocity`` (default: no bound).
+  docs/errata.md#lock-criterion: the tables' steady-state errors of the passive joints are
+  0.0200, 0.0199, 0.0202, -0.0199 deg: a joint frozen where its error first came within
+  0.02 deg (the ideal brake holds it there), so 0.02 deg is the default.
 - Reach time of a passive joint: the time ``t`` of the cycle whose measured state met the
   criterion, i.e. the cycle in which its brake is commanded on. Of an active joint: the first
   cycle of the final A motion at which it meets the criterion (an active joint controlled in an
@@ -61,11 +61,12 @@ from enum import StrEnum
 from typing import Literal, NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from uarm_ros.analysis.controllability import NotControllableError, require_controllable
 from uarm_ros.control.errors import ControlError, GainsError
 from uarm_ros.control.gains import GainSet
+from uarm_ros.control.goals.base import Array, BoolArray
 from uarm_ros.control.goals.base import frozen as _ro
 from uarm_ros.control.goals.criterion import RestCriterion
 from uarm_ros.control.goals.events import EventKind, GoalEvent
@@ -81,9 +82,6 @@ from uarm_ros.control.optimal_sequence import (
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
 from uarm_ros.control.trajectories import SetPoint, Trajectory
 from uarm_ros.model import Arm, JointRoles, Motion, Strategy
-
-Array = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 Profile = Callable[[Motion, float, Array, Array], Trajectory]
 """``profile(motion, t0, q_start_c, q_goal_c) -> Trajectory`` of a phase's controlled joints."""
