@@ -266,7 +266,9 @@ def test_a_stale_joint_state_holds_on_the_brakes_fails_the_goal_and_recovers():
     goal = PtpGoal(GOAL2, sequence="2,1", id=1)
     r.start(goal, 0.0, Z2, Z2)
     assert drive(r, 0.002, Z2, age=0.002).tau[0] != 0.0
+    r.take()
     cmd = drive(r, 0.04, Z2, age=0.040)
+    assert [(g, ev.kind) for g, ev in r.take()] == [(goal, EventKind.FAILED)]
     assert cmd.tau.tolist() == [0.0, 0.0] and cmd.brakes.tolist() == [True]
     assert goal.result.failure is Failure.STALE and Failure.STALE.safe
     assert goal.result.message.startswith("joint state 0.040 s old, limit 0.006 s: holding on "
@@ -274,7 +276,6 @@ def test_a_stale_joint_state_holds_on_the_brakes_fails_the_goal_and_recovers():
     late = PtpGoal(GOAL2, sequence="2,1", id=2)
     assert not r.start(late, 0.042, Z2, Z2) and "stale" in late.result.message
     assert drive(r, 0.044, Z2, age=0.044).tau.tolist() == [0.0, 0.0]
-    assert EventKind.STALE in kinds(r)
     cmd = drive(r, 0.046, Z2, age=0.001)                      # fresh again
     assert isinstance(r.goal, RestGoal) and EventKind.FRESH in kinds(r)
     assert r.start(PtpGoal(GOAL2, sequence="2,1", id=3), 0.048, Z2, Z2)
@@ -385,3 +386,13 @@ def test_ptp_goal_from_steps_runs_follow_goals_to_rest():
     assert goal.state is GoalState.SUCCEEDED and goal.targets() == {0: 0.2, 1: 0.0}
     with pytest.raises(ValueError, match="steps: none given"):
         PtpGoal.from_steps([])
+
+
+def test_a_stale_state_at_rest_is_reported_by_the_runner_itself():
+    r = runner(stale_after=0.006)
+    drive(r, 0.0, Z2)                                         # at rest
+    r.take()
+    drive(r, 0.01, Z2, age=0.01)
+    [(g, ev)] = r.take()
+    assert g is None and ev.kind is EventKind.STALE and isinstance(r.goal, SafeGoal)
+    assert ev.message == "joint state 0.010 s old, limit 0.006 s: holding on the brakes"

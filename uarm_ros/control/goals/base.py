@@ -150,10 +150,6 @@ class Goal:
         self.reach_times: dict[int, float] = {}    # 1-based joint -> s after the start
         self.phase = 0
 
-    @property
-    def name(self) -> str:
-        return self.kind if self.id is None else f"goal {self.id} ({self.kind})"
-
     # ------------------------------------------------------------ lifecycle
     def initialise(self, ctx: GoalContext, t: float, q: Array, qd: Array) -> None:
         """Start at (t, q, qd); raise GoalRejected to refuse before anything moves."""
@@ -165,9 +161,10 @@ class Goal:
         raise NotImplementedError
 
     def terminate(self, state: GoalState, failure: Failure | None, message: str, t: float,
-                  q: Array, slipped: tuple[int, ...] = ()) -> GoalEvent:
+                  q: Array) -> GoalEvent:
         """End the goal with its verdict (or the reason it was stopped); the result is kept
-        and the verdict event returned. A second call changes nothing."""
+        (with the joints whose brake slipped during the goal) and the verdict event
+        returned. A second call changes nothing."""
         if self.result is not None:
             return GoalEvent(EventKind(self.result.state.value), t, self.phase, None,
                              math.nan, self.result.message)
@@ -175,6 +172,7 @@ class Goal:
                 and state is GoalState.FAILED:
             message = f"{message}; stopped at {angles_deg(q)}"
         self.state = state
+        slipped = self.ctx.slips.slipped if self.ctx is not None else ()
         self.result = GoalResult(state, failure, message, self.t_start, t,
                                  dict(self.reach_times), self.targets(), slipped,
                                  tuple(float(v) for v in q))

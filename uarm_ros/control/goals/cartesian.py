@@ -107,8 +107,7 @@ class CartesianGoal(Goal):
         if self.state is GoalState.RUNNING and self.reference is not None:
             why = self.reference.failure(t)
             if why is not None:
-                events.append(self.terminate(GoalState.FAILED, Failure.TRAJECTORY, why, t, q,
-                                             ctx.slips.slipped))
+                events.append(self.terminate(GoalState.FAILED, Failure.TRAJECTORY, why, t, q))
             elif self.end_at is None and self.reference.finished_at() is not None:
                 self.end_at = self.reference.finished_at() + ctx.criterion.settle  # type: ignore[operator]
         ref = self._ref(t)
@@ -117,8 +116,7 @@ class CartesianGoal(Goal):
         except ControlError as exc:
             if self.state is GoalState.RUNNING:
                 events.append(self.terminate(GoalState.FAILED, Failure.REFUSED,
-                                             f"{self.motion.describe()} refused: {exc}", t, q,
-                                             ctx.slips.slipped))
+                                             f"{self.motion.describe()} refused: {exc}", t, q))
             return GoalCommand(ctx.zero_tau, ctx.all_brakes, math.nan, None, 0, tuple(events))
         err = float(ref.q[0] - out.x[0])
         self.last_error = err
@@ -128,5 +126,5 @@ class CartesianGoal(Goal):
             name = ("x", "y")[self.coord]
             events.append(self.terminate(
                 GoalState.SUCCEEDED, None, f"{name} error at the end {1e3 * err:+.3f} mm, "
-                f"largest {1e3 * self.max_error:.3f} mm", t, q, ctx.slips.slipped))
+                f"largest {1e3 * self.max_error:.3f} mm", t, q))
         return GoalCommand(out.tau, self.brakes, math.nan, None, 0, tuple(events))

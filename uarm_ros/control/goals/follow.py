@@ -181,8 +181,7 @@ class FollowGoal(Goal):
         if self.state is GoalState.RUNNING:
             why = self.reference.failure(t)
             if why is not None:
-                events.append(self.terminate(GoalState.FAILED, Failure.TRAJECTORY, why, t, q,
-                                             ctx.slips.slipped))
+                events.append(self.terminate(GoalState.FAILED, Failure.TRAJECTORY, why, t, q))
             else:
                 fin = self.reference.finished_at()
                 if fin is not None and t >= fin - 1e-12:
@@ -199,8 +198,7 @@ class FollowGoal(Goal):
         except ControlError as exc:
             assert ctx.ctl is not None
             events.append(self.terminate(GoalState.FAILED, Failure.REFUSED,
-                                         f"{ctx.ctl.motion.describe()} refused: {exc}", t, q,
-                                         ctx.slips.slipped))
+                                         f"{ctx.ctl.motion.describe()} refused: {exc}", t, q))
             return GoalCommand(ctx.zero_tau, ctx.all_brakes, math.nan, None, self.phase,
                                tuple(events))
         assert ctx.ctl is not None
@@ -256,7 +254,7 @@ class FollowGoal(Goal):
             except REFUSALS as exc:
                 events.append(self.terminate(GoalState.FAILED, Failure.REFUSED,
                                              f"{motion.describe()} refused at {angles_deg(q)}: "
-                                             f"{exc}", t, q, ctx.slips.slipped))
+                                             f"{exc}", t, q))
                 return
         self.motion = motion
         self.hold_ref = SetPoint(np.array([self.targets_.get(j, float(q[j]))
@@ -295,4 +293,4 @@ class FollowGoal(Goal):
             message = (f"within its band but not at rest {crit.rest_timeout:g} s after the hold "
                        f"began: largest speed {speed:.3f} deg/s (at rest below "
                        f"{math.degrees(crit.velocity):.3f} deg/s)")
-        events.append(self.terminate(state, failure, message, t, q, ctx.slips.slipped))
+        events.append(self.terminate(state, failure, message, t, q))

@@ -170,8 +170,7 @@ class PtpGoal(Goal):
         for j, tr in r.reach_times.items():
             self.reach_times.setdefault(j + 1, tr - self.t_start)
         if r.failed:
-            return self.terminate(GoalState.FAILED, Failure.REFUSED, r.error or "refused", t, q,
-                                  self.ctx.slips.slipped if self.ctx else ())
+            return self.terminate(GoalState.FAILED, Failure.REFUSED, r.error or "refused", t, q)
         crit = r.criterion
         if r.done:
             if self.settle is None:
@@ -182,8 +181,7 @@ class PtpGoal(Goal):
             if verdict is None:
                 return None
             state, failure = verdict
-            return self.terminate(state, failure, self._message(state, errors, qd, r), t, q,
-                                  self.ctx.slips.slipped if self.ctx else ())
+            return self.terminate(state, failure, self._message(state, errors, qd, r), t, q)
         if t - self.t_start >= self.timeout - 1e-12:
             errs = {j + 1: float(self.q_goal[j] - v) for j, v in enumerate(self._seen(q))
                     if j not in r.reach_times}
@@ -192,7 +190,7 @@ class PtpGoal(Goal):
                 f"not every joint reached its set-point within {self.timeout:g} s: joints "
                 f"{sorted(errs)} short by {errors_deg(errs)} (tolerance "
                 f"{math.degrees(crit.lock_tol):.4f} deg): stalled (dry friction against the last "
-                "counts?)", t, q, self.ctx.slips.slipped if self.ctx else ())
+                "counts?)", t, q)
         return None
 
     def _message(self, state: GoalState, errors: list[float], qd: Array,
@@ -269,7 +267,6 @@ class StepsGoal(Goal):
         events = [dataclasses.replace(e, phase=self.index) for e in cmd.events]
         if self.state is not GoalState.RUNNING:
             return cmd._replace(phase=self.index, events=tuple(events))
-        slipped = self.ctx.slips.slipped
         if cur.terminal:
             res = cur.result
             assert res is not None
@@ -279,18 +276,18 @@ class StepsGoal(Goal):
             if not ok:
                 events.append(self.terminate(GoalState.FAILED, res.failure,
                                              f"step {self.index + 1}/{len(self.steps)}: "
-                                             f"{res.message}", t, q, slipped))
+                                             f"{res.message}", t, q))
             elif self.index + 1 < len(self.steps):
                 try:
                     self._start_step(self.index + 1, t, q, qd)
                 except GoalRejected as exc:
                     events.append(self.terminate(GoalState.FAILED, Failure.REFUSED, str(exc),
-                                                 t, q, slipped))
+                                                 t, q))
             else:
-                events.append(self.terminate(res.state, res.failure, res.message, t, q, slipped))
+                events.append(self.terminate(res.state, res.failure, res.message, t, q))
         elif t - self.t_start >= self.timeout - 1e-12:
             events.append(self.terminate(GoalState.FAILED, Failure.TIMEOUT,
                                          f"not at the end of its {len(self.steps)} step(s) "
                                          f"within {self.timeout:g} s (step {self.index + 1})",
-                                         t, q, slipped))
+                                         t, q))
         return cmd._replace(phase=self.index, events=tuple(events))

@@ -37,7 +37,6 @@ from uarm_ros.control.goals.events import (
     Failure,
     GoalEvent,
     GoalRejected,
-    GoalResult,
     GoalState,
 )
 from uarm_ros.control.goals.hold import RestGoal, SafeGoal
@@ -118,7 +117,7 @@ class GoalRunner:
         """Stop the running goal ``goal_id`` (it fails, CANCELLED) and hold where the arm is;
         False when it is not the running one."""
         g = self.goal
-        if not _running(g) or g is None or g.id != goal_id:
+        if not _running(g) or g.id != goal_id:
             return False
         self.fault(Failure.CANCELLED, reason, t, q, qd=None)
         return True
@@ -153,21 +152,22 @@ class GoalRunner:
                 raise
 
     def fault(self, failure: Failure, message: str, t: float, q: Array,
-              qd: Array | None = None, *, safe: bool | None = None) -> None:
+              qd: Array | None = None, *, safe: bool | None = None,
+              kind: EventKind = EventKind.ABORTED) -> None:
         """The running goal fails with ``failure`` (a fault of the driver: the plant stopped,
         a power cut, a cancel); then the safe state (``failure.safe``, or ``safe``) or a hold
-        where the arm is."""
+        where the arm is. With no goal of the user's running, the runner reports an event of
+        ``kind`` itself (unless it is in the safe state already)."""
         g = self.goal
         if _running(g):
-            self._report(g, g.terminate(GoalState.FAILED, failure, message, t, q,
-                                        self.ctx.slips.slipped))
+            self._report(g, g.terminate(GoalState.FAILED, failure, message, t, q))
         elif not isinstance(g, SafeGoal):
-            self._report(None, GoalEvent(EventKind.ABORTED, t, 0, None, math.nan, message))
+            self._report(None, GoalEvent(kind, t, 0, None, math.nan, message))
         go_safe = failure.safe if safe is None else safe
         if go_safe:
             self._safe(t, q)
         else:
-            self._rest_here(t, q, q * 0.0 if qd is None else qd)
+            self._rest_here(t, q, np.zeros_like(q) if qd is None else qd)
 
     # ------------------------------------------------------------ the cycle
     def update(self, t: float, q: Array, qd: Array, slipped: ArrayLike | None = None,
@@ -179,8 +179,7 @@ class GoalRunner:
             if not self.stale:
                 why = (f"joint state {age:.3f} s old, limit {self.stale_after:.3f} s: holding "
                        "on the brakes")
-                self.fault(Failure.STALE, why, t, q)
-                self._report(None, GoalEvent(EventKind.STALE, t, 0, None, age, why))
+                self.fault(Failure.STALE, why, t, q, kind=EventKind.STALE)
                 self.stale = True
             return GoalCommand(ctx.zero_tau, ctx.all_brakes, math.nan, None, 0, ())
         if self.stale:
@@ -268,9 +267,4 @@ class GoalRunner:
     def running(self) -> Goal | None:
         """The user's goal running now (None: at rest, in the safe state, or judged)."""
         return self.goal if _running(self.goal) else None
-
-    @property
-    def result(self) -> GoalResult | None:
-        """The result of the current goal (None while it runs)."""
-        return self.goal.result if self.goal is not None else None
 
