@@ -49,15 +49,18 @@ controller:
     controller: vsc                  # vsc | pid at start
     du: [1.0]                        # estimated model arm.scaled(du) (B.1)
     torque_limit: [15.0]             # N m, the controller's torque limiter
+    counts_per_rev: 4096             # the encoders' (final errors in counts)
     lock_tol_deg: 0.0439453125       # half an encoder count (360/4096/2)
-    rest_tol_deg: 0.087890625        # follow goals: held targets within one count
-    rest_velocity_deg_s: 1.0         # follow goals: at rest below this speed
-    settle_s: 0.3                    # ptp: succeed 0.3 s after every joint reached (App. B)
+    rest_tol_deg: 0.087890625        # goals are judged within one count of their targets
+    rest_velocity_deg_s: 1.0         # at rest below this speed ...
+    rest_hold_s: 0.1                 # ... for this long (encoders: count / speed between counts)
+    settle_s: 0.3                    # ptp: judged 0.3 s after every joint reached (App. B)
     ptp_timeout_s: 60.0              # ptp fails when a joint has not reached by then
     lock_timeout_s: 0.5
     rest_timeout_s: 2.0
     slip_threshold_deg: 0.171887338539  # 0.003 rad, about two encoder counts
     on_slip: report                  # report | fail
+    stale_cycles: 5                  # a joint state older than 5 periods (10 ms) holds the arm
 
 sequencer:
   ros__parameters:
