@@ -76,13 +76,13 @@ def test_strict_settle_judges_outside_at_the_end_of_the_window():
     c = RestCriterion()
     s = Settle(c, 1.0, strict=True)
     slow = np.zeros(2)
-    assert s.update(0.5, [5 * TOL, 0.0], slow) is None           # before the window's end
-    assert s.update(1.0, [2 * TOL, 0.0], slow) == (GoalState.SETTLED_OUTSIDE, None)
+    assert s.update(0.5, [5 * TOL, 0.0], slow, slow) is None     # before the window's end
+    assert s.update(1.0, [2 * TOL, 0.0], slow, slow) == (GoalState.SETTLED_OUTSIDE, None)
     assert s.outside == [0]
     inside = Settle(c, 1.0, strict=True)
     for t in np.arange(0.9, 1.0, 0.001):
-        inside.watch(float(t), slow)                                 # at rest since 0.9 s
-    assert inside.update(1.0, [TOL, -TOL], slow) == (GoalState.SUCCEEDED, None)
+        inside.watch(float(t), slow, slow)                           # at rest since 0.9 s
+    assert inside.update(1.0, [TOL, -TOL], slow, slow) == (GoalState.SUCCEEDED, None)
 
 
 def test_follow_settle_waits_for_a_converging_joint_then_says_why():
@@ -90,17 +90,44 @@ def test_follow_settle_waits_for_a_converging_joint_then_says_why():
     so only the rest timeout settles it outside; within the band but moving at the timeout:
     failed, not at rest; a braked joint (fixed) outside its band settles it once at rest."""
     c = RestCriterion(hold=0.02, rest_timeout=1.0)
-    moving = np.array([0.5, 0.0])
+    moving, z = np.array([0.5, 0.0]), np.zeros(2)
     s = Settle(c, 0.0, strict=False)
-    assert s.update(0.5, [10 * TOL, 0.0], np.zeros(2)) is None
-    assert s.update(1.0, [10 * TOL, 0.0], np.zeros(2)) == (GoalState.SETTLED_OUTSIDE, None)
+    assert s.update(0.5, [10 * TOL, 0.0], z, z) is None
+    assert s.update(1.0, [10 * TOL, 0.0], z, z) == (GoalState.SETTLED_OUTSIDE, None)
     s = Settle(c, 0.0, strict=False)
-    assert s.update(0.5, [0.0, 0.0], moving) is None
-    assert s.update(1.0, [0.0, 0.0], moving) == (GoalState.FAILED, Failure.NOT_AT_REST)
+    assert s.update(0.5, [0.0, 0.0], z, moving) is None
+    assert s.update(1.0, [0.0, 0.0], z, moving) == (GoalState.FAILED, Failure.NOT_AT_REST)
     s = Settle(c, 0.0, strict=False)
-    assert s.update(0.0, [0.0, 3 * TOL], np.zeros(2), fixed=[1]) is None
-    assert s.update(0.02, [0.0, 3 * TOL], np.zeros(2), fixed=[1]) == \
+    assert s.update(0.0, [0.0, 3 * TOL], z, z, fixed=[1]) is None
+    assert s.update(0.02, [0.0, 3 * TOL], z, z, fixed=[1]) == \
         (GoalState.SETTLED_OUTSIDE, None)
+
+
+def test_with_encoders_a_joint_dithering_between_two_counts_is_at_rest():
+    """A held joint hunting between two adjacent counts reads +-11 deg/s at every count
+    change (the differentiation), but has not moved by what the encoder can tell: at rest
+    (the angle within one count for the 0.1 s hold). One creeping at 2.5 deg/s (a count every
+    35 ms, three in every hold) is not, by its angle nor by its speed."""
+    c = RestCriterion.for_sensor("encoder")
+    dither = Settle(c, 0.0, strict=True)
+    for k in range(200):
+        q = np.array([(1000 + k % 2) * COUNT])
+        verdict = dither.update(k * 2e-3, [0.0], q, np.array([0.2 if k % 2 else -0.2]))
+        if verdict is not None:
+            break
+    assert verdict == (GoalState.SUCCEEDED, None) and k * 2e-3 == pytest.approx(0.1)
+    creep = Settle(c, 0.0, strict=True)
+    last = None
+    for k in range(1100):
+        t = k * 2e-3
+        count = math.floor(t * math.radians(2.5) / COUNT)
+        q = np.array([count * COUNT])
+        verdict = creep.update(t, [0.0], q, np.array([0.2 if count != last else 0.0]))
+        last = count
+        assert verdict != (GoalState.SUCCEEDED, None), t
+        if verdict is not None:
+            break
+    assert verdict == (GoalState.FAILED, Failure.NOT_AT_REST)
 
 
 @settings(max_examples=80, deadline=None)
@@ -117,7 +144,7 @@ def test_a_success_is_within_the_band_and_at_rest(errors, speeds, strict):
     for k, v in enumerate(speeds):
         t = k * 1e-3
         history.append(v)
-        verdict = s.update(t, errors, np.array([v]))
+        verdict = s.update(t, errors, np.zeros(1), np.array([v]))
         if verdict is None:
             continue
         state, _ = verdict

@@ -39,7 +39,8 @@ from uarm_msgs_py.names import (
     SEQUENCER_STATUS,
 )
 from uarm_msgs_py.status import State, parse_status
-from uarm_ros.control import load_gains
+from uarm_ros.control import GainSet, gains_from_dict, load_gains
+from uarm_ros.control.gains import DEFAULT_PID
 from uarm_ros.model import Arm
 from uarm_ros.recording.bagfile import typestore
 from uarm_ros.simulation import simulate_ptp
@@ -50,10 +51,11 @@ TABLE_4_4 = "config/gains/table4_4.yaml"
 TABLE_4_11 = "config/gains/table4_11.yaml"
 
 
-def simulated(arm_file: str, roles: str, goal_deg: list[float], gains: str, **kw):
+def simulated(arm_file: str, roles: str, goal_deg: list[float], gains: str | GainSet, **kw):
     arm = Arm.from_yaml(arm_file)
     kw.setdefault("plant", "uarm")
-    return simulate_ptp(arm, roles, np.zeros(arm.n), np.radians(goal_deg), load_gains(gains),
+    return simulate_ptp(arm, roles, np.zeros(arm.n), np.radians(goal_deg),
+                        load_gains(gains) if isinstance(gains, str) else gains,
                         sensor="encoder", max_time=15.0, record=False, **kw)
 
 
@@ -169,24 +171,29 @@ def test_example_4_3_at_the_simulations_rate_equals_it_within_a_cycle(ctx, tmp_p
     assert_same_verdict(result, sim)
 
 
-def test_delta_0_5_settles_outside_its_band_through_the_graph(ctx, tmp_path):
+@pytest.mark.parametrize("kind, counts, left", [("vsc", -7.0, 0.5273), ("pid", 42.0, 3.6035)])
+def test_delta_0_5_settles_outside_its_band_through_the_graph(ctx, tmp_path, kind, counts, left):
     """Table 4.5's third row on the graph (the ideal plant, the encoders, du = 0.5 in the
-    controller, 1 kHz): joint 1 crosses its band at speed and is 7 counts off when judged.
-    The controller's status says settled_outside, the sequencer's command fails with the
-    same words; the simulation of the same loop agrees."""
+    controller, 1 kHz), with the VSC of Table 4.4 and with the PID (our default gains): joint 1
+    crosses its band at speed and is 7 (42) counts off when judged. The controller's status
+    says settled_outside, the sequencer's command fails with the same words; the simulation
+    of the same loop agrees."""
     cfg = write_config(tmp_path / "graph.yaml", arm=UARM2, roles="2AP", servo_hz=1000.0,
-                       controller={"gains": TABLE_4_4, "du": [0.5]}, plant={"preset": "ideal"})
+                       controller={"gains": TABLE_4_4, "du": [0.5], "controller": kind},
+                       plant={"preset": "ideal"})
     with Session(ctx, cfg) as s:
         cid, end = s.run("ptp(90, 90)")
         result = ptp_result(s)
-    sim = simulated(UARM2, "2AP", [90.0, 90.0], TABLE_4_4, plant="ideal", du=0.5)
+    gains = TABLE_4_4 if kind == "vsc" else gains_from_dict(
+        {"gains": {k: dict(DEFAULT_PID) for k in ("P", "AP", "A")}})
+    sim = simulated(UARM2, "2AP", [90.0, 90.0], gains, plant="ideal", du=0.5)
     assert sim.status.value == "settled_outside"
     assert_same_verdict(result, sim)
-    assert result.failure is None and result.error_counts[1] == -7.0
+    assert result.failure is None and result.error_counts[1] == counts
     assert end.state is State.FAILED
     assert end.message.startswith("settled outside its band at the end of the 0.3 s settle "
                                   "window: joint 1 reached at ")
-    assert "then left its band by 0.5273 deg" in end.message
+    assert f"then left its band by {left:.4f} deg" in end.message
 
 
 # ---------------------------------------------------------------- abort

@@ -12,7 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from uarm_ros.control import load_gains
+from uarm_ros.control import gains_from_dict, load_gains
+from uarm_ros.control.gains import DEFAULT_PID
 from uarm_ros.control.goals import GoalState, PtpGoal
 from uarm_ros.model import Arm
 from uarm_ros.simulation import ClosedLoopRunner, simulate_ptp
@@ -55,3 +56,16 @@ def test_delta_0_5_settles_outside_in_both():
     assert rec.result.reach_times == sim.reach_time
     assert sim.message.startswith(rec.result.message)
     assert math.degrees(sim.steady_state_error[1]) == pytest.approx(-0.8803, abs=1e-4)
+
+
+def test_a_pid_run_at_delta_0_5_settles_outside_in_both():
+    """The PID (4.9) with our default gains at delta = 0.5: joint 1 4.08 deg off when judged."""
+    pid = gains_from_dict({"gains": {k: dict(DEFAULT_PID) for k in ("P", "AP", "A")}})
+    arm, roles, goal_deg, _ = CASES["4.1"]
+    goal = np.radians(goal_deg)
+    sim = simulate_ptp(arm, roles, np.zeros(2), goal, pid, du=0.5, record=False)
+    rec = ClosedLoopRunner(arm, roles, pid, du=0.5).run_goal(PtpGoal(goal), np.zeros(2),
+                                                            max_time=20.0)
+    assert sim.status is rec.result.state is GoalState.SETTLED_OUTSIDE
+    assert rec.result.reach_times == sim.reach_time
+    assert math.degrees(sim.steady_state_error[1]) == pytest.approx(4.08, abs=0.01)

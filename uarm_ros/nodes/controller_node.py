@@ -66,11 +66,13 @@ def _gains_table(values: dict[str, Any]) -> GainsTable:
 
 
 def _criterion(v: dict[str, Any]) -> RestCriterion:
+    """The rest criterion of the parameters (the joint states are the encoders' readings:
+    at rest also when no angle moved by more than one count)."""
     lock = math.radians(v["lock_tol_deg"])
     return RestCriterion(lock_tol=lock, tol=max(lock, math.radians(v["rest_tol_deg"])),
                          velocity=math.radians(v["rest_velocity_deg_s"]), hold=v["rest_hold_s"],
-                         settle=v["settle_s"], lock_timeout=v["lock_timeout_s"],
-                         rest_timeout=v["rest_timeout_s"])
+                         resolution=2 * math.pi / v["counts_per_rev"], settle=v["settle_s"],
+                         lock_timeout=v["lock_timeout_s"], rest_timeout=v["rest_timeout_s"])
 
 
 class ControllerNode(UarmNode):

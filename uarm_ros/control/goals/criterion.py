@@ -7,8 +7,12 @@ goal is judged (its settle window), with one set of defaults.
   joint has "reached") at the first cycle its measured error is within ``lock_tol`` and its
   measured speed within ``lock_velocity`` (inf: no bound, as chapter 4).
 - ``tol`` (rad, >= ``lock_tol``; None: ``lock_tol``): the band every joint must be in when
-  the goal is judged. ``velocity`` (rad/s) and ``hold`` (s): the arm is at rest when every
-  measured joint speed has been below ``velocity`` for ``hold`` s.
+  the goal is judged. ``velocity`` (rad/s), ``hold`` (s) and ``resolution`` (rad): the arm
+  is at rest when every measured joint speed has been below ``velocity`` for ``hold`` s, or
+  every measured angle has stayed within ``resolution`` for ``hold`` s (with encoders one
+  count: a joint dithering between two adjacent counts has not moved by what the encoder can
+  tell, while its differentiated speed jumps by about 11 deg/s at every count; 0 for the
+  exact state).
 - ``settle`` (s): a point-to-point goal is judged this long after every joint reached
   (Appendix B's simulator runs 0.3 s more). ``lock_timeout`` (s): a follow goal locks a
   passive joint where it is this long after its reference ended. ``rest_timeout`` (s): how
@@ -25,8 +29,10 @@ the sensor):
   criterion), ``tol`` one count (an angle between two counts is read up to a count low),
   ``hold`` 0.1 s: a joint creeping at v changes count only every count / v s and the 20 Hz
   filter's reading decays below ``velocity`` about 19 ms after each count, so a 0.1 s hold
-  calls no joint faster than 0.74 deg/s at rest (a 20 ms hold would call a 2 deg/s creep at
-  rest);
+  calls no joint faster than 0.74 deg/s at rest by its speed, and by its angle
+  (``resolution`` one count: at most one count change in the hold) none faster than two
+  counts per hold, 1.76 deg/s (one below a count per hold, 0.88 deg/s, always passes); a
+  20 ms hold would call a 2 deg/s creep at rest by its speed;
 - read exactly on a plant with dry friction: ``lock_tol = tol`` one count (0.088 deg): the
   VSC's boundary layer stops a passive joint against the friction within a count, not within
   0.02 deg nor reliably within half a count (section 5.3's plan on the "uarm" plant locks
@@ -78,6 +84,7 @@ class RestCriterion:
     tol: float | None = None
     velocity: float = REST_VELOCITY
     hold: float = 0.02
+    resolution: float = 0.0
     settle: float = 0.3
     lock_timeout: float = 0.5
     rest_timeout: float = 2.0
@@ -87,10 +94,10 @@ class RestCriterion:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"rest criterion {name}: {v!r}; must be a finite number > 0")
-        for name in ("hold", "settle"):
+        for name in ("hold", "settle", "resolution"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"rest criterion {name}: {v!r} s; must be a finite number >= 0")
+                raise ValueError(f"rest criterion {name}: {v!r}; must be a finite number >= 0")
         if not self.lock_velocity > 0:
             raise ValueError(f"rest criterion lock_velocity: {self.lock_velocity!r} rad/s; "
                              "must be > 0 (inf for no bound)")
@@ -124,7 +131,7 @@ class RestCriterion:
             raise ValueError(f"counts_per_rev: {counts_per_rev!r}; must be an integer > 0")
         count = 2.0 * math.pi / counts_per_rev
         if sensor == "encoder":
-            return cls(lock_tol=count / 2, tol=count, hold=0.1)
+            return cls(lock_tol=count / 2, tol=count, hold=0.1, resolution=count)
         if dry_friction:
             return cls(lock_tol=count, tol=count)
         return cls()
@@ -143,22 +150,43 @@ class Settle:
         self.deadline = t_from + criterion.rest_timeout
         self.strict = strict
         self._rest_since: float | None = None
+        self._still_since = math.nan
+        self._lo: Array | None = None
+        self._hi: Array | None = None
         self.outside: list[int] = []          # positions (in the judged errors) outside
 
-    def watch(self, t: float, qd: Array) -> None:
-        """Track rest before the judgement begins (every cycle of the settle window)."""
+    def watch(self, t: float, q: Array, qd: Array) -> None:
+        """Track rest (every cycle, also before the judgement begins): the speeds against
+        ``velocity``, the angles against ``resolution``."""
         if float(np.max(np.abs(qd))) <= self.criterion.velocity:
             if self._rest_since is None:
                 self._rest_since = t
         else:
             self._rest_since = None
+        res = self.criterion.resolution
+        if res > 0:
+            if self._lo is None or self._hi is None:
+                self._lo, self._hi, self._still_since = q.copy(), q.copy(), t
+                return
+            np.minimum(self._lo, q, out=self._lo)
+            np.maximum(self._hi, q, out=self._hi)
+            if float(np.max(self._hi - self._lo)) > res + 1e-12:
+                self._lo[:], self._hi[:], self._still_since = q, q, t
 
-    def update(self, t: float, errors: Sequence[float], qd: Array, fixed: Sequence[int] = ()
-               ) -> tuple[GoalState, Failure | None] | None:
+    def rested(self, t: float) -> bool:
+        """At rest for ``hold`` s (module docstring)."""
+        hold = self.criterion.hold - 1e-12
+        if self._rest_since is not None and t - self._rest_since >= hold:
+            return True
+        return self._lo is not None and t - self._still_since >= hold
+
+    def update(self, t: float, errors: Sequence[float], q: Array, qd: Array,
+               fixed: Sequence[int] = ()) -> tuple[GoalState, Failure | None] | None:
         """The verdict at this cycle, or None to go on (and before ``t_from``). ``errors``:
-        q^d - q of the judged joints; ``fixed``: positions among them that cannot move any
-        more (braked): outside their band, they settle the goal outside as soon as it rests."""
-        self.watch(t, qd)
+        q^d - q of the judged joints; ``q``, ``qd``: every joint's measured angle and speed;
+        ``fixed``: positions among the judged joints that cannot move any more (braked):
+        outside their band, they settle the goal outside as soon as it rests."""
+        self.watch(t, q, qd)
         if t < self.t_from - 1e-12:
             return None
         band = self.criterion.band
@@ -166,8 +194,7 @@ class Settle:
         late = t >= self.deadline - 1e-12
         if self.outside and (self.strict or late):
             return GoalState.SETTLED_OUTSIDE, None
-        rested = self._rest_since is not None and \
-            t - self._rest_since >= self.criterion.hold - 1e-12
+        rested = self.rested(t)
         if rested and not self.outside:
             return GoalState.SUCCEEDED, None
         if rested and all(i in fixed for i in self.outside):
@@ -178,4 +205,7 @@ class Settle:
 
     @property
     def rest_since(self) -> float | None:
-        return self._rest_since
+        """Since when the arm has been at rest (by speed or by angle; None: not at rest)."""
+        by_angle = self._still_since if self._lo is not None else None
+        times = [x for x in (self._rest_since, by_angle) if x is not None]
+        return min(times) if times else None

@@ -270,7 +270,7 @@ class FollowGoal(Goal):
         joints = sorted(self.targets_)
         errors = [self.targets_[j] - float(q[j]) for j in joints]
         fixed = [i for i, j in enumerate(joints) if j not in self.motion.controlled]
-        verdict = self.settle.update(t, errors, qd, fixed)
+        verdict = self.settle.update(t, errors, q, qd, fixed)
         if verdict is None:
             return
         state, failure = verdict

@@ -177,7 +177,7 @@ class PtpGoal(Goal):
                 self.settle = Settle(crit, t + crit.settle, strict=True)
             qs = self._seen(q)
             errors = (self.q_goal - qs).tolist()
-            verdict = self.settle.update(t, errors, qd)
+            verdict = self.settle.update(t, errors, qs, qd)
             if verdict is None:
                 return None
             state, failure = verdict
