@@ -81,7 +81,7 @@ def test_strict_settle_judges_outside_at_the_end_of_the_window():
     assert s.outside == [0]
     inside = Settle(c, 1.0, strict=True)
     for t in np.arange(0.9, 1.0, 0.001):
-        inside.watch(float(t), slow, slow)                           # at rest since 0.9 s
+        inside.watch(float(t), slow)                                 # at rest since 0.9 s
     assert inside.update(1.0, [TOL, -TOL], slow, slow) == (GoalState.SUCCEEDED, None)
 
 
@@ -105,17 +105,18 @@ def test_follow_settle_waits_for_a_converging_joint_then_says_why():
 
 def test_with_encoders_a_joint_dithering_between_two_counts_is_at_rest():
     """A held joint hunting between two adjacent counts reads +-11 deg/s at every count
-    change (the differentiation), but has not moved by what the encoder can tell: at rest
-    (the angle within one count for the 0.1 s hold). One creeping at 2.5 deg/s (a count every
-    35 ms, three in every hold) is not, by its angle nor by its speed."""
+    change (the differentiation) and is never at rest by its speed; having stayed within one
+    count from the judgement to the rest timeout, it has not moved by what the encoder can
+    tell: at rest then. One creeping at 2.5 deg/s (a count every 35 ms) is not."""
     c = RestCriterion.for_sensor("encoder")
     dither = Settle(c, 0.0, strict=True)
-    for k in range(200):
+    for k in range(1200):
         q = np.array([(1000 + k % 2) * COUNT])
         verdict = dither.update(k * 2e-3, [0.0], q, np.array([0.2 if k % 2 else -0.2]))
         if verdict is not None:
             break
-    assert verdict == (GoalState.SUCCEEDED, None) and k * 2e-3 == pytest.approx(0.1)
+    assert verdict == (GoalState.SUCCEEDED, None) and dither.hunting
+    assert k * 2e-3 == pytest.approx(c.rest_timeout)
     creep = Settle(c, 0.0, strict=True)
     last = None
     for k in range(1100):

@@ -103,9 +103,11 @@ def test_a_parallel_list_fails_when_a_branch_fails_and_stops_the_others(uarm3):
 def test_the_control_object_and_the_brakes_switch_at_run_time(uarm3):
     """PID for one move, VSC again, joint 2 unlocked (a P motion holding it) and locked, then
     a move of the passive joint 2 driven through joint 1 (P motion). The move of joint 1 ends
-    within its band (one count); the P motion of joint 2 stalls 1.6 counts short (dry friction
-    on the "uarm" plant, issue 9), is locked where it is after the lock timeout, and the move
-    honestly settles outside its band, saying by how much (true error 1.1 counts)."""
+    within its band (one count). The P motion of joint 2 may stall a count or two short (dry
+    friction on the "uarm" plant, issue 9; it is then locked where it is after the lock
+    timeout): the verdict is honest either way, succeeded exactly when its measured error is
+    within the band, settled outside with by how much otherwise; the true angle ends within
+    two counts."""
     ctl = uarm3.graph["controller"]
     cid, end = uarm3.run("controller(pid); move(1, -20, 1)")
     assert end.state is State.SUCCEEDED, end.message
@@ -119,10 +121,12 @@ def test_the_control_object_and_the_brakes_switch_at_run_time(uarm3):
     modes = [c for c in uarm3.controller if c.kind == "mode"]     # ... and applied
     assert [c.state for c in modes[-3:]] == ["succeeded"] * 3 and ctl.driver.kind == "vsc"
     cid, end = uarm3.run("move(2, 20, 1)")
-    assert end.state is State.FAILED
-    assert "settled outside its band of +-0.0879 deg: joint 2 " in end.message
     [verdict] = [c for c in uarm3.controller if c.kind == "follow" and c.terminal][-1:]
-    assert verdict.state == "settled_outside" and 1.0 < verdict.error_counts[2] < 2.0
+    within = abs(verdict.error_counts[2]) <= 1.0
+    assert verdict.state == ("succeeded" if within else "settled_outside"), verdict.message
+    assert (end.state is State.SUCCEEDED) == within
+    if not within:
+        assert "settled outside its band of +-0.0879 deg: joint 2 " in end.message
     q = uarm3.graph.plant.plant.state.q
     assert abs(q[1] - math.radians(20.0)) <= 2 * COUNT and abs(q[2]) <= 2 * COUNT
     assert ctl.runner.goal.motion.strategy.value == "A"   # joint 2 locked again, joint 1 held

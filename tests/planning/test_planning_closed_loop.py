@@ -278,7 +278,7 @@ def test_runner_restarts_the_plant_when_called_from_elsewhere(arm2, roles2, plan
     ({"velocity": math.inf}, "velocity: inf"),
     ({"lock_timeout": -1.0}, "lock_timeout"),
     ({"lock_velocity": 0.0}, "lock_velocity: 0.0 rad/s; must be > 0"),
-    ({"hold": -0.1}, "hold: -0.1 s"),
+    ({"hold": -0.1}, "hold: -0.1; must be a finite number >= 0"),
     ({"lock_tol": 0.01, "tol": 0.005}, "tol: 0.005 rad; must be a finite number >= lock_tol"),
 ])
 def test_bad_rest_criteria(kw, match):

@@ -7,12 +7,12 @@ goal is judged (its settle window), with one set of defaults.
   joint has "reached") at the first cycle its measured error is within ``lock_tol`` and its
   measured speed within ``lock_velocity`` (inf: no bound, as chapter 4).
 - ``tol`` (rad, >= ``lock_tol``; None: ``lock_tol``): the band every joint must be in when
-  the goal is judged. ``velocity`` (rad/s), ``hold`` (s) and ``resolution`` (rad): the arm
-  is at rest when every measured joint speed has been below ``velocity`` for ``hold`` s, or
-  every measured angle has stayed within ``resolution`` for ``hold`` s (with encoders one
-  count: a joint dithering between two adjacent counts has not moved by what the encoder can
-  tell, while its differentiated speed jumps by about 11 deg/s at every count; 0 for the
-  exact state).
+  the goal is judged. ``velocity`` (rad/s) and ``hold`` (s): the arm is at rest when every
+  measured joint speed has been below ``velocity`` for ``hold`` s. ``resolution`` (rad; with
+  encoders one count, 0 for the exact state): a joint hunting between two adjacent counts
+  reads about 11 deg/s at every count change (the differentiation) and never passes that
+  test; one whose every measured angle stayed within ``resolution`` from the judgement's
+  start to the rest timeout has not moved by what the encoder can tell: at rest then.
 - ``settle`` (s): a point-to-point goal is judged this long after every joint reached
   (Appendix B's simulator runs 0.3 s more). ``lock_timeout`` (s): a follow goal locks a
   passive joint where it is this long after its reference ended. ``rest_timeout`` (s): how
@@ -29,10 +29,8 @@ the sensor):
   criterion), ``tol`` one count (an angle between two counts is read up to a count low),
   ``hold`` 0.1 s: a joint creeping at v changes count only every count / v s and the 20 Hz
   filter's reading decays below ``velocity`` about 19 ms after each count, so a 0.1 s hold
-  calls no joint faster than 0.74 deg/s at rest by its speed, and by its angle
-  (``resolution`` one count: at most one count change in the hold) none faster than two
-  counts per hold, 1.76 deg/s (one below a count per hold, 0.88 deg/s, always passes); a
-  20 ms hold would call a 2 deg/s creep at rest by its speed;
+  calls no joint faster than 0.74 deg/s at rest (a 20 ms hold would call a 2 deg/s creep at
+  rest); ``resolution`` one count;
 - read exactly on a plant with dry friction: ``lock_tol = tol`` one count (0.088 deg): the
   VSC's boundary layer stops a passive joint against the friction within a count, not within
   0.02 deg nor reliably within half a count (section 5.3's plan on the "uarm" plant locks
@@ -139,7 +137,7 @@ class RestCriterion:
 
 class Settle:
     """The judgement of a goal whose motion is over (module docstring): from ``t_from`` on,
-    :meth:`update` every cycle with the judged joints' errors and every joint's speed;
+    :meth:`update` every cycle with the judged joints' errors, every joint's angle and speed;
     ``strict``: a joint outside its band at the first judged cycle settles the goal outside
     at once (a point-to-point goal at the end of its settle window), else only a joint still
     outside at the rest timeout does (a follow goal, whose hold drives it there)."""
@@ -150,35 +148,27 @@ class Settle:
         self.deadline = t_from + criterion.rest_timeout
         self.strict = strict
         self._rest_since: float | None = None
-        self._still_since = math.nan
-        self._lo: Array | None = None
+        self._lo: Array | None = None           # the angles' range since t_from
         self._hi: Array | None = None
+        self.hunting = False                    # judged at rest by its angles, not its speeds
         self.outside: list[int] = []          # positions (in the judged errors) outside
 
-    def watch(self, t: float, q: Array, qd: Array) -> None:
-        """Track rest (every cycle, also before the judgement begins): the speeds against
-        ``velocity``, the angles against ``resolution``."""
+    def watch(self, t: float, qd: Array) -> None:
+        """Track rest by the speeds (every cycle, also before the judgement begins)."""
         if float(np.max(np.abs(qd))) <= self.criterion.velocity:
             if self._rest_since is None:
                 self._rest_since = t
         else:
             self._rest_since = None
-        res = self.criterion.resolution
-        if res > 0:
-            if self._lo is None or self._hi is None:
-                self._lo, self._hi, self._still_since = q.copy(), q.copy(), t
-                return
+
+    def _still(self, q: Array) -> bool:
+        """Every angle within ``resolution`` since the judgement began."""
+        if self._lo is None or self._hi is None:
+            self._lo, self._hi = q.copy(), q.copy()
+        else:
             np.minimum(self._lo, q, out=self._lo)
             np.maximum(self._hi, q, out=self._hi)
-            if float(np.max(self._hi - self._lo)) > res + 1e-12:
-                self._lo[:], self._hi[:], self._still_since = q, q, t
-
-    def rested(self, t: float) -> bool:
-        """At rest for ``hold`` s (module docstring)."""
-        hold = self.criterion.hold - 1e-12
-        if self._rest_since is not None and t - self._rest_since >= hold:
-            return True
-        return self._lo is not None and t - self._still_since >= hold
+        return float(np.max(self._hi - self._lo)) <= self.criterion.resolution + 1e-12
 
     def update(self, t: float, errors: Sequence[float], q: Array, qd: Array,
                fixed: Sequence[int] = ()) -> tuple[GoalState, Failure | None] | None:
@@ -186,26 +176,37 @@ class Settle:
         q^d - q of the judged joints; ``q``, ``qd``: every joint's measured angle and speed;
         ``fixed``: positions among the judged joints that cannot move any more (braked):
         outside their band, they settle the goal outside as soon as it rests."""
-        self.watch(t, q, qd)
+        self.watch(t, qd)
         if t < self.t_from - 1e-12:
             return None
+        still = self._still(q)
         band = self.criterion.band
         self.outside = [i for i, e in enumerate(errors) if abs(e) > band]
         late = t >= self.deadline - 1e-12
         if self.outside and (self.strict or late):
             return GoalState.SETTLED_OUTSIDE, None
-        rested = self.rested(t)
+        rested = self._rest_since is not None and \
+            t - self._rest_since >= self.criterion.hold - 1e-12
         if rested and not self.outside:
             return GoalState.SUCCEEDED, None
         if rested and all(i in fixed for i in self.outside):
             return GoalState.SETTLED_OUTSIDE, None
         if late:
+            if still and self.criterion.resolution > 0:
+                self.hunting = True
+                return GoalState.SUCCEEDED, None
             return GoalState.FAILED, Failure.NOT_AT_REST
         return None
 
     @property
     def rest_since(self) -> float | None:
-        """Since when the arm has been at rest (by speed or by angle; None: not at rest)."""
-        by_angle = self._still_since if self._lo is not None else None
-        times = [x for x in (self._rest_since, by_angle) if x is not None]
-        return min(times) if times else None
+        """Since when every speed has been below the rest velocity (None: not now)."""
+        return self._rest_since
+
+
+def hunting_note(settle: Settle | None, qd: Array) -> str:
+    """What a success at rest by its angles (not its speeds) adds to its message."""
+    if settle is None or not settle.hunting:
+        return ""
+    return (f" within one encoder count (its speed estimate hunted between two counts, "
+            f"largest {math.degrees(float(np.max(np.abs(qd)))):.3f} deg/s)")

@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike
 from uarm_ros.control.errors import ControlError
 from uarm_ros.control.goals.base import REFUSALS, Array, Goal, GoalCommand, GoalContext
 from uarm_ros.control.goals.criterion import Settle
+from uarm_ros.control.goals.criterion import hunting_note as _hunting
 from uarm_ros.control.goals.events import (
     EventKind,
     Failure,
@@ -281,7 +282,7 @@ class FollowGoal(Goal):
                 if j in self.targets_:
                     self.reach_times.setdefault(j + 1, (since if since is not None else t)
                                                 - self.t_start)
-            message = "at rest at its targets"
+            message = f"at rest at its targets{_hunting(self.settle, qd)}"
         elif state is GoalState.SETTLED_OUTSIDE:
             band = math.degrees(crit.band)
             parts = [f"joint {joints[i] + 1} {math.degrees(abs(errors[i])) - band:.4f} deg "

@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike
 from uarm_ros.control.errors import GainsError, SequenceError
 from uarm_ros.control.goals.base import REFUSALS, Array, Goal, GoalCommand, GoalContext
 from uarm_ros.control.goals.criterion import Settle
+from uarm_ros.control.goals.criterion import hunting_note as _hunting
 from uarm_ros.control.goals.events import (
     Failure,
     GoalEvent,
@@ -198,8 +199,8 @@ class PtpGoal(Goal):
         crit = r.criterion
         times = ", ".join(f"{j}: {v:.3f}" for j, v in sorted(self.reach_times.items()))
         if state is GoalState.SUCCEEDED:
-            return f"every joint reached its set-point and is at rest: times to set-point " \
-                   f"{{{times}}} s"
+            return f"every joint reached its set-point and is at rest{_hunting(self.settle, qd)}" \
+                   f": times to set-point {{{times}}} s"
         if state is GoalState.SETTLED_OUTSIDE:
             assert self.settle is not None
             band = math.degrees(crit.band)
@@ -291,3 +292,4 @@ class StepsGoal(Goal):
                                          f"within {self.timeout:g} s (step {self.index + 1})",
                                          t, q))
         return cmd._replace(phase=self.index, events=tuple(events))
+
