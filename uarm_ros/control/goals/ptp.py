@@ -90,7 +90,7 @@ class PtpGoal(Goal):
         self.check = check
         self.runner: PointToPoint | None = None
         self.settle: Settle | None = None
-        self._pending: list[GoalEvent] = []
+        self._pending: tuple[GoalEvent, ...] = ()
         self._wrap_idx = np.asarray(self.wrap, dtype=np.intp)
 
     @classmethod
@@ -129,7 +129,7 @@ class PtpGoal(Goal):
             raise GoalRejected(runner.error or "refused")
         ctx.ctl = runner.ctl
         self.runner = runner
-        self._pending = list(events)
+        self._pending = events
 
     def _seen(self, q: Array) -> Array:
         return wrap_angles(q, self._wrap_idx) if self.wrap else q
@@ -157,19 +157,20 @@ class PtpGoal(Goal):
         r = self.runner
         assert r is not None and self.ctx is not None
         cmd = r.update(t, q, qd)
-        events = self._pending + list(cmd.events) if self._pending else list(cmd.events)
-        self._pending = []
+        events = cmd.events
+        if self._pending:
+            events, self._pending = (*self._pending, *events), ()
+        if events:
+            for j, tr in r.reach_times.items():
+                self.reach_times.setdefault(j + 1, tr - self.t_start)
         self.phase = cmd.phase
         if self.state is GoalState.RUNNING:
             verdict = self._judge(t, q, qd, r)
             if verdict is not None:
-                events.append(verdict)
-        return GoalCommand(cmd.tau, cmd.brakes, cmd.rho_tau, cmd.motion, cmd.phase,
-                           tuple(events))
+                events = (*events, verdict)
+        return GoalCommand(cmd.tau, cmd.brakes, cmd.rho_tau, cmd.motion, cmd.phase, events)
 
     def _judge(self, t: float, q: Array, qd: Array, r: PointToPoint) -> GoalEvent | None:
-        for j, tr in r.reach_times.items():
-            self.reach_times.setdefault(j + 1, tr - self.t_start)
         if r.failed:
             return self.terminate(GoalState.FAILED, Failure.REFUSED, r.error or "refused", t, q)
         crit = r.criterion
