@@ -60,7 +60,6 @@ from uarm_ros.control.goals import (
     Failure,
     FollowGoal,
     Goal,
-    GoalContext,
     GoalEvent,
     GoalResult,
     GoalRunner,
@@ -95,6 +94,7 @@ from uarm_ros.simulation.run import (
     _Recorder,
     _sensor,
     criterion_for,
+    goal_context,
     plant_config,
     power_range,
 )
@@ -259,9 +259,8 @@ class ClosedLoopRunner:
                 f"rest criterion lock_tol {math.degrees(self.criterion.lock_tol):.4f} deg is "
                 f"below half an encoder count ({180.0 / self.config.counts_per_rev:.4f} deg): a "
                 "target between two counts could never be reached; use at least half a count")
-        ctx = GoalContext(self.estimate, roles, self.gains, criterion=self.criterion,
-                          limiter=self.gains.limiter(roles.n_a), precheck=precheck,
-                          max_condition=max_condition)
+        ctx = goal_context(self.estimate, roles, self.gains, self.criterion, precheck=precheck,
+                           max_condition=max_condition)
         self.runner = GoalRunner(ctx, power_range=power_range(arm, roles, self.config))
         self.restart_tol = float(restart_tol)
         self.plant: Plant = Plant(arm, roles, self.config)

@@ -50,8 +50,10 @@ from uarm_ros.control.goals import (
     RestCriterion,
     wrap_angles,
 )
+from uarm_ros.control.joint_control import Precheck
 from uarm_ros.control.laws import ControlLaw, PIDController
 from uarm_ros.control.optimal_sequence import ControlSequence
+from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
 from uarm_ros.control.trajectories import Trajectory
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.plant import Plant, PlantConfig, PlantError, PlantEvent
@@ -266,12 +268,14 @@ def criterion_for(config: PlantConfig, sensor: str) -> RestCriterion:
         dry_friction=config.motor_coulomb > 0 or config.bearing_friction > 0)
 
 
-def goal_context(estimate: Arm, roles: JointRoles, gains: GainSet,
-                 criterion: RestCriterion) -> GoalContext:
-    """The goals' context of a simulated run: the gains file's torque limiter, the
-    controllability precheck of Theorems 4.2/4.3."""
+def goal_context(estimate: Arm, roles: JointRoles, gains: GainSet, criterion: RestCriterion,
+                 *, precheck: Precheck | None = require_controllable,
+                 max_condition: float = DEFAULT_MAX_CONDITION) -> GoalContext:
+    """The goals' context of a simulated run: the gains file's torque limiter, by default
+    the controllability precheck of Theorems 4.2/4.3."""
     return GoalContext(estimate, roles, gains, criterion=criterion,
-                       limiter=gains.limiter(roles.n_a), precheck=require_controllable)
+                       limiter=gains.limiter(roles.n_a), precheck=precheck,
+                       max_condition=max_condition)
 
 
 def power_range(arm: Arm, roles: JointRoles, config: PlantConfig) -> Array | None:
