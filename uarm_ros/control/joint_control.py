@@ -147,3 +147,16 @@ class JointController:
         tau[self._active_idx] = applied
         return ControlOutput(tau, tau_a, u, st.law.surface, ol.rho_tau, ol.condition, limited,
                              ol.strategy)
+
+
+def install(ctl: JointController | None, arm: Arm, motion: Motion, law: ControlLaw,
+            limiter: TorqueLimiter | None, *, q: ArrayLike, max_condition: float,
+            precheck: Precheck | None) -> JointController:
+    """``motion`` with ``law`` checked at ``q`` and made the next compute's: on ``ctl``
+    (:meth:`JointController.switch`), or on a new controller of ``arm`` when there is none.
+    Raises, leaving ``ctl`` as it was, when the motion is refused."""
+    if ctl is None:
+        return JointController(arm, motion, law, limiter, max_condition=max_condition,
+                               precheck=precheck, q=q)
+    ctl.switch(motion, law, q=q)
+    return ctl

@@ -44,7 +44,7 @@ from uarm_ros.control.goals.events import (
     angles_deg,
 )
 from uarm_ros.control.goals.slips import DEFAULT_SLIP_THRESHOLD, SlipMonitor
-from uarm_ros.control.joint_control import ControlOutput, JointController, Precheck
+from uarm_ros.control.joint_control import ControlOutput, JointController, Precheck, install
 from uarm_ros.control.laws import ControlLaw, TorqueLimiter
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
 from uarm_ros.control.trajectories import Reference
@@ -110,13 +110,9 @@ class GoalContext:
     def install(self, motion: Motion, q: Array, law: ControlLaw | None = None) -> None:
         """Make ``motion`` the joint controller's from the next compute (checked at ``q``:
         raises one of :data:`REFUSALS` when refused, keeping the current motion)."""
-        law = self.law_for(motion) if law is None else law
-        if self.ctl is None:
-            self.ctl = JointController(self.arm, motion, law, self.limiter,
-                                       max_condition=self.max_condition,
-                                       precheck=self.precheck, q=q)
-        else:
-            self.ctl.switch(motion, law, q=q)
+        self.ctl = install(self.ctl, self.arm, motion, self.law_for(motion) if law is None else law,
+                           self.limiter, q=q, max_condition=self.max_condition,
+                           precheck=self.precheck)
 
     def compute(self, t: float, q: Array, qd: Array, ref: Reference) -> ControlOutput:
         assert self.ctl is not None

@@ -71,7 +71,7 @@ from uarm_ros.control.goals.base import frozen as _ro
 from uarm_ros.control.goals.criterion import RestCriterion
 from uarm_ros.control.goals.events import EventKind, GoalEvent
 from uarm_ros.control.goals.rest_motion import rest_motion
-from uarm_ros.control.joint_control import ControlOutput, JointController, Precheck
+from uarm_ros.control.joint_control import ControlOutput, JointController, Precheck, install
 from uarm_ros.control.laws import ControlLaw, TorqueLimiter
 from uarm_ros.control.optimal_sequence import (
     ControlSequence,
@@ -308,12 +308,8 @@ class PointToPoint:
             self._engaged[self._pos[j]] = True
         self._brakes = _ro(np.array(self._engaged, dtype=bool))
         try:
-            if self.ctl is None:
-                self.ctl = JointController(self.arm, motion, law, self.limiter,
-                                           max_condition=self.max_condition,
-                                           precheck=self.precheck, q=q)
-            else:
-                self.ctl.switch(motion, law, q=q)
+            self.ctl = install(self.ctl, self.arm, motion, law, self.limiter, q=q,
+                               max_condition=self.max_condition, precheck=self.precheck)
         except (ControlError, NotControllableError, GainsError) as exc:
             self._fail(EventKind.REFUSED, t, f"{motion.describe()} refused: {exc}", events)
             return
