@@ -12,15 +12,14 @@ one control cycle of the PTP runner (JointController + VSC), so the rollout's co
 
 from __future__ import annotations
 
-import math
 import os
 import time
 
 import numpy as np
 
 from uarm_ros.control import load_gains
+from uarm_ros.control.goals import PointToPoint, RestCriterion
 from uarm_ros.control.guard import MotionRefused, guarded_ptp
-from uarm_ros.control.ptp import LockCriterion, PointToPoint
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.simulation.guarded import plant_friction
 
@@ -39,7 +38,7 @@ def main() -> None:
     arm = Arm.from_yaml("config/arms/uarm3.yaml")
     roles = JointRoles.parse("3APP")
     gains = load_gains("config/gains/table4_11.yaml")
-    crit = LockCriterion(tol=math.pi / 4096)
+    crit = RestCriterion.for_sensor("encoder")
     friction = plant_friction(arm, roles, "uarm")
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 

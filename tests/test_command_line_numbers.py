@@ -44,7 +44,7 @@ def test_simulate_from_and_to_with_negative_angles_mirror_the_positive_run(capsy
     base = ["--arm", UARM2, "--active", "1", "--json"]
     neg = run_json(simulate.main, [*base, "--from", "-90,0", "--to", "-90,-90"], capsys)
     pos = run_json(simulate.main, [*base, "--from=0,0", "--to=0,90"], capsys)
-    assert neg["status"] == pos["status"] == "done"
+    assert neg["status"] == pos["status"] == "succeeded"
     assert neg["reach_time_s"] == pos["reach_time_s"]
     for j in ("1", "2"):
         assert neg["steady_state_error_deg"][j] == pytest.approx(

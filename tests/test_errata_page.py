@@ -52,6 +52,4 @@ def test_nothing_points_at_the_reading_notes_outside_the_repository():
     pointing = sorted(path.relative_to(ROOT).as_posix()
                       for path, text in repository_texts().items()
                       if "SEED-NOTES" in text and path != Path(__file__).resolve())
-    # control/ptp.py and simulation/run.py are being rewritten on another branch; their
-    # references move to docs/errata.md#lock-criterion and #eq-4-45 there.
-    assert set(pointing) <= {"uarm_ros/control/ptp.py", "uarm_ros/simulation/run.py"}
+    assert pointing == []

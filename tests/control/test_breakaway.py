@@ -27,8 +27,8 @@ from uarm_ros.control.breakaway import (
 )
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.gains import gains_from_dict
+from uarm_ros.control.goals import RestCriterion
 from uarm_ros.control.laws import PIDController, VariableStructureController
-from uarm_ros.control.ptp import LockCriterion
 from uarm_ros.control.strategies import StrategyPlan
 from uarm_ros.control.trajectories import Reference
 from uarm_ros.model import Arm, JointRoles
@@ -43,7 +43,7 @@ G411 = load_gains("config/gains/table4_11.yaml")
 PLAIN = dataclasses.replace(G411, breakaway=None)        # Table 4.11's VSC alone
 D = np.deg2rad
 COUNT = 2.0 * math.pi / 4096
-HALF = LockCriterion(tol=math.pi / 4096)                 # the graph's lock_tol_deg
+HALF = RestCriterion.for_sensor("encoder")                 # the graph's lock_tol_deg
 
 
 def uarm(k: float = 1.0) -> PlantConfig:

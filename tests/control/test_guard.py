@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from uarm_ros.control import load_gains
+from uarm_ros.control.goals import RestCriterion
 from uarm_ros.control.guard import (
     AllowedSpace,
     GuardMargins,
@@ -18,7 +19,6 @@ from uarm_ros.control.guard import (
     guarded_ptp,
     predict_ptp,
 )
-from uarm_ros.control.ptp import LockCriterion
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.planning import load_obstacles
 from uarm_ros.plant import EventKind
@@ -28,7 +28,7 @@ from uarm_ros.simulation.guarded import guarded_limits, plant_friction, simulate
 UARM3 = Arm.from_yaml("config/arms/uarm3.yaml")
 ROLES = JointRoles.parse("3APP")
 G411 = load_gains("config/gains/table4_11.yaml")
-HALF = LockCriterion(tol=math.pi / 4096)
+HALF = RestCriterion.for_sensor("encoder")
 FRICTION = plant_friction(UARM3, ROLES, "uarm")
 D = np.deg2rad
 

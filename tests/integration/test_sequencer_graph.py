@@ -3,13 +3,17 @@ one in-process executor, driven as a user drives it: command texts on
 /uarm/sequencer/command, statuses back on /uarm/sequencer/status.
 
 - Example 4.1 (uarm2, Table 4.4 gains, 0 -> [90, 90] deg) and Example 4.3 (uarm3, Table 4.11
-  gains, 0 -> [90, 90, 90] deg) through ``ptp``: done, the true final angles within one
-  encoder count of the set-point, the times to set-point within 5 % of the core simulation
+  gains, 0 -> [90, 90, 90] deg) through ``ptp``: succeeded, the true final angles within one
+  encoder count of the set-point; at the simulation's 1 kHz the reach times within one
+  control cycle and the final errors of the core simulation, and within 5 % of it at 500 Hz
   (:func:`~uarm_ros.simulation.simulate_ptp` on the same "uarm" plant preset, with the
-  4096-count encoders and the same half-count lock criterion). Example 4.1 runs the servo
-  nodes at 1 kHz (the simulation's control rate) and records a bag, read back with rosbags;
-  Example 4.3 runs the shipped configuration (servo nodes at 500 Hz).
+  4096-count encoders and the same rest criterion, the factory's: half a count to lock).
+  Example 4.1 runs the servo nodes at 1 kHz (the simulation's control rate) and records a
+  bag, read back with rosbags; Example 4.3 runs at 1 kHz and in the shipped configuration
+  (servo nodes at 500 Hz).
 - (test_sequencer_commands.py: parallel lists, rejected commands, a run-time failure.)
+- Table 4.5's delta = 0.5 row: settled outside its band, in the controller's and the
+  sequencer's statuses, as in the simulation.
 - ``abort()`` mid-motion: the motion and the queued command aborted, every brake engaged
   and zero torque at the actuator.
 - The encoder node restarted in the middle of a ``ptp``: the motion resumes and ends at its
@@ -35,7 +39,8 @@ from uarm_msgs_py.names import (
     SEQUENCER_STATUS,
 )
 from uarm_msgs_py.status import State, parse_status
-from uarm_ros.control import LockCriterion, load_gains
+from uarm_ros.control import GainSet, gains_from_dict, load_gains
+from uarm_ros.control.gains import DEFAULT_PID
 from uarm_ros.model import Arm
 from uarm_ros.recording.bagfile import typestore
 from uarm_ros.simulation import simulate_ptp
@@ -44,14 +49,28 @@ UARM2 = "config/arms/uarm2.yaml"
 UARM3 = "config/arms/uarm3.yaml"
 TABLE_4_4 = "config/gains/table4_4.yaml"
 TABLE_4_11 = "config/gains/table4_11.yaml"
-HALF_COUNT = LockCriterion(tol=math.pi / 4096)     # the controller node's default, in rad
 
 
-def simulated(arm_file: str, roles: str, goal_deg: list[float], gains: str):
+def simulated(arm_file: str, roles: str, goal_deg: list[float], gains: str | GainSet, **kw):
     arm = Arm.from_yaml(arm_file)
-    return simulate_ptp(arm, roles, np.zeros(arm.n), np.radians(goal_deg), load_gains(gains),
-                        plant="uarm", sensor="encoder", criterion=HALF_COUNT, max_time=15.0,
-                        record=False)
+    kw.setdefault("plant", "uarm")
+    return simulate_ptp(arm, roles, np.zeros(arm.n), np.radians(goal_deg),
+                        load_gains(gains) if isinstance(gains, str) else gains,
+                        sensor="encoder", max_time=15.0, record=False, **kw)
+
+
+def assert_same_verdict(result, sim, cycle: float = 1e-3):
+    """The graph's verdict equals the simulation's: state, reach times within one control
+    cycle, the final errors the encoders read (counts) equal, the true ones within 0.001 deg
+    (the controller reads the plant's true state of the verdict's tick)."""
+    assert result.state == sim.status.value
+    assert set(result.reach_times) == set(sim.reach_time)
+    for j, t in sim.reach_time.items():
+        assert result.reach_times[j] == pytest.approx(t, abs=cycle + 1e-9), j
+    assert result.error_counts == sim.error_counts
+    assert result.true_errors is not None
+    for j, e in sim.steady_state_error.items():
+        assert math.degrees(result.true_errors[j]) == pytest.approx(math.degrees(e), abs=1e-3)
 
 
 def ptp_result(s: Session):
@@ -84,6 +103,8 @@ def test_example_4_1_through_ptp_matches_the_simulation_and_its_bag_reads_back(c
         assert result.reach_times[j] == pytest.approx(sim.reach_time[j], abs=1.5e-3)
     assert np.all(np.abs(np.radians([90.0, 90.0]) - q_final) <= COUNT)
     assert np.degrees(q_final) == pytest.approx(np.degrees(sim.q_final), abs=1e-3)
+    assert_same_verdict(result, sim)
+    assert "counts), true {1: " in end.message          # the sequencer's status says them
     # the bag, read with rosbags alone
     store = typestore()
     with Reader(bag) as reader:
@@ -136,6 +157,45 @@ def test_example_4_3_through_ptp_matches_the_simulation(ctx, tmp_path):
         assert phase in text
 
 
+def test_example_4_3_at_the_simulations_rate_equals_it_within_a_cycle(ctx, tmp_path):
+    """The same goal in the two drivers: the graph in lockstep with its servo nodes at the
+    simulation's 1 kHz gives the simulation's sequence, reach times (within one control
+    cycle), verdict and final errors (counts equal; true within 0.001 deg)."""
+    cfg = write_config(tmp_path / "graph.yaml", servo_hz=1000.0)
+    with Session(ctx, cfg) as s:
+        cid, end = s.run("ptp(90, 90, 90)")
+        assert end.state is State.SUCCEEDED, end.message
+        result = ptp_result(s)
+    sim = simulated(UARM3, "3APP", [90.0] * 3, TABLE_4_11)
+    assert sim.done and sim.sequence_joints == [3, 2, 1]
+    assert_same_verdict(result, sim)
+
+
+@pytest.mark.parametrize("kind, counts, left", [("vsc", -7.0, 0.5273), ("pid", 42.0, 3.6035)])
+def test_delta_0_5_settles_outside_its_band_through_the_graph(ctx, tmp_path, kind, counts, left):
+    """Table 4.5's third row on the graph (the ideal plant, the encoders, du = 0.5 in the
+    controller, 1 kHz), with the VSC of Table 4.4 and with the PID (our default gains): joint 1
+    crosses its band at speed and is 7 (42) counts off when judged. The controller's status
+    says settled_outside, the sequencer's command fails with the same words; the simulation
+    of the same loop agrees."""
+    cfg = write_config(tmp_path / "graph.yaml", arm=UARM2, roles="2AP", servo_hz=1000.0,
+                       controller={"gains": TABLE_4_4, "du": [0.5], "controller": kind},
+                       plant={"preset": "ideal"})
+    with Session(ctx, cfg) as s:
+        cid, end = s.run("ptp(90, 90)")
+        result = ptp_result(s)
+    gains = TABLE_4_4 if kind == "vsc" else gains_from_dict(
+        {"gains": {k: dict(DEFAULT_PID) for k in ("P", "AP", "A")}})
+    sim = simulated(UARM2, "2AP", [90.0, 90.0], gains, plant="ideal", du=0.5)
+    assert sim.status.value == "settled_outside"
+    assert_same_verdict(result, sim)
+    assert result.failure is None and result.error_counts[1] == counts
+    assert end.state is State.FAILED
+    assert end.message.startswith("settled outside its band at the end of the 0.3 s settle "
+                                  "window: joint 1 reached at ")
+    assert f"then left its band by {left:.4f} deg" in end.message
+
+
 # ---------------------------------------------------------------- abort
 def test_abort_mid_motion_stops_everything_and_holds_the_arm_on_its_brakes(ctx, tmp_path):
     cfg = write_config(tmp_path / "graph.yaml")
@@ -156,7 +216,7 @@ def test_abort_mid_motion_stops_everything_and_holds_the_arm_on_its_brakes(ctx, 
         assert actuator.last_tau.tolist() == [0.0, 0.0, 0.0]
         assert actuator.last_brakes.tolist() == [False, True, True]
         assert plant.command.brakes[1:].all()
-        assert s.graph["controller"].task.name == "safe"
+        assert s.graph["controller"].runner.goal.kind == "safe"
         ptp = [c for c in s.controller if c.kind == "ptp" and c.terminal]
         assert ptp[-1].state == "failed" and "cancelled" in ptp[-1].message
     assert moving > 0.1                     # it was aborted mid-motion (rad/s)

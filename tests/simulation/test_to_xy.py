@@ -67,7 +67,7 @@ def test_to_xy_on_the_uarm_plant_with_encoders(capsys):
     "BreakawayVSC (issue 9) acts only outside its half-count dead band (0.044 deg), wider than "
     "this 0.02 deg tolerance: its dead band does not yet follow the lock criterion"))
 def test_to_xy_on_the_uarm_plant_reaches_the_ideal_plants_tolerance(capsys):
-    code, data, _ = run(capsys, TO_XY + ["--plant", "uarm", "--max-time", "15"])
+    code, data, _ = run(capsys, TO_XY + ["--plant", "uarm", "--tol", "0.02", "--max-time", "15"])
     assert code == EXIT_DONE and data["ik"]["tip_error_m"] <= data["ik"]["tip_tolerance_m"]
 
 

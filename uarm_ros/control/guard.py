@@ -7,7 +7,7 @@ dynamics take them. Before such a motion starts the guard predicts where, and re
 would leave the allowed space.
 
 Prediction (:func:`predict_ptp`): a rollout of the same controller -- the
-:class:`~uarm_ros.control.ptp.PointToPoint` runner with the same gains, sequence and lock
+:class:`~uarm_ros.control.goals.PointToPoint` runner with the same gains, sequence and lock
 criterion -- on the model: the controller's arm, every ``dt`` (5 ms) a control cycle and one
 classical RK4 step of the model's dynamics with that torque held (unlocked passive joints
 free, locked ones held; a brake engaging on a moving joint is an impulse that stops it,
@@ -68,8 +68,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.control.errors import ControlError
 from uarm_ros.control.gains import GainSet
+from uarm_ros.control.goals.criterion import RestCriterion
+from uarm_ros.control.goals.sequential import PointToPoint, PTPStatus
 from uarm_ros.control.optimal_sequence import ControlSequence, optimal_sequence, parse_sequence
-from uarm_ros.control.ptp import LockCriterion, PointToPoint, PTPStatus
 from uarm_ros.model import Arm, JointRoles, Strategy
 from uarm_ros.model.arm import Friction
 from uarm_ros.planning.errors import NoPathError, PlanningError
@@ -377,11 +378,11 @@ class _Dynamics:
 
 def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, gains: GainSet,
                 *, sequence: str | Sequence[int] | ControlSequence = "auto",
-                criterion: LockCriterion | None = None, friction: Friction | None = None,
+                criterion: RestCriterion | None = None, friction: Friction | None = None,
                 ap_active: Sequence[int] | None = None, dt: float = DEFAULT_DT,
                 max_time: float = DEFAULT_MAX_TIME) -> Prediction:
     """The rollout of the PTP motion q0 -> q_goal (rad) on the model (module docstring):
-    the runner of :mod:`uarm_ros.control.ptp` with these gains, sequence, criterion and
+    the runner of :mod:`uarm_ros.control.goals.sequential` with these gains, sequence, criterion and
     ``ap_active`` on ``arm`` (the controller's model) with the assumed ``friction``, from
     rest. The prediction's ``violation`` is not set (see :class:`AllowedSpace`)."""
     if not (math.isfinite(dt) and dt > 0 and math.isfinite(max_time) and max_time > 0):
@@ -501,7 +502,7 @@ def _via(arm: Arm, roles: JointRoles, space: AllowedSpace, predictions: Sequence
 
 def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
                 gains: GainSet, *, sequence: str | Sequence[int] | ControlSequence = "auto",
-                criterion: LockCriterion | None = None, margins: GuardMargins | None = None,
+                criterion: RestCriterion | None = None, margins: GuardMargins | None = None,
                 obstacles: Obstacles | None = None, friction: Friction | None = None,
                 ap_active: Sequence[int] | None = None, plan: bool = True,
                 plan_resolution: float = PLAN_RESOLUTION, dt: float = DEFAULT_DT,

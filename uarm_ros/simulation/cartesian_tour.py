@@ -37,8 +37,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uarm_ros.control.gains import GainSet
+from uarm_ros.control.goals import GoalState
 from uarm_ros.control.optimal_sequence import ControlSequence, optimal_sequence
-from uarm_ros.control.ptp import PTPStatus
 from uarm_ros.model import Arm, IKSolution, JointRoles, UnreachableError, inverse_kinematics
 from uarm_ros.simulation.run import SimulationResult, simulate_ptp
 from uarm_ros.units import deg_to_rad, rad_to_deg
@@ -288,7 +288,7 @@ def run_tour(arm: Arm, roles: JointRoles, tour: Tour, simulate: MotionSimulator,
                 runs.append(SequenceRun(seq.label(), math.nan, False, "refused", str(exc), (),
                                         {}, 0.0))
                 continue
-            ok = r.done and not r.slipped and r.status is not PTPStatus.FAILED
+            ok = r.done and not r.slipped and r.status is not GoalState.FAILED
             runs.append(SequenceRun(seq.label(), float(r.energy), ok, r.status.value, r.error,
                                     tuple(r.slipped), dict(r.reach_time), float(r.t_end)))
         good = [r for r in runs if r.ok]

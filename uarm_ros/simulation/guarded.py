@@ -24,16 +24,23 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uarm_ros.control.gains import GainSet
+from uarm_ros.control.goals import RestCriterion
 from uarm_ros.control.guard import GuardedPtp, GuardMargins, MotionRefused, guarded_ptp
 from uarm_ros.control.optimal_sequence import ControlSequence
-from uarm_ros.control.ptp import LockCriterion
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.model.arm import Friction
 from uarm_ros.planning.obstacles import Obstacles
 from uarm_ros.plant import PlantConfig
 from uarm_ros.plant.mjcf import base_friction
-from uarm_ros.simulation.plan_execution import PlanRun, RestCriterion, simulate_plan
-from uarm_ros.simulation.run import Progress, SimulationResult, _du, plant_config, simulate_ptp
+from uarm_ros.simulation.plan_execution import PlanRun, simulate_plan
+from uarm_ros.simulation.run import (
+    Progress,
+    SimulationResult,
+    _du,
+    criterion_for,
+    plant_config,
+    simulate_ptp,
+)
 
 
 def _plan_gains(gains: GainSet) -> GainSet:
@@ -121,7 +128,7 @@ def simulate_guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: Arr
                          du: float | Sequence[float] = 1.0,
                          plant: str | PlantConfig = "ideal",
                          sensor: Literal["true", "encoder"] = "true",
-                         criterion: LockCriterion | None = None,
+                         criterion: RestCriterion | None = None,
                          margins: GuardMargins | None = None,
                          obstacles: Obstacles | None = None,
                          ap_active: Sequence[int] | None = None, dt: float = 1e-3,
@@ -149,13 +156,11 @@ def simulate_guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: Arr
         return GuardedRun(g, None, ptp=r)
     assert g.plan is not None
     cfg = plant_config(plant, dt)
-    rest = RestCriterion.for_run(cfg, sensor)
-    if criterion is not None and criterion.tol > rest.tol:
-        rest = RestCriterion(tol=criterion.tol, hold=rest.hold)
+    rest = criterion if criterion is not None else criterion_for(cfg, sensor)
     run = simulate_plan(arm, roles, g.plan, cfg, sensor, gains=_plan_gains(gains), steps=g.steps,
                         obstacles=obstacles, du=d, criterion=rest, dt=dt)
     quantum = math.pi / cfg.counts_per_rev if sensor == "encoder" else 0.0
-    return GuardedRun(g, None, plan=run, goal_tol=rest.tol + quantum)
+    return GuardedRun(g, None, plan=run, goal_tol=rest.band + quantum)
 
 
 __all__ = ["GuardedRun", "guarded_limits", "plant_friction", "simulate_guarded_ptp"]

@@ -25,7 +25,6 @@ from typing import Any
 
 from uarm_ros.control.errors import GainsError, SequenceError
 from uarm_ros.control.gains import gains_from_dict, load_gains
-from uarm_ros.control.ptp import DEFAULT_LOCK_TOL, LockCriterion
 from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
 from uarm_ros.plant import PlantConfig, PlantConfigError
 from uarm_ros.simulation.cartesian_tour import (
@@ -36,7 +35,7 @@ from uarm_ros.simulation.cartesian_tour import (
     tour_table,
 )
 from uarm_ros.simulation.cli import DEFAULT_GAINS, ProgressBar
-from uarm_ros.simulation.run import SimulationError
+from uarm_ros.simulation.run import SimulationError, criterion_for, plant_config
 from uarm_ros.units import deg_to_rad
 
 EXIT_DONE, EXIT_RUNS_FAILED, EXIT_USAGE = 0, 1, 2
@@ -59,8 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the plant: 'ideal' (the text's simulator, default), 'uarm' or a file")
     p.add_argument("--sensor", choices=("true", "encoder"), default="true",
                    help="what the controller reads (default: the plant's state)")
-    p.add_argument("--tol", type=float, default=math.degrees(DEFAULT_LOCK_TOL), metavar="DEG",
-                   help="a joint has reached its set-point within this error (deg, default 0.02)")
+    p.add_argument("--tol", type=float, default=None, metavar="DEG",
+                   help="a joint has reached its set-point within this error (deg; default the "
+                        "plant's and sensor's, as simulate: 0.02 on the ideal plant)")
     p.add_argument("--dt", type=float, default=1e-3, metavar="S",
                    help="control cycle and plant step (s, default 0.001: the energies scale "
                         "with 1/dt)")
@@ -87,7 +87,7 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
     except (ArmConfigError, JointRolesError, TourError, GainsError, PlantConfigError) as exc:
         raise _Usage(str(exc)) from None
     for value, flag in ((args.tol, "--tol"), (args.dt, "--dt"), (args.max_time, "--max-time")):
-        if not (math.isfinite(value) and value > 0):
+        if value is not None and not (math.isfinite(value) and value > 0):
             raise _Usage(f"{flag} {value}: expected a finite number > 0")
     if tour.start is not None and tour.start.shape != (arm.n,):
         raise _Usage(f"{args.tour}: start_deg has {tour.start.size} angles; the arm has {arm.n}")
@@ -104,7 +104,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     arm, roles, tour = inp["arm"], inp["roles"], inp["tour"]
     show = args.progress if args.progress is not None else sys.stderr.isatty()
     bar = ProgressBar(sys.stderr, after=0.0) if show else None
-    criterion = LockCriterion(tol=float(deg_to_rad(args.tol)))
+    criterion = criterion_for(plant_config(inp["plant"], args.dt), args.sensor)
+    if args.tol is not None:
+        tol = float(deg_to_rad(args.tol))
+        criterion = criterion.replace(lock_tol=tol, tol=max(tol, criterion.band))
     simulate = ptp_simulator(arm, roles, inp["gains"], plant=inp["plant"], sensor=args.sensor,
                              criterion=criterion, dt=args.dt, max_time=args.max_time)
     plant_name = inp["plant"] if isinstance(inp["plant"], str) else inp["plant"].name
