@@ -75,20 +75,20 @@ def one_process(executor: str, servo: float, warmup: float, window: float) -> di
     try:
         g.spin_for(warmup)
         c0 = {n: node.stats.cycles for n, node in g.nodes.items()}
-        g.plant.latency_ns.clear()
-        w0, cpu0, sim0 = time.monotonic(), time.process_time(), g.plant.plant.t
+        g.plant_node.latency_ns.clear()
+        w0, cpu0, sim0 = time.monotonic(), time.process_time(), g.plant_node.sim_time
         g.spin_for(window)
         wall, cpu = time.monotonic() - w0, time.process_time() - cpu0
         out = {"cpu": 100 * cpu / wall, "nodes": {},
-               "sim_rate": (g.plant.plant.t - sim0) / wall}
+               "sim_rate": (g.plant_node.sim_time - sim0) / wall}
         for n, node in g.nodes.items():
             achieved = (node.stats.cycles - c0[n]) / wall
             d = list(node.stats.durations)
             out["nodes"][n] = (node.p.rate_hz, achieved, 1e6 * pct(d, 0.5), 1e6 * pct(d, 0.99))
-        lat = [x / 1e3 for x in g.plant.latency_ns]
+        lat = [x / 1e3 for x in g.plant_node.latency_ns]
         out["latency"] = (pct(lat, 0.5), pct(lat, 0.99), len(lat))
-        out["overrun"] = g.plant.overrun_steps
-        out["steps"] = g.plant.plant.t
+        out["overrun"] = g.plant_node.overrun_steps
+        out["steps"] = g.plant_node.sim_time
     finally:
         g.close()
     return out
@@ -187,11 +187,11 @@ def lockstep_one_process(sim: float, servo: float) -> tuple[float, float]:
     over = rates(servo)
     g = Graph(NODES, lockstep=True, overrides=over, node_classes=controller_classes())
     try:
-        spin_until(g.executor, lambda: g.plant.plant.t >= 0.2, timeout=60)
-        s0, w0, c0 = g.plant.plant.t, time.monotonic(), time.process_time()
-        spin_until(g.executor, lambda: g.plant.plant.t >= s0 + sim, timeout=600)
+        spin_until(g.executor, lambda: g.plant_node.sim_time >= 0.2, timeout=60)
+        s0, w0, c0 = g.plant_node.sim_time, time.monotonic(), time.process_time()
+        spin_until(g.executor, lambda: g.plant_node.sim_time >= s0 + sim, timeout=600)
         wall = time.monotonic() - w0
-        return (g.plant.plant.t - s0) / wall, 100 * (time.process_time() - c0) / wall
+        return (g.plant_node.sim_time - s0) / wall, 100 * (time.process_time() - c0) / wall
     finally:
         g.close()
 

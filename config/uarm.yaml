@@ -20,20 +20,22 @@ plant:
     max_catchup_steps: 10
     lockstep_resend_s: 1.0
 
-# Servo rates: 500 Hz. Measured (bench/bench_graph.py, 2 shared cores, one Python process,
-# EventsExecutor): with encoder, controller and actuator at 1 kHz they reach only 93-97 % of
-# their rate; at 500 Hz every node holds >= 99.7 % (one process per node: >= 99.5 %).
+# Servo rates: 1 kHz, each servo node cycling on the arrival of its input (trigger: input;
+# timer: every node on its own timer at rate_hz, Chimera's independent frequencies).
+# Measured: README, "Rates" (bench/bench_graph.py).
 encoder:
   ros__parameters:
-    rate_hz: 500.0                   # the issue: at least 500 Hz
+    rate_hz: 1000.0                  # the plant's sample rate (the issue: at least 500 Hz)
+    trigger: input                   # cycle on each counts sample
     cutoff_hz: 20.0                  # velocity low-pass filter (section 4.8.1; our choice)
     counts_per_rev: 4096             # HEDS 5540 x4 decoding
 
 actuator:
   ros__parameters:
-    rate_hz: 500.0                   # as the controller's: each command written once
+    rate_hz: 1000.0                  # as the controller's: each command written once
+    trigger: input                   # write each command as it arrives
     torque_limit: [15.0]             # N m at joint 1: 0.25 N m stall x 60:1 (an assumption)
-    watchdog_timeout_s: 0.05         # brakes on, torque off after 50 ms without a command
+    watchdog_cycles: 50              # brakes on, torque off after 50 commands missed (50 ms)
 
 trajectory:
   ros__parameters:
@@ -43,7 +45,8 @@ trajectory:
 
 controller:
   ros__parameters:
-    rate_hz: 500.0                   # the issue: at least 500 Hz; lock decisions at this rate
+    rate_hz: 1000.0                  # the issue: at least 500 Hz; lock decisions at this rate
+    trigger: input                   # one cycle per joint state
     gains: config/gains/table4_11.yaml   # Example 4.3's VSC gains (P1, P2, A)
     pid_gains: ""                    # "" = kp 100, kd 20, ki 0 for A, P, AP (our choice)
     controller: vsc                  # vsc | pid at start

@@ -8,12 +8,13 @@
   controllers, strategies and trajectory profiles.
 - :mod:`uarm_msgs_py.trajectory_goal`: the trajectory node's goal and goal-status JSON.
 - :mod:`uarm_msgs_py.controller_msgs`: the controller node's goal, goal-status and gains JSON.
-- :mod:`uarm_msgs_py.lockstep`: the lockstep protocol (schemas and scheduling rules).
 - :mod:`uarm_msgs_py.qos`: the rclpy QoS profiles (imports rclpy).
 - :mod:`uarm_msgs_py.convert`: numpy <-> message converters (imports the ROS messages).
 
-``names``, ``status``, ``mode``, ``goal``, ``controller`` and ``lockstep`` are pure Python, so the core may
-use them; importing this package imports no ROS module until a QoS profile or a converter is asked for.
+``names``, ``status``, ``mode``, ``trajectory_goal``, ``controller_msgs`` and ``errors`` are pure
+Python, so the core may use them; importing this package imports no ROS module until a QoS
+profile or a converter is asked for. (The lockstep protocol's messages are in
+:mod:`uarm_ros.lockstep`.)
 Messages come from common_interfaces only (no rosidl build here).
 """
 

@@ -47,7 +47,7 @@ CONTROLLER_GAINS = "/uarm/controller/gains"
 DIAGNOSTICS = "/uarm/diagnostics"
 CLOCK = "/clock"
 # ---------------------------------------------------------------- lockstep protocol
-# (uarm_msgs_py.lockstep; outside /uarm so that recording /uarm/* leaves them out)
+# (uarm_ros.lockstep; outside /uarm so that recording /uarm/* leaves them out)
 LOCKSTEP_JOIN = "/lockstep/join"
 LOCKSTEP_EPOCH = "/lockstep/epoch"
 LOCKSTEP_DONE = "/lockstep/done"
@@ -163,14 +163,14 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "plant (--lockstep)",
               "every node (use_sim_time)", "clock = simulated time"),
     TopicSpec(LOCKSTEP_JOIN, "std_msgs/msg/String", "latched", "every lockstep node", "plant",
-              "data = JSON join/leave request (uarm_msgs_py.lockstep.Join)"),
+              "data = JSON join/leave request (uarm_ros.lockstep.Join)"),
     TopicSpec(LOCKSTEP_EPOCH, "std_msgs/msg/String", "latched", "plant", "every lockstep node",
-              "data = JSON roster, periods, event counts (uarm_msgs_py.lockstep.Epoch)"),
+              "data = JSON roster, periods, event counts (uarm_ros.lockstep.Epoch)"),
     TopicSpec(LOCKSTEP_DONE, "std_msgs/msg/String", "lockstep", "every lockstep node", "plant",
-              "data = JSON tick done / epoch acknowledged (uarm_msgs_py.lockstep.Done)"),
+              "data = JSON tick done / epoch acknowledged (uarm_ros.lockstep.Done)"),
     TopicSpec(LOCKSTEP_TICK, "rosgraph_msgs/msg/Clock", "command", "plant",
               "lockstep nodes without a per-tick input",
-              "clock = t_k of a tick at which such a node is due (uarm_msgs_py.lockstep)"),
+              "clock = t_k of a tick at which such a node is due (uarm_ros.lockstep)"),
 )
 
 _BY_NAME = {t.name: t for t in TOPICS}

@@ -133,7 +133,7 @@ def run_graph(command: str, bag: Path, config: str | None, timeout: float
         def on_status(msg: String) -> None:
             event = parse_status(msg.data)
             events.append(event)
-            print(f"  t={graph.plant.plant.t:6.3f} s  {format_event(event)}", flush=True)
+            print(f"  t={graph.plant_node.sim_time:6.3f} s  {format_event(event)}", flush=True)
 
         user.create_subscription(String, SEQUENCER_STATUS, on_status, STATUS_QOS)
         user.create_subscription(String, CONTROLLER_STATUS, lambda m: results.append(

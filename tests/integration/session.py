@@ -60,7 +60,7 @@ class Session:
         self.controller: list[ControllerStatus] = []
         self.true: list[JointStateArrays] = []
         self._tag = itertools.count(1)
-        n = g.plant.n
+        n = g.plant_node.n
         self.node.create_subscription(String, SEQUENCER_STATUS, self._on_status, STATUS_QOS)
         self.node.create_subscription(String, CONTROLLER_STATUS, lambda m: self.controller.append(
             parse_controller_status(m.data)), STATUS_QOS)
@@ -73,12 +73,12 @@ class Session:
             "the sequencer does not subscribe to its commands"
 
     def _on_status(self, msg: String) -> None:
-        self.events.append((self.graph.plant.plant.t, parse_status(msg.data)))
+        self.events.append((self.graph.plant_node.sim_time, parse_status(msg.data)))
 
     @property
     def t(self) -> float:
         """The plant's simulated time (s)."""
-        return float(self.graph.plant.plant.t)
+        return float(self.graph.plant_node.sim_time)
 
     # ------------------------------------------------------------ commands
     def send(self, text: str) -> int:

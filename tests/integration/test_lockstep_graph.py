@@ -1,4 +1,4 @@
-"""The real nodes on one in-process executor in lockstep (uarm_msgs_py.lockstep): the loop
+"""The real nodes on one in-process executor in lockstep (uarm_ros.lockstep): the loop
 plant -> encoder -> stand-in controller -> actuator -> plant closes and reaches a joint-1
 set-point; two runs give identical joint states; the watchdog engages the brakes within
 two actuator cycles; a node restarted mid-run; a hold pauses the run. No fixed sleeps:
@@ -63,8 +63,8 @@ def loop_graph(ctx, **overrides) -> Graph:
 
 
 def run_to(graph: Graph, t: float) -> None:
-    assert graph.spin_until(lambda: graph.plant.plant.t >= t - 1e-9, timeout=TIMEOUT), \
-        f"lockstep stalled at t = {graph.plant.plant.t} s"
+    assert graph.spin_until(lambda: graph.plant_node.sim_time >= t - 1e-9, timeout=TIMEOUT), \
+        f"lockstep stalled at t = {graph.plant_node.sim_time} s"
 
 
 def test_the_loop_closes_and_reaches_the_joint_1_set_point(ctx):
@@ -77,9 +77,9 @@ def test_the_loop_closes_and_reaches_the_joint_1_set_point(ctx):
         # the goal sent in the sequencer's cycle at 0.100 s starts at the trajectory's next
         # tick, 0.110 s, and ends 1 s later
         assert seq.statuses[0].t_end == pytest.approx(1.11)
-        q = g.plant.state.q
+        q = g.plant_node.state.q
         assert abs(q[0] - math.radians(30.0)) <= COUNT            # within one encoder count
-        assert np.all(np.abs(q[1:]) < g.plant.plant.config.slip_threshold)   # held by brakes
+        assert np.all(np.abs(q[1:]) < g.plant_node.simulator.config.slip_threshold)   # held by brakes
         assert g.spin_until(lambda: bool(log.until(1.5)) and log.items[-1].t >= 1.5, TIMEOUT)
         last = log.until(1.5)[-1]
         assert abs(last.q[0] - math.radians(30.0)) <= COUNT
@@ -111,7 +111,7 @@ def test_the_watchdog_engages_the_brakes_within_two_actuator_cycles(ctx):
     and sends every brake engaged and zero torque from 0.202 s on."""
     over = {n: dict(v) for n, v in SERVO_1KHZ.items()}
     over["controller"].update(setpoint_deg=20.0, follow_reference=False, stop_at_s=0.2)
-    over["actuator"]["watchdog_timeout_s"] = 0.002
+    over["actuator"]["watchdog_cycles"] = 2                    # 2 ms at 1 kHz
     with Graph(["plant", "encoder", "actuator", "controller"], lockstep=True, context=ctx,
                node_classes=STANDINS, overrides=over) as g:
         log = Log(g, ACTUATOR_ACTUATION, lambda m: msg_to_actuation(m, 3))
@@ -125,7 +125,7 @@ def test_the_watchdog_engages_the_brakes_within_two_actuator_cycles(ctx):
             assert by_t[k].tau.tolist() == [0.0, 0.0, 0.0], k
             assert by_t[k].brakes.tolist() == [False, True, True], k
         assert g["actuator"].tripped and g["actuator"].trips == 1
-        assert g.plant.command.tau.tolist() == [0.0, 0.0, 0.0]
+        assert g.plant_node.command.tau.tolist() == [0.0, 0.0, 0.0]
 
 
 def test_a_node_restarted_mid_run_and_the_loop_resumes(ctx):
@@ -133,18 +133,18 @@ def test_a_node_restarted_mid_run_and_the_loop_resumes(ctx):
                node_classes=STANDINS,
                overrides={"controller": {"setpoint_deg": 10.0, "follow_reference": False}}) as g:
         run_to(g, 0.3)
-        period = round(g.plant.p.rate_hz / g["encoder"].p.rate_hz)   # plant steps per cycle
+        period = round(g.plant_node.p.rate_hz / g["encoder"].p.rate_hz)   # plant steps per cycle
         g.remove("encoder")
-        k = g.plant.k
+        k = g.plant_node.lockstep_master.k
         g.spin_for(0.3)                      # without its encoder the run waits: at most
-        assert g.plant.k <= k + period       # until the encoder's next tick
+        assert g.plant_node.lockstep_master.k <= k + period       # until the encoder's next tick
         encoder = g.add("encoder")
-        t_back = g.plant.plant.t
+        t_back = g.plant_node.sim_time
         run_to(g, t_back + 0.5)
         # every cycle of the 0.5 s since it came back (its first at the tick the run waited at)
         assert encoder.published >= round(0.5 * encoder.p.rate_hz)
-        assert abs(g.plant.state.q[0] - math.radians(10.0)) <= 2 * COUNT
-        assert g.plant.k >= round((t_back + 0.5) / DT)
+        assert abs(g.plant_node.state.q[0] - math.radians(10.0)) <= 2 * COUNT
+        assert g.plant_node.lockstep_master.k >= round((t_back + 0.5) / DT)
 
 
 def test_a_hold_pauses_the_run_until_released(ctx):
@@ -155,10 +155,10 @@ def test_a_hold_pauses_the_run_until_released(ctx):
         run_to(g, 0.1)
         seq = g["sequencer"]
         seq.lockstep_hold(True)
-        assert g.spin_until(lambda: "sequencer" in g.plant.holds, TIMEOUT)
-        k = g.plant.k
+        assert g.spin_until(lambda: "sequencer" in g.plant_node.lockstep_master.holds, TIMEOUT)
+        k = g.plant_node.lockstep_master.k
         g.spin_for(0.2)
-        assert g.plant.k == k
+        assert g.plant_node.lockstep_master.k == k
         seq.lockstep_hold(False)
         run_to(g, k * DT + 0.1)
 
@@ -174,5 +174,5 @@ def test_mixed_rates_a_1khz_controller_on_500hz_joint_states(ctx):
         sent = g["controller"].sent                  # (a tick may be under way: +-1)
         assert abs(sent - g["actuator"].stats.cycles) <= 1 and sent >= 800       # every tick
         assert g["encoder"].published == pytest.approx(sent / 2, abs=1)          # every other
-        assert abs(g.plant.state.q[0] - math.radians(10.0)) <= 2 * COUNT
+        assert abs(g.plant_node.state.q[0] - math.radians(10.0)) <= 2 * COUNT
         assert not [k for n in g.nodes.values() for k in n._warned if k.startswith("stamp:")]

@@ -43,7 +43,7 @@ def test_plan_around_the_bins_is_executed_without_touching_them(ctx, tmp_path):
     with Session(ctx, uarm2_config(tmp_path / "graph.yaml", BINS), true_state=True) as s:
         cid, end = s.run("plan(90, 0)", timeout=300)
         assert end.state is State.SUCCEEDED, end.message
-        q_final = s.graph.plant.plant.state.q.copy()
+        q_final = s.graph.plant_node.state.q.copy()
         sim_time = s.t
         assert s.graph.spin_until(lambda: bool(s.true) and s.true[-1].t >= sim_time - 0.01,
                                   timeout=30)
@@ -65,10 +65,10 @@ def test_plan_around_the_bins_is_executed_without_touching_them(ctx, tmp_path):
 def test_an_unreachable_plan_goal_fails_before_anything_moves(ctx, tmp_path):
     cfg = uarm2_config(tmp_path / "graph.yaml", ENCLOSED, plan_margin_m=0.0)
     with Session(ctx, cfg) as s:
-        q0 = s.graph.plant.plant.state.q.copy()
+        q0 = s.graph.plant_node.state.q.copy()
         cid, end = s.run("plan(90, 0)")
         assert end.state is State.FAILED
         assert end.message.startswith("no plan: goal [90, 0] deg is enclosed by obstacles")
         assert [c for c in s.controller if c.kind != "mode"] == []     # nothing was sent
-        assert np.array_equal(s.graph.plant.plant.state.q, q0)
+        assert np.array_equal(s.graph.plant_node.state.q, q0)
         assert s.graph["trajectory"].goal_id is None

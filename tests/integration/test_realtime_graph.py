@@ -21,10 +21,10 @@ def test_real_time_loop_reaches_a_set_point_and_stops_on_the_brakes(ctx):
     with Graph(["plant", "encoder", "actuator", "controller"], context=ctx,
                node_classes=STANDIN,
                overrides={"controller": {"setpoint_deg": 10.0, "follow_reference": False}}) as g:
-        reached = g.spin_until(lambda: abs(g.plant.state.q[0] - target) < math.radians(0.2)
-                               and abs(g.plant.state.qd[0]) < 0.01, timeout=30)
-        assert reached, f"q1 = {math.degrees(g.plant.state.q[0]):.3f} deg"
-        assert g.plant.commands_received > 100 and len(g.plant.latency_ns) > 100
+        reached = g.spin_until(lambda: abs(g.plant_node.state.q[0] - target) < math.radians(0.2)
+                               and abs(g.plant_node.state.qd[0]) < 0.01, timeout=30)
+        assert reached, f"q1 = {math.degrees(g.plant_node.state.q[0]):.3f} deg"
+        assert g.plant_node.commands_received > 100 and len(g.plant_node.latency_ns) > 100
         report = g.close()
     assert report == {**report, "actuator_brakes": True, "actuator_torque_zero": True,
                       "plant_brakes": True, "plant_torque_zero": True}

@@ -32,7 +32,7 @@ def test_a_cartesian_motion_at_a_kinematic_singularity_is_refused(uarm3):
     cid, end = uarm3.run("cartesian(x, 0.6, 1)")
     assert end.state is State.FAILED
     assert "J is singular: a kinematic singularity of the free joints" in end.message
-    assert np.all(uarm3.graph.plant.plant.state.q == 0.0)
+    assert np.all(uarm3.graph.plant_node.state.q == 0.0)
 
 
 REJECTED = [
@@ -82,7 +82,7 @@ def test_a_parallel_list_runs_its_branches_together(uarm3):
     assert wait_done - t0 == pytest.approx(0.5, abs=0.05)
     assert wait_done < move_done
     assert 1.0 <= t_end - t0 < 1.4                # together: not 1 + 0.5 s
-    q = uarm3.graph.plant.plant.state.q
+    q = uarm3.graph.plant_node.state.q
     assert abs(q[0] - math.radians(30.0)) <= COUNT
     assert np.all(np.abs(q[1:]) <= 2 * COUNT)      # the brakes held joints 2 and 3
 
@@ -108,13 +108,13 @@ def test_the_control_object_and_the_brakes_switch_at_run_time(uarm3):
     cid, end = uarm3.run("controller(pid); move(1, -20, 1)")
     assert end.state is State.SUCCEEDED, end.message
     assert ctl.kind == "pid"
-    assert abs(uarm3.graph.plant.plant.state.q[0] - math.radians(-20.0)) <= 2 * COUNT
+    assert abs(uarm3.graph.plant_node.state.q[0] - math.radians(-20.0)) <= 2 * COUNT
     cid, end = uarm3.run("controller(vsc); unlock(2); lock(2); move(2, 20, 1)")
     assert end.state is State.SUCCEEDED, end.message
     assert ctl.kind == "vsc"
     modes = [c for c in uarm3.controller if c.kind == "mode"]
     assert [c.state for c in modes[-3:]] == ["succeeded"] * 3
-    q = uarm3.graph.plant.plant.state.q
+    q = uarm3.graph.plant_node.state.q
     assert abs(q[1] - math.radians(20.0)) <= 2 * COUNT and abs(q[2]) <= 2 * COUNT
     assert ctl.task.motion.strategy.value == "A"     # joint 2 locked again, joint 1 held
 

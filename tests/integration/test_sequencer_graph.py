@@ -74,7 +74,7 @@ def test_example_4_1_through_ptp_matches_the_simulation_and_its_bag_reads_back(c
     with Session(ctx, cfg, record=str(bag)) as s:
         cid, end = s.run("ptp(90, 90)")
         assert end.state is State.SUCCEEDED, end.message
-        q_final = s.graph.plant.plant.state.q.copy()
+        q_final = s.graph.plant_node.state.q.copy()
         result = ptp_result(s)
     sim = simulated(UARM2, "2AP", [90.0, 90.0], TABLE_4_4)
     assert sim.done and sim.sequence_joints == [2, 1]
@@ -119,7 +119,7 @@ def test_example_4_3_through_ptp_matches_the_simulation(ctx, tmp_path):
     with Session(ctx, cfg) as s:
         cid, end = s.run("ptp(90, 90, 90)")
         assert end.state is State.SUCCEEDED, end.message
-        q_final = s.graph.plant.plant.state.q.copy()
+        q_final = s.graph.plant_node.state.q.copy()
         result = ptp_result(s)
         progress = [e.message for e in s.of(cid) if e.task is not None]
     sim = simulated(UARM3, "3APP", [90.0] * 3, TABLE_4_11)
@@ -144,13 +144,13 @@ def test_abort_mid_motion_stops_everything_and_holds_the_arm_on_its_brakes(ctx, 
         second = s.send("ptp(0, 0, 0)")
         assert "queued behind 1" in s.of(second)[0].message
         assert s.graph.spin_until(lambda: s.t >= 1.0, timeout=60)     # phase 1 under way
-        moving = abs(s.graph.plant.plant.state.qd[2])
+        moving = abs(s.graph.plant_node.state.qd[2])
         abort = s.send("abort()")
         assert s.wait(abort).state is State.SUCCEEDED
         assert s.end(first).state is State.ABORTED
         assert s.end(second).state is State.ABORTED
         assert "before it started" in s.end(second).message
-        actuator, plant = s.graph["actuator"], s.graph.plant
+        actuator, plant = s.graph["actuator"], s.graph.plant_node
         # the controller applies the hold at its next cycle, the actuator forwards it
         assert s.graph.spin_until(lambda: plant.command.tau.tolist() == [0.0] * 3, timeout=30)
         assert actuator.last_tau.tolist() == [0.0, 0.0, 0.0]
@@ -173,13 +173,13 @@ def test_the_encoder_restarted_mid_ptp_and_the_motion_ends_at_its_set_point(ctx,
         cid = s.send("ptp(90, 90)")
         assert s.graph.spin_until(lambda: s.t >= 0.5, timeout=60)
         s.graph.remove("encoder")
-        k = s.graph.plant.k
+        k = s.graph.plant_node.lockstep_master.k
         s.graph.spin_for(0.2)
-        assert s.graph.plant.k <= k + 2          # without its encoder (500 Hz) the run waits
+        assert s.graph.plant_node.lockstep_master.k <= k + 1    # without its encoder the run waits
         s.graph.add("encoder")
         end = s.wait(cid)
         assert end.state is State.SUCCEEDED, end.message
-        q = s.graph.plant.plant.state.q
+        q = s.graph.plant_node.state.q
         assert np.all(np.abs(np.radians([90.0, 90.0]) - q) <= COUNT)
 
 
@@ -194,7 +194,7 @@ def test_the_same_command_gives_the_same_run_twice(ctx, tmp_path):
         with Session(ctx, write_config(tmp_path / f"graph{k}.yaml")) as s:
             cid, end = s.run("ptp(0, 0, 45)")
             assert end.state is State.SUCCEEDED, end.message
-            runs.append((s.graph.plant.plant.state.q.tolist(), s.t,
+            runs.append((s.graph.plant_node.state.q.tolist(), s.t,
                          [c.to_json() for c in s.controller]))
     (q1, t1, c1), (q2, t2, c2) = runs
     assert q1 == q2 and t1 == t2

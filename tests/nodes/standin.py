@@ -1,7 +1,8 @@
-"""A stand-in controller node for the tests until the real controller node exists: a PD on
-the active joint 1 with every brake engaged (an A motion with the passive joints locked),
-following the trajectory node's reference of joint 1 when there is one, else holding
-``setpoint_deg``. Built on the node base exactly as the real controller will be."""
+"""A stand-in controller node for the tests and the graph benchmark: a PD on the active joint
+1 with every brake engaged (an A motion with the passive joints locked), following the
+trajectory node's reference of joint 1 when there is one, else holding ``setpoint_deg``.
+Built on the node base as the real controller is (a trigger input, the same topics), with
+the arithmetic of a trivial controller, so the graph's own costs show."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from uarm_msgs_py.convert import actuation_to_msg, msg_to_joint_state, msg_to_re
 from uarm_msgs_py.names import CONTROLLER_ACTUATION, JOINT_STATES, REFERENCE
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, roles_spec
-from uarm_ros.nodes.params import ParamSpec, rate_spec
+from uarm_ros.nodes.params import ParamSpec, rate_spec, trigger_spec
 
 TARGET = "tests.nodes.standin:StandInController"
 
@@ -24,6 +25,7 @@ class StandInController(UarmNode):
     NAME = "controller"
     PARAMS = (
         rate_spec(1000.0),
+        trigger_spec(),
         arm_spec(),
         roles_spec(),
         ParamSpec("setpoint_deg", 0.0, "joint 1 set-point without a reference", "deg"),
@@ -45,7 +47,7 @@ class StandInController(UarmNode):
         self.sent = 0
         self._msg = JointState()
         self.js = self.state_input(JOINT_STATES, JointState,
-                                   lambda m: msg_to_joint_state(m, self.n), delay=0)
+                                   lambda m: msg_to_joint_state(m, self.n), delay=0, trigger=True)
         self.ref = self.state_input(REFERENCE, JointTrajectory, msg_to_reference, delay=0)
         self.out = self.output(CONTROLLER_ACTUATION, JointState)
 

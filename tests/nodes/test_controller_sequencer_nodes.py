@@ -37,20 +37,6 @@ class Capture:
         return 1
 
 
-@pytest.fixture
-def make(ctx):
-    made = []
-
-    def build(cls, **overrides):
-        node = cls(context=ctx, overrides=overrides)
-        made.append(node)
-        return node
-
-    yield build
-    for node in made:
-        node.destroy_node()
-
-
 def joint_state(q, t, qd=None):
     q = np.asarray(q, dtype=float)
     return joint_state_to_msg(q, np.zeros_like(q) if qd is None else qd, np.zeros_like(q),
@@ -94,7 +80,7 @@ def test_controller_parameters_are_validated(make):
 
 def test_at_rest_the_passive_joints_are_braked_and_nothing_moves(make):
     c = controller(make)
-    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     c.run_cycle(0.0)
     act = actuation(c)
     assert act.brakes.tolist() == [False, True, True] and act.tau.tolist() == [0.0, 0.0, 0.0]
@@ -105,11 +91,11 @@ def test_at_rest_the_passive_joints_are_braked_and_nothing_moves(make):
 def test_a_ptp_goal_starts_in_the_cycle_it_arrives(make):
     """Example 4.3's first phase: P motion of joint 3 (its brake released) at once."""
     c = controller(make)
-    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     c.run_cycle(0.0)
-    c.goal_in._callback(String(data=ControllerGoal(7, "ptp", target=(math.pi / 2,) * 3)
+    c.goal_in.receive(String(data=ControllerGoal(7, "ptp", target=(math.pi / 2,) * 3)
                                .to_json()))
-    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.001))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.001))
     c.run_cycle(0.001)
     st = statuses(c)
     assert st[0].id == 7 and st[0].state == "running" and "sequence [3, 2, 1]" in st[0].message
@@ -121,11 +107,11 @@ def test_a_ptp_goal_starts_in_the_cycle_it_arrives(make):
 
 def test_the_control_object_switches_in_the_same_cycle(make):
     c = controller(make)
-    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     c.run_cycle(0.0)
     assert isinstance(c.ctl.law, VariableStructureController)
-    c.mode_in._callback(String(data=Mode(id=3, controller="pid").to_json()))
-    c.joints._callback(joint_state([0.01, 0.0, 0.0], 0.001))
+    c.mode_in.receive(String(data=Mode(id=3, controller="pid").to_json()))
+    c.joints.receive(joint_state([0.01, 0.0, 0.0], 0.001))
     c.run_cycle(0.001)
     assert isinstance(c.ctl.law, PIDController) and c.kind == "pid"
     # this very cycle's torque is the PID's: u = kp (0 - 0.01) = -1 rad/s^2 (Kd e' = 0)
@@ -137,18 +123,18 @@ def test_the_control_object_switches_in_the_same_cycle(make):
 
 def test_a_follow_goal_waits_for_its_trajectory_then_follows_and_rests(make):
     c = controller(make)
-    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     c.run_cycle(0.0)
     goal = ControllerGoal(4, "follow", controlled=(0,), trajectory_goal=9, duration=0.5,
                           target=(0.1,))
-    c.goal_in._callback(String(data=goal.to_json()))
+    c.goal_in.receive(String(data=goal.to_json()))
     c.run_cycle(0.001)
     assert statuses(c)[-1].state == "running"
-    c.traj_in._callback(String(data=GoalStatus(9, "running", "", ("joint1",), 0.502).to_json()))
-    c.traj_in._callback(String(data=GoalStatus(9, "finished", "", ("joint1",), 0.502).to_json()))
-    c.joints._callback(joint_state([0.1, 0.0, 0.0], 0.51))
+    c.traj_in.receive(String(data=GoalStatus(9, "running", "", ("joint1",), 0.502).to_json()))
+    c.traj_in.receive(String(data=GoalStatus(9, "finished", "", ("joint1",), 0.502).to_json()))
+    c.joints.receive(joint_state([0.1, 0.0, 0.0], 0.51))
     c.run_cycle(0.51)
-    c.joints._callback(joint_state([0.1, 0.0, 0.0], 0.54))
+    c.joints.receive(joint_state([0.1, 0.0, 0.0], 0.54))
     c.run_cycle(0.54)                                      # the hold began at 0.51
     assert statuses(c)[-1].state == "running"
     c.run_cycle(0.561)                                     # at rest for 20 ms: done
@@ -158,11 +144,11 @@ def test_a_follow_goal_waits_for_its_trajectory_then_follows_and_rests(make):
 
 def test_a_joint_leaving_its_power_range_fails_the_goal_and_commands_the_safe_state(make):
     c = controller(make)
-    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     c.run_cycle(0.0)
-    c.goal_in._callback(String(data=ControllerGoal(1, "ptp", target=(0.5,) * 3).to_json()))
+    c.goal_in.receive(String(data=ControllerGoal(1, "ptp", target=(0.5,) * 3).to_json()))
     c.run_cycle(0.001)
-    c.joints._callback(joint_state([math.radians(121.0), 0.0, 0.0], 0.002))
+    c.joints.receive(joint_state([math.radians(121.0), 0.0, 0.0], 0.002))
     c.run_cycle(0.002)
     st = statuses(c)[-1]
     assert st.state == "failed" and "joint 1 at +121.000 deg left its power range" in st.message
@@ -172,11 +158,11 @@ def test_a_joint_leaving_its_power_range_fails_the_goal_and_commands_the_safe_st
 
 def test_bad_goals_are_refused_with_a_failed_status(make):
     c = controller(make)
-    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
-    c.goal_in._callback(String(data=ControllerGoal(2, "ptp", target=(0.0, 0.0, 3.0))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.goal_in.receive(String(data=ControllerGoal(2, "ptp", target=(0.0, 0.0, 3.0))
                                .to_json()))
-    c.goal_in._callback(String(data=ControllerGoal(3, "follow", controlled=(1, 2)).to_json()))
-    c.goal_in._callback(String(data='{"id": 4, "kind": "jump"}'))      # dropped: no id known
+    c.goal_in.receive(String(data=ControllerGoal(3, "follow", controlled=(1, 2)).to_json()))
+    c.goal_in.receive(String(data='{"id": 4, "kind": "jump"}'))      # dropped: no id known
     c.run_cycle(0.0)
     st = statuses(c)
     assert [(s.id, s.state) for s in st] == [(2, "failed"), (3, "failed")]
@@ -208,9 +194,9 @@ def test_sequencer_parameters_are_validated(make):
 
 def test_a_command_becomes_goals_and_statuses(make):
     s = sequencer(make)
-    s.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
-    s.command_in._callback(String(data="ptp(90, 90, 90)"))
-    s.command_in._callback(String(data="ptp(90, 90)"))
+    s.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
+    s.command_in.receive(String(data="ptp(90, 90, 90)"))
+    s.command_in.receive(String(data="ptp(90, 90)"))
     s.run_cycle(0.0)
     events = [parse_status(m.data) for m in s.status_out.pub.msgs]
     assert [(e.id, e.state.value) for e in events] == [(1, "accepted"), (2, "rejected"),
@@ -220,7 +206,7 @@ def test_a_command_becomes_goals_and_statuses(make):
     assert goal.kind == "ptp" and goal.target == pytest.approx((math.pi / 2,) * 3)
     [ref] = [parse_goal(m.data) for m in s.traj_out.pub.msgs]
     assert ref.profile == "setpoint" and ref.joints == (0, 1, 2)
-    s.controller_in._callback(String(data=json.dumps(
+    s.controller_in.receive(String(data=json.dumps(
         {"id": goal.id, "kind": "ptp", "state": "succeeded", "message": "done"})))
     s.run_cycle(0.02)
     end = parse_status(s.status_out.pub.msgs[-1].data)
@@ -232,16 +218,16 @@ def test_brakes_hold_from_where_a_new_task_finds_the_joints(make):
     """Joint 3 moves during a ptp (its own motion); the next goal brakes it where it is:
     no slip is reported for the 0.3 rad it travelled before."""
     c = controller(make)
-    c.joints._callback(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     c.run_cycle(0.0)
-    c.goal_in._callback(String(data=ControllerGoal(1, "ptp", target=(0.5,) * 3).to_json()))
+    c.goal_in.receive(String(data=ControllerGoal(1, "ptp", target=(0.5,) * 3).to_json()))
     c.run_cycle(0.001)
-    c.goal_in._callback(String(data=ControllerGoal(2, "follow", controlled=(0,)).to_json()))
-    c.joints._callback(joint_state([0.0, 0.0, 0.3], 0.002))
+    c.goal_in.receive(String(data=ControllerGoal(2, "follow", controlled=(0,)).to_json()))
+    c.joints.receive(joint_state([0.0, 0.0, 0.3], 0.002))
     c.run_cycle(0.002)
-    c.joints._callback(joint_state([0.0, 0.0, 0.3], 0.003))
+    c.joints.receive(joint_state([0.0, 0.0, 0.3], 0.003))
     c.run_cycle(0.003)
     assert not any("slipped" in s.message for s in statuses(c))
-    c.joints._callback(joint_state([0.0, 0.0, 0.31], 0.004))        # now it does slip
+    c.joints.receive(joint_state([0.0, 0.0, 0.31], 0.004))        # now it does slip
     c.run_cycle(0.004)
     assert "joint 3 slipped" in statuses(c)[-1].message and statuses(c)[-1].slipped == (3,)

@@ -35,20 +35,6 @@ from uarm_ros.sensing import VelocityEstimator
 RES = 2 * math.pi / 4096          # one encoder count (section 4.8.1)
 
 
-@pytest.fixture
-def make(ctx):
-    made = []
-
-    def build(cls, **overrides):
-        node = cls(context=ctx, overrides=overrides)
-        made.append(node)
-        return node
-
-    yield build
-    for node in made:
-        node.destroy_node()
-
-
 # ------------------------------------------------------------------ base: parameters
 def test_a_bad_value_is_refused_with_its_reason_and_changes_nothing(make):
     enc = make(EncoderNode, rate_hz=400.0)
@@ -63,7 +49,7 @@ def test_a_good_rate_changes_the_cycle_period(make):
     enc = make(EncoderNode)
     [result] = enc.set_parameters([Parameter("rate_hz", value=500.0)])
     assert result.successful and enc.p.rate_hz == 500.0
-    assert enc._timer.timer_period_ns == 2_000_000
+    assert enc.driver.kind == "timer" and enc.driver.timer.timer_period_ns == 2_000_000
 
 
 def test_cross_parameter_rules_refuse_with_a_reason(make):
@@ -78,8 +64,10 @@ def test_cross_parameter_rules_refuse_with_a_reason(make):
 
 def test_descriptors_document_unit_and_constraints(make):
     act = make(ActuatorNode)
-    [d] = act.describe_parameters(["watchdog_timeout_s"])
-    assert "[s]" in d.description and d.additional_constraints == "> 0"
+    [d] = act.describe_parameters(["torque_limit"])
+    assert "[N m]" in d.description and d.additional_constraints == "> 0"
+    [d] = act.describe_parameters(["watchdog_cycles"])
+    assert d.additional_constraints == ">= 2"
     [d] = act.describe_parameters(["arm"])
     assert d.read_only
 
@@ -106,7 +94,7 @@ def test_encoder_turns_counts_into_angles_and_filtered_velocities(make):
     ref = VelocityEstimator(3, 20.0)
     samples = [([0, 0, 0], 1.0), ([4, -2, 0], 1.001), ([10, -2, 1], 1.002), ([10, -2, 1], 1.003)]
     for k, (c, t) in enumerate(samples):
-        enc.counts._callback(counts_msg(c, t, tau=[2.5, 0.0, 0.0]))
+        enc.counts.receive(counts_msg(c, t, tau=[2.5, 0.0, 0.0]))
         enc.run_cycle(t)
         js = msg_to_joint_state(enc.joint_states.last, 3)
         q = np.array(c) * RES
@@ -122,14 +110,14 @@ def test_encoder_turns_counts_into_angles_and_filtered_velocities(make):
 
 def test_encoder_publishes_nothing_without_a_new_sample_and_refuses_bad_counts(make):
     enc = make(EncoderNode)
-    enc.counts._callback(counts_msg([1, 2, 3], 0.5))
+    enc.counts.receive(counts_msg([1, 2, 3], 0.5))
     enc.run_cycle(0.5)
     enc.run_cycle(0.501)                       # no new counts: the state keeps its value
     assert enc.published == 1
     bad = JointState(name=["joint1", "joint2", "joint3"], position=[1.0, 2.5, 0.0])
-    enc.counts._callback(bad)
+    enc.counts.receive(bad)
     assert enc.counts.refused == 1 and "are not whole counts" in enc.counts.error
-    enc.counts._callback(counts_msg([1, 2], 0.502))
+    enc.counts.receive(counts_msg([1, 2], 0.502))
     assert enc.counts.refused == 2 and "expected 3 joints" in enc.counts.error
 
 
@@ -142,7 +130,7 @@ def test_actuator_limits_torque_and_reports_it(make):
     act = make(ActuatorNode, torque_limit=[15.0])
     statuses = []
     act.status.publish = lambda m: statuses.append(json.loads(m.data))   # capture
-    act.command._callback(command([20.0, 0, 0], [False, True, False], 2.0))
+    act.command.receive(command([20.0, 0, 0], [False, True, False], 2.0))
     act.run_cycle(Tick(0, act.command.time_ns, act.command.time_ns * 1e-9))
     out = msg_to_actuation(act.actuation.last, 3)
     assert out.tau.tolist() == [15.0, 0.0, 0.0]                  # |tau| <= 15 N m
@@ -154,7 +142,7 @@ def test_actuator_limits_torque_and_reports_it(make):
 
 def test_actuator_drops_what_the_hardware_cannot_do(make):
     act = make(ActuatorNode)
-    act.command._callback(command([1.0, 3.0, 0], [True, True, False], 2.0))
+    act.command.receive(command([1.0, 3.0, 0], [True, True, False], 2.0))
     act.run_cycle(Tick(0, act.command.time_ns, 0.0))
     out = msg_to_actuation(act.actuation.last, 3)
     assert out.tau.tolist() == [1.0, 0.0, 0.0]                   # no motor at joint 2
@@ -163,12 +151,12 @@ def test_actuator_drops_what_the_hardware_cannot_do(make):
 
 
 def test_actuator_watchdog_trips_at_the_timeout_and_recovers(make):
-    act = make(ActuatorNode, watchdog_timeout_s=0.002)
+    act = make(ActuatorNode, rate_hz=1000.0, watchdog_cycles=2)    # 2 ms
     act.run_cycle(Tick(0, 0, 0.0))                                # no command ever: safe
     out = msg_to_actuation(act.actuation.last, 3)
     assert out.tau.tolist() == [0.0] * 3 and out.brakes.tolist() == [False, True, True]
-    act.command._callback(command([2.0, 0, 0], [False, False, False], 1.0))
-    act.run_cycle(Tick(1, act._clock_ns(), 0.0))                 # takes it: forwarded
+    act.command.receive(command([2.0, 0, 0], [False, False, False], 1.0))
+    act.run_cycle(Tick(1, act.now_ns(), 0.0))                 # takes it: forwarded
     t0 = act.command.time_ns                                      # its arrival (node clock)
     assert msg_to_actuation(act.actuation.last, 3).tau[0] == 2.0 and not act.tripped
     act.run_cycle(Tick(1, t0 + 1_999_999, 0.0))                   # younger than the timeout
@@ -177,14 +165,14 @@ def test_actuator_watchdog_trips_at_the_timeout_and_recovers(make):
     out = msg_to_actuation(act.actuation.last, 3)
     assert act.tripped and out.tau.tolist() == [0.0] * 3
     assert out.brakes.tolist() == [False, True, True]
-    act.command._callback(command([1.0, 0, 0], [False, False, False], 1.1))
+    act.command.receive(command([1.0, 0, 0], [False, False, False], 1.1))
     act.run_cycle(Tick(3, act.command.time_ns, 0.0))
     assert not act.tripped and msg_to_actuation(act.actuation.last, 3).tau[0] == 1.0
 
 
 def test_actuator_stop_sends_brakes_engaged_and_zero_torque(make):
     act = make(ActuatorNode)
-    act.command._callback(command([2.0, 0, 0], [False, False, False], 1.0))
+    act.command.receive(command([2.0, 0, 0], [False, False, False], 1.0))
     act.run_cycle(Tick(0, act.command.time_ns, 0.0))
     act.stop()
     out = msg_to_actuation(act.actuation.last, 3)
@@ -196,21 +184,21 @@ def test_plant_steps_with_the_held_command_and_reports_counts_and_torque(make):
     plant = make(PlantNode, q0_deg=[10.0, 0.0, 0.0])
     assert plant.state.brakes.tolist() == [True, True]            # safe until commanded
     plant.run_cycle(1.0)                                          # first cycle: origin
-    plant.actuation._callback(command([1.0, 0, 0], [False, True, True], 1.0))
+    plant.actuation.receive(command([1.0, 0, 0], [False, True, True], 1.0))
     plant.run_cycle(1.003)                                        # 3 ms later: 3 steps
-    assert plant.plant.t == pytest.approx(0.003)
+    assert plant.sim_time == pytest.approx(0.003)
     c = msg_to_counts(plant.counts_out.last, 3)
     assert c.tau.tolist() == [1.0, 0.0, 0.0]                      # applied at joint 1
     # 10 deg = 113.78 counts; 1 N m for 3 ms moves joint 1 by ~1e-5 rad, far below a count
     assert c.counts.tolist() == [114, 0, 0]
     plant.run_cycle(1.053)                                        # 50 ms late: catch up 10
-    assert plant.plant.t == pytest.approx(0.013) and plant.overrun_steps == 40
+    assert plant.sim_time == pytest.approx(0.013) and plant.overrun_steps == 40
 
 
 def test_plant_ignores_torque_of_joints_without_a_motor(make):
     plant = make(PlantNode)
     plant.run_cycle(1.0)
-    plant.actuation._callback(command([0.5, 4.0, 0], [False, True, True], 1.0))
+    plant.actuation.receive(command([0.5, 4.0, 0], [False, True, True], 1.0))
     plant.run_cycle(1.001)
     assert msg_to_counts(plant.counts_out.last, 3).tau.tolist() == [0.5, 0.0, 0.0]
     assert "tau_passive" in plant._warned
@@ -248,7 +236,7 @@ def traj(make):
 def test_trajectory_holds_the_controlled_joints_where_they_are(traj):
     traj.run_cycle(1.0)
     assert traj.reference.last is None                            # no joint state yet
-    traj.joints._callback(joints([0.3, 0.1, 0.0], 1.0))
+    traj.joints.receive(joints([0.3, 0.1, 0.0], 1.0))
     traj.run_cycle(1.01)
     ref = msg_to_reference(traj.reference.last)
     assert ref.names == ("joint1",) and ref.q.tolist() == [0.3] and ref.qd.tolist() == [0.0]
@@ -256,9 +244,9 @@ def test_trajectory_holds_the_controlled_joints_where_they_are(traj):
 
 
 def test_trajectory_follows_a_quintic_goal_and_reports_its_end(traj):
-    traj.joints._callback(joints([0.2, 0.0, 0.0], 1.0))
+    traj.joints.receive(joints([0.2, 0.0, 0.0], 1.0))
     traj.run_cycle(1.0)
-    traj.goal_in._callback(goal(id=5, joints=[1], target=[1.2], duration=2.0))   # default quintic
+    traj.goal_in.receive(goal(id=5, joints=[1], target=[1.2], duration=2.0))   # default quintic
     traj.run_cycle(1.5)
     assert traj.statuses[-1].state == "running" and traj.statuses[-1].t_end == pytest.approx(3.5)
     for t in (1.5, 2.0, 2.5, 3.49):
@@ -272,14 +260,14 @@ def test_trajectory_follows_a_quintic_goal_and_reports_its_end(traj):
 
 
 def test_trajectory_profile_chosen_at_run_time_by_the_mode(traj):
-    traj.joints._callback(joints([0.0, 0.0, 0.0], 1.0))
-    traj.mode_in._callback(String(data='{"trajectory": "cubic"}'))
-    traj.goal_in._callback(goal(id=1, joints=[1], target=[1.0], duration=1.0))
+    traj.joints.receive(joints([0.0, 0.0, 0.0], 1.0))
+    traj.mode_in.receive(String(data='{"trajectory": "cubic"}'))
+    traj.goal_in.receive(goal(id=1, joints=[1], target=[1.0], duration=1.0))
     traj.run_cycle(0.0)
     traj.run_cycle(0.25)
     # a clamped cubic through two points: q0 + (qf - q0)(3 s^2 - 2 s^3)
     assert msg_to_reference(traj.reference.last).q[0] == pytest.approx(3 * 0.0625 - 2 * 0.015625)
-    traj.goal_in._callback(goal(id=2, joints=[1], target=[0.0], duration=1.0, profile="linear"))
+    traj.goal_in.receive(goal(id=2, joints=[1], target=[0.0], duration=1.0, profile="linear"))
     traj.run_cycle(0.5)
     assert [s.state for s in traj.statuses[-2:]] == ["replaced", "running"]
     start = 3 * 0.25 - 2 * 0.125                                  # continues from the reference
@@ -289,10 +277,10 @@ def test_trajectory_profile_chosen_at_run_time_by_the_mode(traj):
 
 
 def test_trajectory_holds_new_controlled_joints_from_the_mode(traj):
-    traj.joints._callback(joints([0.1, 0.4, -0.2], 1.0))
-    traj.goal_in._callback(goal(id=3, joints=[1], target=[1.0], duration=1.0))
+    traj.joints.receive(joints([0.1, 0.4, -0.2], 1.0))
+    traj.goal_in.receive(goal(id=3, joints=[1], target=[1.0], duration=1.0))
     traj.run_cycle(1.0)
-    traj.mode_in._callback(String(data='{"controlled": [2, 3]}'))
+    traj.mode_in.receive(String(data='{"controlled": [2, 3]}'))
     traj.run_cycle(1.1)
     ref = msg_to_reference(traj.reference.last)
     assert ref.names == ("joint2", "joint3") and ref.q.tolist() == [0.4, -0.2]
@@ -307,8 +295,8 @@ def test_trajectory_holds_new_controlled_joints_from_the_mode(traj):
     (dict(joints=[1], target=[0.0], duration=1.0, bogus=1), r"unknown key"),
 ])
 def test_trajectory_rejects_bad_goals_with_the_reason(traj, kw, reason):
-    traj.joints._callback(joints([0.0, 0.0, 0.0], 1.0))
-    traj.goal_in._callback(goal(id=9, **kw))
+    traj.joints.receive(joints([0.0, 0.0, 0.0], 1.0))
+    traj.goal_in.receive(goal(id=9, **kw))
     traj.run_cycle(1.0)
     assert traj.statuses[-1].state == "rejected"
     assert traj.statuses[-1].id == 9
@@ -317,7 +305,7 @@ def test_trajectory_rejects_bad_goals_with_the_reason(traj, kw, reason):
 
 
 def test_trajectory_rejects_a_goal_before_any_joint_state(traj):
-    traj.goal_in._callback(goal(id=1, joints=[1], target=[0.5], duration=1.0))
+    traj.goal_in.receive(goal(id=1, joints=[1], target=[0.5], duration=1.0))
     traj.run_cycle(0.0)
     assert traj.statuses[-1].state == "rejected"
     assert "no joint state yet" in traj.statuses[-1].message

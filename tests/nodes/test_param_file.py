@@ -68,9 +68,9 @@ def test_own_section_keys_are_checked_against_the_node(tmp_path):
 
 
 def test_bad_values_are_refused_with_file_node_and_reason(tmp_path):
-    p = write(tmp_path, "actuator:\n  ros__parameters:\n    watchdog_timeout_s: -0.1\n")
-    with pytest.raises(ConfigError, match=r"params.yaml: actuator: watchdog_timeout_s: -0.1 s; "
-                                          r"must be > 0"):
+    p = write(tmp_path, "actuator:\n  ros__parameters:\n    watchdog_cycles: 1\n")
+    with pytest.raises(ConfigError, match=r"params.yaml: actuator: watchdog_cycles: 1; "
+                                          r"must be >= 2"):
         node_overrides(load_parameter_file(p), "actuator", node_class("actuator").PARAMS, str(p))
 
 

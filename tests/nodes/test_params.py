@@ -9,6 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from uarm_ros.nodes.params import (
+    MAX_RATE_HZ,
     ParamError,
     ParamSpec,
     all_of,
@@ -84,10 +85,15 @@ def test_all_of_reports_the_first_failing_check():
 
 
 @given(st.floats(allow_nan=True, allow_infinity=True))
-def test_rate_accepted_exactly_when_finite_and_positive(v):
+def test_rate_accepted_exactly_when_finite_positive_and_at_most_the_bound(v):
     spec = rate_spec(100.0)
-    ok = math.isfinite(v) and v > 0
+    ok = math.isfinite(v) and 0 < v <= MAX_RATE_HZ
     assert (spec.reason(v) is None) == ok
+
+
+def test_a_rate_above_the_bound_is_refused_with_the_bound():
+    """Issue 13: rate_hz 1e9 was accepted and the controller spun at 48 kHz."""
+    assert rate_spec(100.0).reason(1e9) == f"rate_hz: 1000000000.0 Hz; must be <= {MAX_RATE_HZ:g}"
 
 
 def test_table_lists_every_spec_with_unit_and_constraint():

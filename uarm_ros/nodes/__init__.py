@@ -1,7 +1,9 @@
 """The ROS 2 nodes of the graph: one thin rclpy Node per Chimera module (section 4.8.2).
 
 - :mod:`uarm_ros.nodes.base`: :class:`UarmNode` (parameters from specs, state and event
-  inputs, outputs, the cycle at ``rate_hz``, the lockstep protocol), :class:`Tick`.
+  inputs, outputs, contained callbacks), :class:`Tick`.
+- :mod:`uarm_ros.nodes.drivers`: what runs a node's cycle: a timer, its trigger input, or
+  the lockstep protocol (:mod:`uarm_ros.lockstep`, as member or as the plant's master).
 - :mod:`uarm_ros.nodes.params`: :class:`ParamSpec` and validators (pure Python).
 - :mod:`uarm_ros.nodes.param_file`: the ROS 2 parameter file loader (``config/uarm.yaml``).
 - :mod:`uarm_ros.nodes.registry`: nodes by name (``register``, ``node_class``).
@@ -19,7 +21,7 @@ sequencer)::
 
     | node | parameter | type | default | unit | meaning | allowed |
     |---|---|---|---|---|---|---|
-    | plant | `rate_hz` | float | `1000.0` | Hz | simulation step rate (dt = 1 / rate_hz) | > 0; read-only (at start) |
+    | plant | `rate_hz` | float | `1000.0` | Hz | simulation step rate (dt = 1 / rate_hz) | <= 100000; > 0; read-only (at start) |
     | plant | `arm` | str | `'config/arms/uarm3.yaml'` |  | arm file (links, joint limits; config/arms/*.yaml) | read-only (at start) |
     | plant | `roles` | str | `'3APP'` |  | joint roles as an Appendix B configuration: one letter per joint, A = motor, P = brake (the UARM: 3APP) | like 3APP; read-only (at start) |
     | plant | `preset` | str | `'uarm'` |  | simulated hardware: a preset (uarm, ideal) or a plant file (config/plant/*.yaml) | read-only (at start) |
@@ -29,15 +31,17 @@ sequencer)::
     | plant | `max_catchup_steps` | int | `10` |  | real time: most steps one late callback takes to catch up with the wall clock | >= 1 |
     | plant | `lockstep_expect` | str | `''` |  | lockstep: the nodes to wait for before tick 0, comma-separated | comma-separated node names; read-only (at start) |
     | plant | `lockstep_resend_s` | float | `1.0` | s | lockstep: wall time without progress after which the tick is published again | > 0 |
-    | encoder | `rate_hz` | float | `500.0` | Hz | cycle rate of the node | > 0 |
+    | encoder | `rate_hz` | float | `1000.0` | Hz | cycle rate of the node | <= 2000; > 0 |
+    | encoder | `trigger` | str | `'input'` |  | what runs the cycle: a timer at rate_hz, or each arrival of the node's trigger input (rate_hz then sets how long a silent input may be before a cycle runs anyway) | one of timer, input; read-only (at start) |
     | encoder | `cutoff_hz` | float | `20.0` | Hz | -3 dB frequency of the low-pass filter on the differentiated angles | > 0; read-only (at start) |
     | encoder | `counts_per_rev` | int | `4096` |  | encoder counts per joint revolution (HEDS 5540 x4 = 4096) | >= 1; read-only (at start) |
-    | actuator | `rate_hz` | float | `500.0` | Hz | cycle rate of the node | > 0 |
+    | actuator | `rate_hz` | float | `1000.0` | Hz | cycle rate of the node | <= 2000; > 0 |
+    | actuator | `trigger` | str | `'input'` |  | what runs the cycle: a timer at rate_hz, or each arrival of the node's trigger input (rate_hz then sets how long a silent input may be before a cycle runs anyway) | one of timer, input; read-only (at start) |
     | actuator | `arm` | str | `'config/arms/uarm3.yaml'` |  | arm file (links, joint limits; config/arms/*.yaml) | read-only (at start) |
     | actuator | `roles` | str | `'3APP'` |  | joint roles as an Appendix B configuration: one letter per joint, A = motor, P = brake (the UARM: 3APP) | like 3APP; read-only (at start) |
     | actuator | `torque_limit` | float[] | `[15.0]` | N m | most torque sent to an active joint: one for every active joint or one per active joint (UARM: 0.25 N m stall x 60:1 gear) | > 0 |
-    | actuator | `watchdog_timeout_s` | float | `0.05` | s | age of the latest command at which every brake is engaged and the torque cut | > 0 |
-    | trajectory | `rate_hz` | float | `100.0` | Hz | cycle rate of the node | > 0 |
+    | actuator | `watchdog_cycles` | int | `50` |  | commands missed in a row (periods of rate_hz) at which every brake is engaged and the torque cut: the watchdog's timeout is watchdog_cycles / rate_hz | >= 2 |
+    | trajectory | `rate_hz` | float | `100.0` | Hz | cycle rate of the node | <= 2000; > 0 |
     | trajectory | `arm` | str | `'config/arms/uarm3.yaml'` |  | arm file (links, joint limits; config/arms/*.yaml) | read-only (at start) |
     | trajectory | `profile` | str | `'quintic'` |  | trajectory object of goals that name none | one of setpoint, linear, cubic, quintic |
     | trajectory | `controlled` | int[] | `[1]` |  | joints (1-based) held where they are from the start | distinct joint numbers >= 1 |

@@ -10,10 +10,18 @@ the hardware (``/uarm/actuator/actuation``):
 - brake commands of the passive joints as given;
 - what the hardware cannot do (torque asked of a joint without a motor, a brake of a joint
   without one) is dropped and reported (``ignored_cycles``);
-- watchdog: when no command has arrived for ``watchdog_timeout_s`` (or none ever did),
-  every brake is engaged and every torque is zero, from the first cycle at which the age
-  of the latest command reaches the timeout; it recovers with the next fresh command.
-  The age is measured from the command's arrival (real time) or its stamp (lockstep).
+- watchdog: when no command has arrived for ``watchdog_cycles`` periods of ``rate_hz``
+  (the controller's rate: the timeout derives from it; or none ever did), every brake is
+  engaged and every torque is zero, from the first cycle at which the age of the latest
+  command reaches the timeout; it recovers with the next fresh command. The age is
+  measured from the command's arrival on the node's clock (real time) or its stamp
+  (lockstep). In real time a cycle that comes more than half the timeout after the
+  node's previous one (the node itself was stalled, as a whole process is under load)
+  first lets the commands queued meanwhile arrive: it publishes nothing and the next
+  cycle judges (one such deferral in a row). With ``trigger: input`` the node cycles on
+  each command and, while they stop, every few periods on its own clock
+  (:mod:`uarm_ros.nodes.drivers`), so the watchdog still fires;
+- a cycle that raises (contained by the node base) is followed by the safe command;
 - stopping the node (Ctrl-C) publishes that safe command once more.
 
 The output keeps the stamp of the joint state the command was computed from (sense to
@@ -36,7 +44,7 @@ from uarm_msgs_py.names import ACTUATOR_ACTUATION, ACTUATOR_STATUS, CONTROLLER_A
 from uarm_ros.control import TorqueLimiter
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
-from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
+from uarm_ros.nodes.params import ParamSpec, positive, rate_spec, trigger_spec
 
 _NS = 1_000_000_000
 
@@ -46,14 +54,16 @@ class ActuatorNode(UarmNode):
 
     NAME = "actuator"
     PARAMS = (
-        rate_spec(500.0),
+        rate_spec(1000.0),
+        trigger_spec(),
         arm_spec(),
         roles_spec(),
         ParamSpec("torque_limit", (15.0,), "most torque sent to an active joint: one for every "
                   "active joint or one per active joint (UARM: 0.25 N m stall x 60:1 gear)",
                   "N m", check=positive),
-        ParamSpec("watchdog_timeout_s", 0.05, "age of the latest command at which every brake "
-                  "is engaged and the torque cut", "s", check=positive),
+        ParamSpec("watchdog_cycles", 50, "commands missed in a row (periods of rate_hz) at "
+                  "which every brake is engaged and the torque cut: the watchdog's timeout is "
+                  "watchdog_cycles / rate_hz", lo=2),
     )
 
     def setup(self) -> None:
@@ -74,7 +84,10 @@ class ActuatorNode(UarmNode):
         self.last_brakes = self.safe_brakes
         self._msg = JointState()
         self._status = ""
-        self.command = self.state_input(CONTROLLER_ACTUATION, JointState, self._convert, delay=0)
+        self._last_cycle_ns = -1
+        self._deferred = False
+        self.command = self.state_input(CONTROLLER_ACTUATION, JointState, self._convert, delay=0,
+                                        trigger=True)
         self.actuation = self.output(ACTUATOR_ACTUATION, JointState)
         self.status = self.output(ACTUATOR_STATUS, String, lockstep=False)
         self._publish_status("no command yet")
@@ -97,21 +110,33 @@ class ActuatorNode(UarmNode):
         if "torque_limit" in changed:
             self.limiter = self._limiter(self.p.torque_limit)
 
+    @property
+    def watchdog_timeout_s(self) -> float:
+        """The watchdog's timeout: ``watchdog_cycles`` periods of ``rate_hz``."""
+        return self.p.watchdog_cycles / self.p.rate_hz
+
     # ------------------------------------------------------------ the cycle
     def cycle(self, tick: Tick) -> None:
         cmd = self.command.value
-        timeout_ns = self.p.watchdog_timeout_s * _NS
-        if cmd is None or tick.t_ns - self.command.time_ns >= timeout_ns:
+        timeout = self.watchdog_timeout_s
+        age = self.command.age_s(tick.t_ns)
+        gap = (tick.t_ns - self._last_cycle_ns) / _NS
+        self._last_cycle_ns = tick.t_ns
+        if cmd is None or age >= timeout:
             if not self.tripped:
+                if not self.lockstep and gap > timeout / 2 and not self._deferred:
+                    self._deferred = True        # stalled itself: queued commands come first
+                    return
                 self.tripped = True
                 self.trips += 1
-                age = (tick.t_ns - self.command.time_ns) / _NS
-                why = (f"no command for {age:.4f} s (timeout {self.p.watchdog_timeout_s} s): "
-                       "brakes engaged, torque zero")
+                why = (f"no command for {age:.4f} s (timeout {self.p.watchdog_cycles} cycles "
+                       f"= {timeout:g} s): brakes engaged, torque zero")
                 self.get_logger().warning(f"watchdog: {why}")
                 self._publish_status(why)
+            self._deferred = False
             self._write(self.safe_tau, self.safe_brakes, tick.t_ns)
             return
+        self._deferred = False
         tau = cmd.tau.copy()
         brakes = cmd.brakes.copy()
         if (self.passive.size and np.any(tau[self.passive] != 0.0)) or (
@@ -149,18 +174,21 @@ class ActuatorNode(UarmNode):
             self._status = text
             self.status.publish(String(data=text))
 
+    def on_cycle_error(self) -> None:
+        """A cycle that raised: every brake engaged, no torque."""
+        self.tripped = True
+        self._write(self.safe_tau, self.safe_brakes, self.now_ns())
+
     def on_stop(self) -> None:
         """Engage every brake and cut the torque before the node goes."""
         self.tripped = True
-        t_ns = self.get_clock().now().nanoseconds
-        self._write(self.safe_tau, self.safe_brakes, t_ns)
+        self._write(self.safe_tau, self.safe_brakes, self.now_ns())
         self._stopped = True
         self._publish_status("stopped: brakes engaged, torque zero")
 
     def diagnostics(self) -> dict[str, Any]:
-        age = math.nan
-        if self.command.time_ns >= 0:
-            age = (self.get_clock().now().nanoseconds - self.command.time_ns) / _NS
+        age = self.command.age_s(self.now_ns())
         return {"watchdog": "tripped" if self.tripped else "ok", "trips": self.trips,
                 "limited_cycles": self.limiter.count, "ignored_cycles": self.ignored_cycles,
-                "command_age_s": round(age, 6)}
+                "command_age_s": round(age, 6) if math.isfinite(age) else "none",
+                "watchdog_timeout_s": self.watchdog_timeout_s}

@@ -16,7 +16,7 @@
   same options, each in its own process group; SIGINT/SIGTERM are forwarded to every
   child, which stops cleanly; children that do not exit within 10 s are killed.
 - ``--lockstep``: the plant owns ``/clock`` and waits, before tick 0, for every other node
-  started (its ``lockstep_expect``); :mod:`uarm_msgs_py.lockstep` is the protocol.
+  started (its ``lockstep_expect``); :mod:`uarm_ros.lockstep` is the protocol.
 - ``--record DIR``: record ``/uarm/*`` into a bag (in process, or as a child running
   ``uarm_ros.record``); the bag is closed on the way out.
 - ``--duration S``: stop by itself after S seconds (lockstep in one process: simulated
@@ -152,7 +152,8 @@ class Graph:
         return self.nodes[name]
 
     @property
-    def plant(self) -> Any:
+    def plant_node(self) -> Any:
+        """The plant node (``.simulator`` is its simulated arm, ``.sim_time`` its time)."""
         return self.nodes["plant"]
 
     def _start_recorder(self, directory: str, storage: str) -> None:
@@ -195,7 +196,7 @@ class Graph:
         if plant is not None:
             if not self.lockstep and actuator is not None:
                 def safe() -> bool:
-                    cmd = plant.actuation._latest
+                    cmd = plant.actuation.latest
                     return cmd is not None and bool(cmd.brakes[plant.passive].all()) and \
                         bool((cmd.tau == 0).all())
                 _spin_until(self.executor, safe, timeout=1.0, slice_s=0.02)
@@ -204,7 +205,7 @@ class Graph:
             plant.stop()
             report["plant_brakes"] = bool(plant.command.brakes[plant.passive].all())
             report["plant_torque_zero"] = bool((plant.command.tau == 0).all())
-            report["sim_time_s"] = plant.plant.t
+            report["sim_time_s"] = plant.sim_time
         if self.recorder is not None:
             from uarm_ros.recording.recorder import drain
 
@@ -328,10 +329,10 @@ def _run_in_process(args: argparse.Namespace, names: list[str], expect: list[str
         _say(f"bringup: {', '.join(graph.nodes)} running ({mode}, one process); Ctrl-C to stop")
         start = time.monotonic()
         if args.duration is not None and args.lockstep and "plant" in graph.nodes:
-            plant = graph.plant
+            plant = graph.plant_node
 
             def done() -> bool:
-                return bool(stop) or plant.plant.t >= args.duration
+                return bool(stop) or plant.sim_time >= args.duration
         elif args.duration is not None:
             def done() -> bool:
                 return bool(stop) or time.monotonic() - start >= args.duration

@@ -126,7 +126,7 @@ from uarm_ros.model import Arm, JointRolesError, Motion
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
-from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
+from uarm_ros.nodes.params import ParamSpec, positive, rate_spec, trigger_spec
 from uarm_ros.units import rad_to_deg
 
 Array = NDArray[np.float64]
@@ -636,6 +636,7 @@ class ControllerNode(UarmNode):
     NAME = "controller"
     PARAMS = (
         rate_spec(1000.0),
+        trigger_spec(),
         arm_spec(),
         roles_spec(),
         ParamSpec("gains", "config/gains/table4_11.yaml", "gains file (config/gains/*.yaml): "
@@ -696,7 +697,8 @@ class ControllerNode(UarmNode):
         self.goals_done = 0
         self._act_msg = JointState()
         self._rho_msg = JointState()
-        self.joints = self.state_input(JOINT_STATES, JointState, self._convert, delay=0)
+        self.joints = self.state_input(JOINT_STATES, JointState, self._convert, delay=0,
+                                       trigger=True)
         self.reference = self.state_input(REFERENCE, JointTrajectory, msg_to_reference, delay=0)
         self.mode_in = self.event_input(MODE_REQUEST, String, self._on_mode)
         self.goal_in = self.event_input(CONTROLLER_GOAL, String, self._on_goal)

@@ -27,7 +27,7 @@ from uarm_msgs_py.convert import (
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.names import ENCODER_COUNTS, JOINT_STATES
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
-from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
+from uarm_ros.nodes.params import ParamSpec, positive, rate_spec, trigger_spec
 from uarm_ros.sensing import COUNTS_PER_REV, Encoder, EncoderConfig, EncoderError
 
 
@@ -36,7 +36,8 @@ class EncoderNode(UarmNode):
 
     NAME = "encoder"
     PARAMS = (
-        rate_spec(500.0),
+        rate_spec(1000.0),
+        trigger_spec(),
         ParamSpec("cutoff_hz", EncoderConfig.cutoff_hz, "-3 dB frequency of the low-pass "
                   "filter on the differentiated angles", "Hz", read_only=True, check=positive),
         ParamSpec("counts_per_rev", COUNTS_PER_REV, "encoder counts per joint revolution "
@@ -50,7 +51,8 @@ class EncoderNode(UarmNode):
         self._origin_ns: int | None = None
         self._msg = JointState()
         self.published = 0
-        self.counts = self.state_input(ENCODER_COUNTS, JointState, self._convert_counts, delay=0)
+        self.counts = self.state_input(ENCODER_COUNTS, JointState, self._convert_counts, delay=0,
+                                       trigger=True)
         self.joint_states = self.output(JOINT_STATES, JointState)
 
     def _convert_counts(self, msg: JointState) -> CountsArrays:

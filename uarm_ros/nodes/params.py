@@ -173,9 +173,25 @@ def all_of(*checks: Check) -> Check:
     return check
 
 
-def rate_spec(default: float, what: str = "cycle rate") -> ParamSpec:
-    """The ``rate_hz`` every node declares (its own default)."""
-    return ParamSpec("rate_hz", float(default), f"{what} of the node", "Hz", check=positive)
+MAX_RATE_HZ = 2000.0
+"""Most cycles per second a node may be asked for: twice the plant's 1 kHz (a node faster
+than the samples it reads only reads the same sample again; one Python process holds about
+4000 callbacks a second in all)."""
+TRIGGERS = ("timer", "input")
+
+
+def rate_spec(default: float, what: str = "cycle rate", hi: float = MAX_RATE_HZ) -> ParamSpec:
+    """The ``rate_hz`` every node declares (its own default), in (0, ``hi``] Hz."""
+    return ParamSpec("rate_hz", float(default), f"{what} of the node", "Hz", hi=hi,
+                     check=positive)
+
+
+def trigger_spec(default: str = "input") -> ParamSpec:
+    """The ``trigger`` of a node with a trigger input (``uarm_ros.nodes.base``): ``timer``
+    cycles at ``rate_hz``, ``input`` on each arrival of the trigger input."""
+    return ParamSpec("trigger", default, "what runs the cycle: a timer at rate_hz, or each "
+                     "arrival of the node's trigger input (rate_hz then sets how long a silent "
+                     "input may be before a cycle runs anyway)", choices=TRIGGERS, read_only=True)
 
 
 def spec_table_markdown(rows: Iterable[tuple[str, ParamSpec]]) -> str:

@@ -66,8 +66,8 @@ PLAN_POLL_S = 0.01
 class _CommandInput(EventInput):
     """The command input; an arrival releases an idle hold of the lockstep run."""
 
-    def _callback(self, msg: Any) -> None:
-        super()._callback(msg)
+    def receive(self, msg: Any) -> None:
+        super().receive(msg)
         node = self.node
         if isinstance(node, SequencerNode):
             node.update_hold()

@@ -1,6 +1,7 @@
 """The lockstep protocol (``--lockstep``): deterministic runs on simulated time, faster than
-real time. Pure Python: the message schemas and the one set of rules every participant
-applies (the plant as master, every other node through ``uarm_ros.nodes.base``).
+real time. The message schemas and the one set of rules every participant applies: the
+master (:mod:`uarm_ros.lockstep.master`, the plant) and the members
+(:mod:`uarm_ros.lockstep.member`, every other node). Pure Python.
 
 Time
     The plant is the master. Tick ``k`` is simulated time ``t_k = k dt`` (``dt`` = the plant
@@ -8,21 +9,21 @@ Time
     subscribes) and its outputs stamped ``t_k`` (encoder counts, true state), then steps to
     ``t_{k+1}`` with the actuation of tick ``k`` once tick ``k`` is complete. Every
     participant's ROS clock is simulated time: it is set to ``t_k`` before the
-    participant's cycle of tick ``k`` (``uarm_ros.nodes.base``); ``/clock`` is for other
-    tools (a recorder with ``use_sim_time``). A member learns of its ticks from its delay-0
-    inputs; one with none from a member due at each of its ticks (a sequencer, an actuator
-    without a controller) gets ``/lockstep/tick`` (``rosgraph_msgs/Clock``), which the plant
-    publishes at the ticks such a member is due (:meth:`Schedule.tick_signal`).
+    participant's cycle of tick ``k``; ``/clock`` is for other tools (a recorder with
+    ``use_sim_time``). A member learns of its ticks from its delay-0 inputs; one with none
+    from a member due at each of its ticks (a sequencer, an actuator without a controller)
+    gets ``/lockstep/tick`` (``rosgraph_msgs/Clock``), which the plant publishes at the
+    ticks such a member is due (:meth:`Schedule.tick_signal`).
 
 Participants and periods
     A node joins by publishing a :class:`Join` (``/lockstep/join``, latched): its rate, the
     state topics it waits for (``inputs``: topic -> delay 0 or 1), the state topics it
     publishes (``outputs``) and the event topics it publishes and reads (``events_out``,
-    ``events_in``). The plant
-    admits joins at tick boundaries and publishes the roster as an :class:`Epoch`
-    (``/lockstep/epoch``, latched) valid from ``from_tick`` on. A member with period ``P``
-    (= plant rate / its rate, an integer) is *due* at the ticks ``k >= since`` with
-    ``k % P == 0`` and runs exactly one cycle at each of them, never skipping one.
+    ``events_in``). The plant admits joins at tick boundaries and publishes the roster as
+    an :class:`Epoch` (``/lockstep/epoch``, latched) valid from ``from_tick`` on. A member
+    with period ``P`` (= plant rate / its rate, an integer) is *due* at the ticks
+    ``k >= since`` with ``k % P == 0`` and runs exactly one cycle at each of them, never
+    skipping one.
 
 What a cycle at tick k reads (the determinism rule)
     - A state input ``X`` with delay ``d`` whose producer ``N`` (period ``P_N``) is a member:
@@ -34,24 +35,29 @@ What a cycle at tick k reads (the determinism rule)
       state of the previous tick). Delay-0 edges between non-master members must form no
       cycle (a join that would close one is refused).
       Every periodic lockstep message is therefore stamped with the tick of the cycle that
-      published it. (With the encoder, controller and actuator at one rate, that is also the
-      stamp of the joint state an actuation was computed from, as the topic layout says.)
+      published it.
     - A state input without a member producer: the latest message received (not waited for).
     - Event topics (``events_out``: mode requests, goals, statuses): the events published by
       members in ticks ``< k`` are applied at the start of the first cycle at or after ``k``,
       in the order received, exactly as many as the epoch counts (the node waits for them).
-      A node reports its cumulative count per event topic in every :class:`Done`; when a
+      A node reports its cumulative count per event topic in its :class:`Done`; when a
       count changes the plant publishes a new epoch before the next tick. Events on a topic
       no member publishes (a user's script) are applied when they arrive (not deterministic).
 
 When the plant steps (the barrier)
     Before stepping from ``k`` to ``k+1`` the plant has (1) the actuation of tick ``k`` (its
-    own delay-0 input), (2) a :class:`Done` for tick ``k`` from every member due at ``k``
-    whose completion is not *implied*, (3) an acknowledgement of the current epoch from
-    every member, and (4) no member holding. A member's completion at ``k`` is implied when
-    it publishes no events and one of its outputs is a delay-0 input of a member due at
-    ``k`` that is the plant or itself implied: its output was needed to finish the tick. So
-    the servo chain sends no Done at all; a sequencer (events) sends one per cycle.
+    own delay-0 input), (2) a :class:`Done` for tick ``k`` from every member that *owes* one
+    at ``k`` (:meth:`Schedule.owes_done`), (3) an acknowledgement of the current epoch from
+    every member, and (4) no member holding. A member due at ``k`` owes a Done when its
+    completion is not *implied*, or when it publishes events that a member due at one of
+    the ticks ``k+1 .. k+P`` (``P`` its period) reads: the plant must count them before that
+    member's cycle, and a Done carries the counts. Its completion is implied when one of
+    its state outputs is a delay-0 input of a member due at ``k`` that is the plant or
+    itself implied: its output was needed to finish the tick. So the servo chain sends no
+    Done at all; a controller at 1 kHz whose statuses a 50 Hz sequencer reads sends one at
+    the tick before each sequencer cycle (50 a second, not 1000); a trajectory node or a
+    sequencer whose events a 1 kHz controller reads, one per cycle. A Done with nothing new
+    (an acknowledgement of no epoch, no change of hold or counts) is never asked for.
     Because no producer runs tick ``k+1`` before every consumer finished ``k``, a reader
     never loses a message it needs (state subscriptions keep 10, events 100).
 
@@ -252,7 +258,8 @@ def first_due(period: int, k: int) -> int:
 
 class Schedule:
     """The rules of the module docstring applied to one epoch (the same answers for every
-    participant). Ticks are integers."""
+    participant). Ticks are integers; every per-tick answer is cached by the tick's phase
+    in the epoch's hyperperiod (the lcm of the periods) once every member is due."""
 
     def __init__(self, epoch: Epoch) -> None:
         self.epoch = epoch
@@ -265,8 +272,12 @@ class Schedule:
         self._period = reduce(math.lcm, (m.period for m in self.members.values()), 1)
         self._settled = max((m.since for m in self.members.values()), default=0)
         self._implied: dict[tuple[str, int], bool] = {}
+        self._owes: dict[tuple[str, int], bool] = {}
         self._waits: dict[int, frozenset[str]] = {}
         self._signal: dict[int, bool] = {}
+
+    def _key(self, k: int) -> int:
+        return k % self._period if k >= self._settled else -1 - k
 
     def due(self, name: str, k: int) -> bool:
         m = self.members.get(name)
@@ -282,10 +293,10 @@ class Schedule:
 
     def implied(self, name: str, k: int) -> bool:
         """Whether the completion of ``name``'s cycle at ``k`` follows from the master's
-        barrier without a Done (see the module docstring)."""
+        barrier (see the module docstring)."""
         if name == MASTER:
             return True
-        key = (name, k % self._period) if k >= self._settled else (name, k)
+        key = (name, self._key(k))
         hit = self._implied.get(key)
         if hit is None:
             hit = self._implied[key] = self._compute_implied(name, k, frozenset())
@@ -293,7 +304,7 @@ class Schedule:
 
     def _compute_implied(self, name: str, k: int, seen: frozenset[str]) -> bool:
         m = self.members[name]
-        if m.events_out or not m.due(k) or name in seen:
+        if not m.due(k) or name in seen:
             return False
         seen = seen | {name}
         for c in self.members.values():
@@ -303,6 +314,25 @@ class Schedule:
                 if c.name == MASTER or self._compute_implied(c.name, k, seen):
                     return True
         return False
+
+    def owes_done(self, name: str, k: int) -> bool:
+        """Whether member ``name`` sends a Done after its cycle at ``k``: it is due and its
+        completion is not implied, or a reader of its events is due before its next cycle."""
+        m = self.members.get(name)
+        if m is None or name == MASTER or not m.due(k):
+            return False
+        key = (name, self._key(k))
+        hit = self._owes.get(key)
+        if hit is None:
+            hit = self._owes[key] = not self.implied(name, k) or self._counts_needed(m, k)
+        return hit
+
+    def _counts_needed(self, m: Member, k: int) -> bool:
+        if not m.events_out:
+            return False
+        readers = [r for r in self.members.values()
+                   if r.name != m.name and any(t in r.events_in for t in m.events_out)]
+        return any(r.due(j) for r in readers for j in range(k + 1, k + m.period + 1))
 
     def signalled(self, name: str) -> bool:
         """Whether member ``name`` learns of each of its ticks from a delay-0 input (a member
@@ -315,7 +345,7 @@ class Schedule:
 
     def tick_signal(self, k: int) -> bool:
         """Whether the master publishes ``/lockstep/tick`` at tick ``k``."""
-        key = k % self._period if k >= self._settled else -1 - k
+        key = self._key(k)
         hit = self._signal.get(key)
         if hit is None:
             hit = self._signal[key] = any(m.due(k) and not self.signalled(n)
@@ -324,12 +354,10 @@ class Schedule:
 
     def waits_for(self, k: int) -> frozenset[str]:
         """The members whose Done for tick ``k`` the master waits for."""
-        key = k % self._period if k >= self._settled else -1 - k
+        key = self._key(k)
         hit = self._waits.get(key)
         if hit is None:
-            hit = self._waits[key] = frozenset(
-                n for n, m in self.members.items()
-                if n != MASTER and m.due(k) and not self.implied(n, k))
+            hit = self._waits[key] = frozenset(n for n in self.members if self.owes_done(n, k))
         return hit
 
 

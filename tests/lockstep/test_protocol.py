@@ -1,4 +1,4 @@
-"""The lockstep protocol's rules (uarm_msgs_py.lockstep), tick by tick, on the graph of
+"""The lockstep protocol's rules (uarm_ros.lockstep.protocol), tick by tick, on the graph of
 issue 4: plant and servo chain at 1 kHz, trajectory at 100 Hz, sequencer at 50 Hz."""
 
 from __future__ import annotations
@@ -6,17 +6,6 @@ from __future__ import annotations
 import pytest
 
 from uarm_msgs_py.errors import MessageError
-from uarm_msgs_py.lockstep import (
-    MASTER,
-    Done,
-    Epoch,
-    Join,
-    Member,
-    Schedule,
-    delay0_cycle,
-    first_due,
-    period_of,
-)
 from uarm_msgs_py.names import (
     ACTUATOR_ACTUATION,
     CONTROLLER_ACTUATION,
@@ -26,6 +15,17 @@ from uarm_msgs_py.names import (
     REFERENCE,
     TRAJECTORY_GOAL,
     TRAJECTORY_STATUS,
+)
+from uarm_ros.lockstep.protocol import (
+    MASTER,
+    Done,
+    Epoch,
+    Join,
+    Member,
+    Schedule,
+    delay0_cycle,
+    first_due,
+    period_of,
 )
 
 ACT, CTRL, COUNTS, JS = ACTUATOR_ACTUATION, CONTROLLER_ACTUATION, ENCODER_COUNTS, JOINT_STATES
@@ -58,13 +58,37 @@ def test_a_cycle_reads_the_producers_message_of_the_right_tick():
     assert late.required_tick(REFERENCE, 25, 0) is None and late.required_tick(REFERENCE, 31, 0) == 30
 
 
-def test_the_servo_chain_sends_no_done_and_event_producers_always_do():
+def test_the_servo_chain_sends_no_done_and_event_producers_only_when_counts_are_read():
+    """The servo chain's completion is implied by the actuation the plant waits for. The
+    trajectory's statuses are read by the 50 Hz sequencer only: its Done is owed at its
+    cycles just before a sequencer cycle (10, 30, 50), not at 0, 20, 40 (its reference,
+    read by the controller at the same tick, implies its completion there). The
+    sequencer's goals are read by the trajectory at its next cycle: one Done per cycle."""
     s = graph()
     for k in range(0, 60):
         assert s.implied("encoder", k) and s.implied("controller", k) and s.implied("actuator", k)
-        expected = {n for n, p in (("trajectory", 10), ("sequencer", 20)) if k % p == 0}
+        expected = {"sequencer"} if k % 20 == 0 else {"trajectory"} if k % 20 == 10 else set()
         assert s.waits_for(k) == expected, k
-    assert not s.implied("trajectory", 10) and not s.implied("sequencer", 20)
+    assert s.implied("trajectory", 10) and not s.implied("sequencer", 20)
+    assert s.owes_done("trajectory", 30) and not s.owes_done("trajectory", 40)
+
+
+def test_a_1khz_controller_with_statuses_owes_one_done_per_sequencer_cycle():
+    """Issue 12: the controller's per-tick Done carried nothing; now it is sent at the tick
+    before each 50 Hz sequencer cycle, where its status counts must be known."""
+    members = [
+        Member(MASTER, 1, 0, {ACT: 0}, (COUNTS,)),
+        Member("encoder", 1, 0, {COUNTS: 0}, (JS,)),
+        Member("actuator", 1, 0, {CTRL: 0}, (ACT,)),
+        Member("controller", 1, 0, {JS: 0}, (CTRL,), ("/status",), ("/goal",)),
+        Member("sequencer", 20, 0, {JS: 1}, (), ("/goal",), ("/status",)),
+    ]
+    s = Schedule(Epoch(1, 0, 0, DT, {m.name: m for m in members}))
+    owed = [k for k in range(100) if s.owes_done("controller", k)]
+    assert owed == [19, 39, 59, 79, 99]
+    assert all(s.implied("controller", k) for k in range(100))
+    assert [k for k in range(100) if s.owes_done("sequencer", k)] == [0, 20, 40, 60, 80]
+    assert s.waits_for(19) == {"controller"} and s.waits_for(18) == set()
 
 
 def test_a_faster_encoder_owes_a_done_at_the_ticks_no_consumer_reads_it():
