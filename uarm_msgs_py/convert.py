@@ -1,10 +1,13 @@
 """Converters between numpy arrays (the core's currency) and the graph's messages.
 
-Every ``*_to_msg`` takes arrays in SI units and radians plus a ``builtin_interfaces/Time``
-stamp (``node.get_clock().now().to_msg()`` or :func:`stamp_from_seconds`), and optionally a
-message to fill in place (hot loops reuse one message per publisher: rclpy serialises on
-``publish``, so reuse is safe). Every ``msg_to_*`` returns a NamedTuple of fresh float64
-arrays (never views into the message) with the stamp as seconds, ``t``, and raises
+Every ``*_to_msg`` takes arrays in SI units and radians plus a stamp -- a
+``builtin_interfaces/Time`` (``node.get_clock().now().to_msg()``,
+:func:`stamp_from_seconds`) or integer nanoseconds, written into the message's own header
+stamp without a new Time object -- and optionally a message to fill in place (hot loops
+reuse one message per publisher: rclpy serialises on ``publish``, so reuse is safe; the
+nodes' local bus copies a message re-published while still queued). Every ``msg_to_*``
+returns a NamedTuple of fresh float64 arrays (never views into the message) with the
+stamp as seconds, ``t``, and raises
 :class:`~uarm_msgs_py.errors.MessageError` when a message does not follow the layout of
 :data:`uarm_msgs_py.names.TOPICS` (wrong names, wrong lengths, non-integral counts...).
 Joint order on the wire is ``joint1..jointN``; messages with the same names in another
@@ -15,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple, TypeAlias
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
@@ -87,14 +90,38 @@ def _field(values: Sequence[float], n: int, order: NDArray[np.intp] | None, what
     return a if order is None else a[order]
 
 
-def _fill_joint_state(msg: JointState | None, stamp: Time, n: int) -> JointState:
+Stamp: TypeAlias = Time | int
+"""A stamp given to a converter: a Time, or integer nanoseconds (>= 0)."""
+
+
+def _set_stamp(header: Any, stamp: Stamp) -> None:
+    if isinstance(stamp, int):
+        if stamp < 0:
+            raise MessageError(f"stamp: {stamp} ns; must be >= 0")
+        t = header.stamp
+        t.sec, t.nanosec = divmod(stamp, _NS)
+    else:
+        header.stamp = stamp
+
+
+def _fill_joint_state(msg: JointState | None, stamp: Stamp, n: int) -> JointState:
     if msg is None:
         msg = JointState()
-    msg.header.stamp = stamp
+    _set_stamp(msg.header, stamp)
     names = joint_names(n)
     if tuple(msg.name) != names:
         msg.name = list(names)
     return msg
+
+
+def _stacked(fields: tuple[Sequence[float], ...], n: int) -> Array | None:
+    """The fields of a message as one fresh (len(fields), n) float64 array, or None when
+    they do not all hold n numbers (the caller then names what is wrong)."""
+    try:
+        a = np.array(fields, dtype=float)
+    except (ValueError, TypeError):
+        return None
+    return a if a.shape == (len(fields), n) else None
 
 
 # ------------------------------------------------------------- joint states
@@ -107,11 +134,15 @@ class JointStateArrays(NamedTuple):
     tau: Array
 
 
-def joint_state_to_msg(q: ArrayLike, qd: ArrayLike, tau: ArrayLike, stamp: Time,
+def joint_state_to_msg(q: ArrayLike, qd: ArrayLike, tau: ArrayLike, stamp: Stamp,
                        msg: JointState | None = None) -> JointState:
     """q (rad), qd (rad/s), tau (N m; 0 for passive joints) -> JointState, joint1..jointN."""
     n = int(np.size(q))
-    pos, vel, eff = _vector(q, n, "q"), _vector(qd, n, "qd"), _vector(tau, n, "tau")
+    a = _stacked((q, qd, tau), n)  # type: ignore[arg-type]
+    if a is None:
+        pos, vel, eff = _vector(q, n, "q"), _vector(qd, n, "qd"), _vector(tau, n, "tau")
+    else:
+        pos, vel, eff = a.tolist()
     msg = _fill_joint_state(msg, stamp, n)
     msg.position, msg.velocity, msg.effort = pos, vel, eff
     return msg
@@ -120,10 +151,15 @@ def joint_state_to_msg(q: ArrayLike, qd: ArrayLike, tau: ArrayLike, stamp: Time,
 def msg_to_joint_state(msg: JointState, n: int) -> JointStateArrays:
     """JointState of an ``n``-joint arm -> (t, q, qd, tau)."""
     order = _order(msg.name, n, "joint state")
-    return JointStateArrays(stamp_to_seconds(msg.header.stamp),
-                            _field(msg.position, n, order, "joint state position"),
-                            _field(msg.velocity, n, order, "joint state velocity"),
-                            _field(msg.effort, n, order, "joint state effort"))
+    a = _stacked((msg.position, msg.velocity, msg.effort), n)
+    if a is None:
+        return JointStateArrays(stamp_to_seconds(msg.header.stamp),
+                                _field(msg.position, n, order, "joint state position"),
+                                _field(msg.velocity, n, order, "joint state velocity"),
+                                _field(msg.effort, n, order, "joint state effort"))
+    if order is not None:
+        a = a[:, order]
+    return JointStateArrays(stamp_to_seconds(msg.header.stamp), a[0], a[1], a[2])
 
 
 # ----------------------------------------------------------------- counts
@@ -137,29 +173,41 @@ class CountsArrays(NamedTuple):
     tau: Array | None = None
 
 
-def counts_to_msg(counts: ArrayLike, stamp: Time, msg: JointState | None = None,
+_EXACT = 2**53
+
+
+def counts_to_msg(counts: ArrayLike, stamp: Stamp, msg: JointState | None = None,
                   tau: ArrayLike | None = None) -> JointState:
     """Integer encoder counts -> JointState whose position holds the counts (float64);
     ``tau``: the applied torque per joint (N m) into effort (empty without it)."""
     c = np.asarray(counts)
-    if c.ndim != 1 or not np.issubdtype(c.dtype, np.integer):
+    if c.ndim != 1 or c.dtype.kind not in "iu":
         raise MessageError(f"counts: expected a 1-D integer array, got {c.dtype} shape {c.shape}")
-    if np.any(np.abs(c) > 2**53):
+    values = c.tolist()
+    if values and (max(values) > _EXACT or min(values) < -_EXACT):
         raise MessageError("counts: beyond 2**53, not exact in float64")
     msg = _fill_joint_state(msg, stamp, c.size)
-    msg.position = c.astype(float).tolist()
-    msg.velocity = []
+    msg.position = [float(v) for v in values]
+    if len(msg.velocity):
+        msg.velocity = []
     msg.effort = [] if tau is None else _vector(tau, c.size, "tau")
     return msg
 
 
 def msg_to_counts(msg: JointState, n: int) -> CountsArrays:
     order = _order(msg.name, n, "encoder counts")
-    pos = _field(msg.position, n, order, "encoder counts position")
+    with_tau = len(msg.effort) > 0
+    a = _stacked((msg.position, msg.effort) if with_tau else (msg.position,), n)
+    if a is None:
+        pos = _field(msg.position, n, order, "encoder counts position")
+        tau = _field(msg.effort, n, order, "encoder counts effort") if with_tau else None
+    else:
+        if order is not None:
+            a = a[:, order]
+        pos, tau = a[0], (a[1] if with_tau else None)
     counts = np.rint(pos)
     if not np.array_equal(counts, pos):
         raise MessageError(f"encoder counts: {pos.tolist()} are not whole counts")
-    tau = _field(msg.effort, n, order, "encoder counts effort") if len(msg.effort) else None
     return CountsArrays(stamp_to_seconds(msg.header.stamp), counts.astype(np.int64), tau)
 
 
@@ -172,7 +220,7 @@ class ActuationArrays(NamedTuple):
     brakes: NDArray[np.bool_]
 
 
-def actuation_to_msg(tau: ArrayLike, brakes: ArrayLike, stamp: Time,
+def actuation_to_msg(tau: ArrayLike, brakes: ArrayLike, stamp: Stamp,
                      msg: JointState | None = None) -> JointState:
     """Motor torques (n,) N m and brake commands (n,) bool (True = engage) -> JointState:
     effort = torque, position = 1.0 / 0.0 brake command (not an angle)."""
@@ -181,12 +229,14 @@ def actuation_to_msg(tau: ArrayLike, brakes: ArrayLike, stamp: Time,
     b = np.asarray(brakes)
     if b.shape != (n,):
         raise MessageError(f"brakes: expected {n} flags (one per joint), got shape {b.shape}")
-    if b.dtype != np.bool_ and not np.all((b == 0) | (b == 1)):
-        raise MessageError(f"brakes: {b.tolist()}; each flag must be True/False (or 1/0)")
+    flags = b.tolist()
+    if b.dtype != np.bool_ and not all(f in (0, 1) for f in flags):
+        raise MessageError(f"brakes: {flags}; each flag must be True/False (or 1/0)")
     msg = _fill_joint_state(msg, stamp, n)
     msg.effort = eff
-    msg.position = b.astype(float).tolist()
-    msg.velocity = []
+    msg.position = [1.0 if f else 0.0 for f in flags]
+    if len(msg.velocity):
+        msg.velocity = []
     return msg
 
 
@@ -195,8 +245,14 @@ _BRAKE_VALUES = frozenset((0.0, 1.0))
 
 def msg_to_actuation(msg: JointState, n: int) -> ActuationArrays:
     order = _order(msg.name, n, "actuation")
-    tau = _field(msg.effort, n, order, "actuation effort")
-    b = _field(msg.position, n, order, "actuation position (brake command)")
+    a = _stacked((msg.effort, msg.position), n)
+    if a is None:
+        tau = _field(msg.effort, n, order, "actuation effort")
+        b = _field(msg.position, n, order, "actuation position (brake command)")
+    else:
+        if order is not None:
+            a = a[:, order]
+        tau, b = a[0], a[1]
     if not _BRAKE_VALUES.issuperset(b.tolist()):     # a set test: cheaper than numpy at n ~ 3
         raise MessageError(f"actuation brakes: {b.tolist()}; each must be 1.0 (engage) or 0.0")
     return ActuationArrays(stamp_to_seconds(msg.header.stamp), tau, b == 1.0)
@@ -242,14 +298,14 @@ def _check_reference_names(names: Sequence[str]) -> None:
 
 
 def reference_to_msg(names: Sequence[str], q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
-                     stamp: Time, msg: JointTrajectory | None = None) -> JointTrajectory:
+                     stamp: Stamp, msg: JointTrajectory | None = None) -> JointTrajectory:
     """The reference of the controlled coordinates as a one-point JointTrajectory."""
     _check_reference_names(names)
     k = len(names)
     pos, vel, acc = _vector(q, k, "q_d"), _vector(qd, k, "qd_d"), _vector(qdd, k, "qdd_d")
     if msg is None:
         msg = JointTrajectory()
-    msg.header.stamp = stamp
+    _set_stamp(msg.header, stamp)
     if tuple(msg.joint_names) != tuple(names):
         msg.joint_names = list(names)
     if len(msg.points) != 1:
@@ -283,10 +339,10 @@ class CouplingValue(NamedTuple):
     rho_tau: float
 
 
-def coupling_to_msg(rho_tau: float, stamp: Time, msg: JointState | None = None) -> JointState:
+def coupling_to_msg(rho_tau: float, stamp: Stamp, msg: JointState | None = None) -> JointState:
     if msg is None:
         msg = JointState()
-    msg.header.stamp = stamp
+    _set_stamp(msg.header, stamp)
     if tuple(msg.name) != (COUPLING_NAME,):
         msg.name = [COUPLING_NAME]
     msg.position = [float(rho_tau)]

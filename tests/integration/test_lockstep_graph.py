@@ -106,22 +106,27 @@ def test_two_lockstep_runs_give_identical_joint_states(ctx):
 
 
 def test_the_watchdog_engages_the_brakes_within_two_actuator_cycles(ctx):
-    """The controller leaves the run after its cycle at 0.200 s and goes silent; with a
-    timeout of two cycles (2 ms) the actuator still forwards the last command at 0.201 s
-    and sends every brake engaged and zero torque from 0.202 s on."""
+    """The controller asks to leave the run at its cycle at 0.200 s; the plant takes it out
+    at the tick boundary after the request reaches it (the run waits for the controller
+    until then), from when it is silent. With a timeout of two cycles (2 ms) the actuator
+    still forwards the last command one tick later and sends every brake engaged and zero
+    torque from two ticks later on."""
     over = {n: dict(v) for n, v in SERVO_1KHZ.items()}
     over["controller"].update(setpoint_deg=20.0, follow_reference=False, stop_at_s=0.2)
     over["actuator"]["watchdog_cycles"] = 2                    # 2 ms at 1 kHz
     with Graph(["plant", "encoder", "actuator", "controller"], lockstep=True, context=ctx,
                node_classes=STANDINS, overrides=over) as g:
         log = Log(g, ACTUATOR_ACTUATION, lambda m: msg_to_actuation(m, 3))
-        run_to(g, 0.25)
-        assert g.spin_until(lambda: any(x.t >= 0.24 for x in log.items), TIMEOUT)
+        assert g.spin_until(lambda: g["controller"].leaving and "controller" not in
+                            g.plant_node.lockstep_master.members, TIMEOUT)
+        last = round(g["controller"].last_stamp_ns / 1e6)       # its last tick
+        run_to(g, (last + 40) * DT)
+        assert g.spin_until(lambda: any(x.t >= (last + 39) * DT for x in log.items), TIMEOUT)
         by_t = {round(x.t / DT): x for x in log.items}
-        last = by_t[200]
-        assert last.tau[0] != 0.0 and g["controller"].last_stamp_ns == 200_000_000
-        assert by_t[201].tau.tolist() == last.tau.tolist()      # age 1 ms < 2 ms: held
-        for k in range(202, 241):
+        assert last >= 200 and "controller" not in g.plant_node.lockstep_master.members
+        assert by_t[last].tau[0] != 0.0
+        assert by_t[last + 1].tau.tolist() == by_t[last].tau.tolist()   # age 1 ms < 2 ms
+        for k in range(last + 2, last + 40):
             assert by_t[k].tau.tolist() == [0.0, 0.0, 0.0], k
             assert by_t[k].brakes.tolist() == [False, True, True], k
         assert g["actuator"].tripped and g["actuator"].trips == 1

@@ -51,6 +51,37 @@ def vectors(n):
 
 
 # ------------------------------------------------------------------ stamps
+def test_an_integer_stamp_is_written_into_the_message_own_header():
+    """Hot loops stamp with integer ns: no new Time object, the header's own one is set."""
+    msg = joint_state_to_msg([0.1], [0.0], [0.0], 12_250_000_007)
+    own = msg.header.stamp
+    assert (own.sec, own.nanosec) == (12, 250_000_007)
+    again = actuation_to_msg([0.5], [False], 13_000_000_000, JointState())
+    assert stamp_to_ns(again.header.stamp) == 13_000_000_000
+    joint_state_to_msg([0.2], [0.0], [0.0], 14_000_000_000, msg)
+    assert msg.header.stamp is own and stamp_to_ns(own) == 14_000_000_000
+    with pytest.raises(MessageError, match=r"stamp: -1 ns; must be >= 0"):
+        counts_to_msg(np.array([1]), -1)
+
+
+@settings(max_examples=60)
+@given(st.integers(1, 6).flatmap(lambda n: st.tuples(vectors(n), vectors(n), vectors(n))),
+       st.permutations(range(6)))
+def test_one_stacked_conversion_equals_the_per_field_layout(qs, perm):
+    """The converters build every field from one (3, n) array: the same numbers, in any
+    wire order of the names, as field by field."""
+    q, qd, tau = qs
+    n = q.size
+    order = [i for i in perm if i < n]
+    msg = JointState(name=[f"joint{i + 1}" for i in order], position=q[order].tolist(),
+                     velocity=qd[order].tolist(), effort=tau[order].tolist())
+    back = msg_to_joint_state(msg, n)
+    assert back.q.tolist() == q.tolist() and back.qd.tolist() == qd.tolist()
+    assert back.tau.tolist() == tau.tolist()
+    act = msg_to_actuation(actuation_to_msg(tau, q > 0, T), n)
+    assert act.tau.tolist() == tau.tolist() and act.brakes.tolist() == (q > 0).tolist()
+
+
 def test_stamps_in_seconds_and_nanoseconds():
     s = stamp_from_seconds(1.5)
     assert (s.sec, s.nanosec) == (1, 500_000_000)

@@ -14,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from uarm_msgs_py.convert import actuation_to_msg, msg_to_joint_state, msg_to_reference
 from uarm_msgs_py.names import CONTROLLER_ACTUATION, JOINT_STATES, REFERENCE
-from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
+from uarm_ros.nodes.base import Tick, UarmNode
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, roles_spec
 from uarm_ros.nodes.params import ParamSpec, rate_spec, trigger_spec
 
@@ -33,8 +33,8 @@ class StandInController(UarmNode):
         ParamSpec("kd", 15.0, "derivative gain", "N m s/rad", lo=0.0),
         ParamSpec("follow_reference", True, "follow /uarm/trajectory/reference of joint 1"),
         ParamSpec("publishing", True, "publish commands (false: go silent, for the watchdog)"),
-        ParamSpec("stop_at_s", -1.0, "lockstep: after the cycle at this time, leave the run and "
-                  "go silent (-1: never)", "s"),
+        ParamSpec("stop_at_s", -1.0, "lockstep: at the cycle at this time, leave the run (silent "
+                  "from the tick the plant takes it out on; -1: never)", "s"),
     )
 
     def setup(self) -> None:
@@ -45,6 +45,7 @@ class StandInController(UarmNode):
         self.brakes[list(self.roles.passive)] = True
         self.tau = np.zeros(self.n)
         self.sent = 0
+        self.leaving = False
         self._msg = JointState()
         self.js = self.state_input(JOINT_STATES, JointState,
                                    lambda m: msg_to_joint_state(m, self.n), delay=0, trigger=True)
@@ -62,12 +63,13 @@ class StandInController(UarmNode):
             q_d, qd_d = float(ref.q[i]), float(ref.qd[i])
         self.tau[0] = self.p.kp * (q_d - js.q[0]) + self.p.kd * (qd_d - js.qd[0])
         stamp = tick.t_ns if self.lockstep else self.js.stamp_ns
-        self.out.publish(actuation_to_msg(self.tau, self.brakes, ns_to_stamp(stamp), self._msg))
+        self.out.publish(actuation_to_msg(self.tau, self.brakes, stamp, self._msg))
         self.sent += 1
         self.last_stamp_ns = stamp
         if self.lockstep and 0 <= self.p.stop_at_s <= tick.t + 1e-12:
-            self.lockstep_leave()
-            self.p.publishing = False
+            if not self.leaving:             # the run waits for it until it is out: no
+                self.leaving = True          # more cycles then, so nothing published
+                self.lockstep_leave()
 
 
 class GoalSender(UarmNode):

@@ -163,12 +163,9 @@ class LockstepMember:
         self.join()
 
     def leave(self) -> None:
-        """Stop taking part from the next tick boundary on (nobody waits for this member)."""
+        """Ask to stop taking part: the master takes this member out at the tick boundary
+        after the request reaches it; until then it is due as before."""
         self._left = True
-        self.join()
-
-    def rejoin(self) -> None:
-        self._left = False
         self.join()
 
     def hold(self, hold: bool) -> None:

@@ -74,8 +74,10 @@ Restarts and lost messages
     and the tick's ``/clock`` and outputs; every member that already ran the current tick
     re-publishes its last outputs (and Done). A node that never ran a cycle starts at the
     first tick it is due at on or after the latest tick it knows of.
-    ``leave`` (explicit) removes a member at the next tick boundary: from then nobody waits
-    for its outputs (the actuator's watchdog then sees the controller's commands stop).
+    ``leave`` (explicit) removes a member at the first tick boundary after the master
+    receives it (until then the member is due and waited for as before, so it keeps
+    cycling): from then nobody waits for its outputs (the actuator's watchdog then sees the
+    controller's commands stop).
 """
 
 from __future__ import annotations

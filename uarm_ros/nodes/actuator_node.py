@@ -42,7 +42,7 @@ from std_msgs.msg import String
 from uarm_msgs_py.convert import ActuationArrays, actuation_to_msg, msg_to_actuation
 from uarm_msgs_py.names import ACTUATOR_ACTUATION, ACTUATOR_STATUS, CONTROLLER_ACTUATION
 from uarm_ros.control import TorqueLimiter
-from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
+from uarm_ros.nodes.base import Tick, UarmNode
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec, trigger_spec
 
@@ -76,6 +76,9 @@ class ActuatorNode(UarmNode):
         self.safe_tau = np.zeros(self.n)
         self.safe_brakes = np.zeros(self.n, dtype=bool)
         self.safe_brakes[self.passive] = True
+        self._motor = np.zeros(self.n)              # 1.0 where a joint has a motor
+        self._motor[self.active] = 1.0
+        self._brake = self.safe_brakes.copy()       # True where a joint has a brake
         self.tripped = True
         self.limited: tuple[int, ...] = ()
         self.ignored_cycles = 0
@@ -137,20 +140,16 @@ class ActuatorNode(UarmNode):
             self._write(self.safe_tau, self.safe_brakes, tick.t_ns)
             return
         self._deferred = False
-        tau = cmd.tau.copy()
-        brakes = cmd.brakes.copy()
-        if (self.passive.size and np.any(tau[self.passive] != 0.0)) or (
-                self.active.size and np.any(brakes[self.active])):
+        tau, brakes = cmd.tau, cmd.brakes         # the input's own arrays: copied to change
+        if tau[self.passive].any() or brakes[self.active].any():
             self.ignored_cycles += 1
             self.warn_once("ignored", "command asks torque of a joint without a motor or a brake "
                            "of a joint without one: that part is dropped")
-            tau[self.passive] = 0.0
-            brakes[self.active] = False
-        tau_a, mask = self.limiter.apply(tau[self.active], self.roles.active_joints)
-        limited: tuple[int, ...] = ()
-        if mask is not None:
+            tau, brakes = tau * self._motor, brakes & self._brake
+        tau_a, limited = self.limiter.limit(tau[self.active], self.roles.active_joints)
+        if limited:
+            tau = tau.copy()
             tau[self.active] = tau_a
-            limited = tuple(j for j, m in zip(self.roles.active_joints, mask, strict=True) if m)
         if self.tripped or limited != self.limited:
             was_tripped = self.tripped
             self.tripped = False
@@ -161,8 +160,7 @@ class ActuatorNode(UarmNode):
 
     def _write(self, tau: np.ndarray, brakes: np.ndarray, stamp_ns: int) -> None:
         self.last_tau, self.last_brakes = tau, brakes
-        self.actuation.publish(actuation_to_msg(tau, brakes, ns_to_stamp(max(stamp_ns, 0)),
-                                                self._msg))
+        self.actuation.publish(actuation_to_msg(tau, brakes, max(stamp_ns, 0), self._msg))
 
     def _publish_status(self, message: str) -> None:
         state = "stopped" if self._stopped else ("tripped" if self.tripped else "ok")

@@ -93,6 +93,7 @@ from uarm_ros.nodes.params import ParamError, ParamSpec
 
 if TYPE_CHECKING:
     from uarm_ros.nodes.drivers import Driver
+    from uarm_ros.nodes.local_bus import LocalBus
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -174,9 +175,27 @@ class StateInput(Generic[T]):
         self._taken = 0
         lockstep = node.lockstep and delay is not None
         self.buffer: TickBuffer[T] | None = TickBuffer() if lockstep else None
-        if qos is None:
-            qos = Q.LOCKSTEP_INPUT_QOS if lockstep else Q.qos_for(topic)
-        self.sub = node.create_subscription(msgtype, topic, self.receive, qos)
+        self._msgtype = msgtype
+        self._qos = qos if qos is not None else (Q.LOCKSTEP_INPUT_QOS if lockstep
+                                                  else Q.qos_for(topic))
+        self.sub: Any = None
+        self.deliver = node.contained(f"subscription {topic}", self.receive)
+        if node.bus is not None:
+            node.bus.add_input(self)          # DDS only while no local producer has the topic
+        else:
+            self.attach_dds()
+
+    def attach_dds(self) -> None:
+        """Subscribe on DDS (unless subscribed)."""
+        if self.sub is None:
+            self.sub = self.node.create_subscription(self._msgtype, self.topic, self.receive,
+                                                     self._qos)
+
+    def detach_dds(self) -> None:
+        """Drop the DDS subscription (a local producer delivers the topic)."""
+        if self.sub is not None:
+            self.node.destroy_subscription(self.sub)
+            self.sub = None
 
     def receive(self, msg: Any) -> None:
         """A message arrived (the subscription's callback; tests call it directly)."""
@@ -281,7 +300,10 @@ class EventInput:
 
 class Output:
     """A publisher of the node. State outputs keep their last message (re-published on a
-    lockstep resend); event outputs count what they publish (the lockstep Done reports it)."""
+    lockstep resend); event outputs count what they publish (the lockstep Done reports it).
+    A state output of a node on a :class:`~uarm_ros.nodes.local_bus.LocalBus` hands each
+    message to the bus's readers of its topic, and publishes on DDS only while a
+    subscription outside the bus matches it."""
 
     def __init__(self, node: UarmNode, topic: str, msgtype: type, qos: QoSProfile | None,
                  event: bool, lockstep: bool = True) -> None:
@@ -294,16 +316,34 @@ class Output:
         self.pub: Any = node.create_publisher(msgtype, topic, qos)
         self.count = 0
         self.last: Any = None
+        local = node.bus is not None and (qos is Q.STATE_QOS or qos is Q.LOCKSTEP_STATE_QOS)
+        self._readers = node.bus.readers(topic) if node.bus is not None and local else None
+        if node.bus is not None and local:
+            node.bus.add_output(self)
+
+    @property
+    def wanted(self) -> bool:
+        """Anyone reads this output now: a reader on the bus, or a DDS subscription matched
+        (asked of DDS: about 2 us; rclpy's matched events crash the EventsExecutor when a
+        node is destroyed, so they are not used)."""
+        return bool(self._readers) or self.pub.get_subscription_count() > 0
 
     def publish(self, msg: Any) -> None:
-        self.pub.publish(msg)
+        readers = self._readers
+        if readers is None:
+            self.pub.publish(msg)
+        else:
+            if readers:
+                self.node.bus.send(readers, msg)      # type: ignore[union-attr]
+            if self.pub.get_subscription_count():
+                self.pub.publish(msg)
         if self.event:
             self.count += 1
         else:
             self.last = msg
 
     def matched(self) -> int:
-        """Subscriptions matched with this publisher now."""
+        """Subscriptions matched with this publisher now (asked of DDS)."""
         return self.pub.get_subscription_count()
 
 
@@ -346,10 +386,11 @@ class UarmNode(Node):
 
     def __init__(self, *, name: str | None = None, context: Any = None,
                  overrides: Mapping[str, Any] | None = None, lockstep: bool = False,
-                 **node_kw: Any) -> None:
+                 bus: LocalBus | None = None, **node_kw: Any) -> None:
         from uarm_ros.nodes.drivers import make_driver
 
         self.lockstep = bool(lockstep)
+        self.bus = bus
         self._specs = {s.name: s for s in self.PARAMS}
         if "rate_hz" not in self._specs:
             raise TypeError(f"{type(self).__name__}.PARAMS must declare rate_hz")
@@ -481,7 +522,8 @@ class UarmNode(Node):
     def contained(self, where: str, fn: Callable[..., R], default: Any = None
                   ) -> Callable[..., R]:
         """``fn`` whose exceptions are counted and logged (:meth:`fault`), returning
-        ``default`` instead; what every callback of the node runs in."""
+        ``default`` instead; what every callback of the node runs in. On the way out it
+        delivers what the call queued on the node's local bus."""
 
         def call(*args: Any) -> R:
             try:
@@ -489,6 +531,10 @@ class UarmNode(Node):
             except Exception as exc:
                 self.fault(where, exc)
                 return default
+            finally:
+                bus = self.bus
+                if bus is not None and bus.pending:
+                    bus.drain()
 
         return call
 
@@ -618,6 +664,12 @@ class UarmNode(Node):
 
     def destroy_node(self) -> None:
         self.stop()
+        bus = self.bus
+        if bus is not None:
+            for out in self.outputs:
+                bus.remove_output(out)
+            for inp in self.inputs:
+                bus.remove_input(inp)
         super().destroy_node()
 
     # ------------------------------------------------------------ lockstep
@@ -626,8 +678,14 @@ class UarmNode(Node):
         self.driver.hold(hold)
 
     def lockstep_leave(self) -> None:
-        """Stop taking part from the next tick boundary on (nobody waits for this node)."""
+        """Ask to stop taking part: the plant takes the node out at the tick boundary after
+        the request reaches it (until then the run waits for the node as before)."""
         self.driver.leave()
+
+    @property
+    def lockstep_member(self) -> bool:
+        """In the lockstep run's roster now."""
+        return self.driver.admitted
 
     # ------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:

@@ -72,7 +72,9 @@ class Graph:
     ``names``: the nodes to start (default: the config's ``bringup.nodes`` that can be
     loaded); ``overrides``: per node parameter values on top of the config;
     ``node_classes``: name -> ``"module:Class"`` replacing the registry's class;
-    ``expect``: in lockstep, the nodes the plant waits for (default: the others started).
+    ``expect``: in lockstep, the nodes the plant waits for (default: the others started);
+    ``local_delivery``: the nodes hand their state messages to each other in process
+    (:mod:`uarm_ros.nodes.local_bus`; DDS still carries them to every other reader).
     """
 
     def __init__(self, names: Sequence[str] | None = None, *, config: str | None = None,
@@ -80,8 +82,11 @@ class Graph:
                  overrides: Mapping[str, Mapping[str, Any]] | None = None,
                  node_classes: Mapping[str, str] | None = None, context: Any = None,
                  expect: Sequence[str] | None = None, record: str | None = None,
-                 storage: str = "mcap", log: Callable[[str], None] | None = None) -> None:
+                 storage: str = "mcap", log: Callable[[str], None] | None = None,
+                 local_delivery: bool = True) -> None:
         import rclpy
+
+        from uarm_ros.nodes.local_bus import LocalBus
 
         self.config = str(config or DEFAULT_CONFIG)
         self.sections = load_parameter_file(self.config)
@@ -101,6 +106,7 @@ class Graph:
             rclpy.init(context=context)
         self.context = context
         self.executor = make_executor(context, executor)
+        self.bus = LocalBus() if local_delivery else None
         self.nodes: dict[str, Any] = {}
         self.recorder: Any = None
         self.writer: Any = None
@@ -135,7 +141,7 @@ class Graph:
             values["lockstep_expect"] = ",".join(n for n in self.expect if n != "plant")
         node = build_node(name, context=self.context, config=self.config, arm=self.arm,
                           lockstep=self.lockstep, overrides=values,
-                          node_classes=self.node_classes, sections=self.sections)
+                          node_classes=self.node_classes, sections=self.sections, bus=self.bus)
         self.nodes[name] = node
         self.executor.add_node(node)
         return node

@@ -45,7 +45,9 @@ SILENCE_CYCLES = 5
 LOCKSTEP_RETRY_S = 0.005
 """Wall-clock period at which a lockstep node re-checks a cycle blocked on DDS matching."""
 MASTER_BURST = 50
-"""Lockstep master: most ticks advanced in one callback before yielding to the executor."""
+"""Lockstep master: most ticks stepped before yielding to the executor (with the local bus a
+whole run would otherwise go on inside one callback, and DDS messages -- a Join, a Done, a
+user's command -- would wait for it)."""
 MASTER_CHECK_S = 0.1
 """Lockstep master: wall-clock period of the check for a stalled run."""
 _TICK_SUB_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -54,6 +56,10 @@ _TICK_SUB_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 
 class Driver(Protocol):
     kind: ClassVar[str]
+
+    @property
+    def admitted(self) -> bool:
+        """Lockstep: in the run's roster (False outside lockstep)."""
 
     def start(self) -> None: ...
 
@@ -116,6 +122,10 @@ class _RealTime:
 
     def on_event(self) -> None:
         return
+
+    @property
+    def admitted(self) -> bool:
+        return False
 
     def hold(self, hold: bool) -> None:
         raise RuntimeError(f"{self.node.get_name()}: lockstep_hold outside lockstep")
@@ -218,6 +228,10 @@ class MemberDriver:
             event_outputs=[o for o in node.outputs if o.event and o.lockstep], port=self)
         self.member.join()
 
+    @property
+    def admitted(self) -> bool:
+        return self.member is not None and self.member.admitted
+
     def _live(self) -> LockstepMember | None:
         return None if self.node._stopped else self.member
 
@@ -260,7 +274,7 @@ class MemberDriver:
     def republish(self) -> None:
         for out in self.node.outputs:
             if not out.event and out.last is not None:
-                out.pub.publish(out.last)
+                out.publish(out.last)
 
     def want_tick_signal(self, wanted: bool) -> None:
         node = self.node
@@ -320,6 +334,7 @@ class MasterDriver:
         self.clock, self._time_source = _simulated_clock(node)
         self.master: LockstepMaster | None = None
         self._burst: Any = None
+        self._stepped = 0                     # ticks stepped since the last yield
         self._clock_pub = node.create_publisher(ClockMsg, CLOCK, Q.CLOCK_QOS)
         self._clock_msg = ClockMsg()
         self._tick_pub = node.create_publisher(ClockMsg, LOCKSTEP_TICK, Q.COMMAND_QOS)
@@ -354,6 +369,10 @@ class MasterDriver:
 
     def on_event(self) -> None:
         return
+
+    @property
+    def admitted(self) -> bool:
+        return True
 
     def hold(self, hold: bool) -> None:
         raise RuntimeError("the lockstep master does not hold its own run")
@@ -394,15 +413,25 @@ class MasterDriver:
 
     # ------------------------------------------------------------ callbacks
     def advance(self) -> None:
-        if self.node._stopped or self.master is None:
+        """Step what is complete, at most MASTER_BURST ticks between two yields."""
+        master = self.master
+        if self.node._stopped or master is None:
             return
-        if self.master.advance(MASTER_BURST) and self._burst is None:
+        budget = MASTER_BURST - self._stepped
+        if budget > 0:
+            k0 = master.k
+            more = master.advance(budget)
+            self._stepped += master.k - k0
+            if not more and self._stepped < MASTER_BURST:
+                return
+        if self._burst is None:
             self._burst = self.node.create_timer(0.0, self._on_burst, clock=self.node.steady)
 
     def _on_burst(self) -> None:
         timer, self._burst = self._burst, None
         if timer is not None:
             self.node.destroy_timer(timer)
+        self._stepped = 0
         self.advance()
 
     def _on_join(self, msg: String) -> None:

@@ -26,7 +26,7 @@ from uarm_msgs_py.convert import (
 )
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.names import ENCODER_COUNTS, JOINT_STATES
-from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
+from uarm_ros.nodes.base import Tick, UarmNode
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec, trigger_spec
 from uarm_ros.sensing import COUNTS_PER_REV, Encoder, EncoderConfig, EncoderError
 
@@ -77,8 +77,7 @@ class EncoderNode(UarmNode):
             self.warn_once("encoder", f"encoder: {exc}")
             return
         tau = c.value.tau if c.value.tau is not None else np.zeros_like(q)
-        self.joint_states.publish(joint_state_to_msg(q, qd, tau, ns_to_stamp(c.stamp_ns),
-                                                     self._msg))
+        self.joint_states.publish(joint_state_to_msg(q, qd, tau, c.stamp_ns, self._msg))
         self.published += 1
 
     def diagnostics(self) -> dict[str, Any]:

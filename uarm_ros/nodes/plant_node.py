@@ -41,7 +41,7 @@ from uarm_msgs_py.convert import (
 )
 from uarm_msgs_py.names import ACTUATOR_ACTUATION, ENCODER_COUNTS, ROBOT_DESCRIPTION, TRUE_STATE
 from uarm_ros.lockstep import MASTER, LockstepMaster
-from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
+from uarm_ros.nodes.base import Tick, UarmNode
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec, positive
@@ -141,10 +141,10 @@ class PlantNode(UarmNode):
         if cmd is not self.command:         # a new command: split it once
             self.command = cmd
             tau, brakes = cmd.tau, cmd.brakes
-            if self.passive.size and np.any(tau[self.passive] != 0.0):
+            if tau[self.passive].any():
                 self.warn_once("tau_passive", f"actuation asks torque {tau[self.passive].tolist()}"
                                f" of joints without a motor {self.roles.passive_joints}: ignored")
-            if self.active.size and np.any(brakes[self.active]):
+            if brakes[self.active].any():
                 self.warn_once("brake_active", f"actuation asks a brake of joints without one "
                                f"{self.roles.active_joints}: ignored")
             self._split = (tau[self.active], brakes[self.passive])
@@ -162,13 +162,12 @@ class PlantNode(UarmNode):
 
     def publish_outputs(self, t_ns: int) -> None:
         """The counts (and the true state, when anyone listens) of now, stamped ``t_ns``."""
-        stamp = ns_to_stamp(t_ns)
         st = self.state
         self._tau_full[self.active] = st.tau
-        self.counts_out.publish(counts_to_msg(self.simulator.counts(), stamp, self._counts_msg,
+        self.counts_out.publish(counts_to_msg(self.simulator.counts(), t_ns, self._counts_msg,
                                               tau=self._tau_full))
-        if self.p.publish_true_state and self.true_out.matched():
-            self.true_out.publish(joint_state_to_msg(st.q, st.qd, self._tau_full, stamp,
+        if self.p.publish_true_state and self.true_out.wanted:
+            self.true_out.publish(joint_state_to_msg(st.q, st.qd, self._tau_full, t_ns,
                                                      self._true_msg))
 
     def on_stop(self) -> None:

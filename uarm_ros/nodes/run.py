@@ -115,9 +115,10 @@ def node_entry(name: str, node_classes: Mapping[str, str] | None = None) -> Node
 def build_node(name: str, *, context: Any, config: str | None = None, arm: str | None = None,
                lockstep: bool = False, overrides: Mapping[str, Any] | None = None,
                node_classes: Mapping[str, str] | None = None,
-               sections: Mapping[str, Mapping[str, Any]] | None = None) -> Any:
+               sections: Mapping[str, Mapping[str, Any]] | None = None, bus: Any = None) -> Any:
     """A node of the registry with its parameters from ``config`` (default
-    ``config/uarm.yaml``), ``arm`` for every node declaring one, then ``overrides``."""
+    ``config/uarm.yaml``), ``arm`` for every node declaring one, then ``overrides``;
+    ``bus``: the process's :class:`~uarm_ros.nodes.local_bus.LocalBus`, if any."""
     cls = node_entry(name, node_classes).load()
     path = str(config or DEFAULT_CONFIG)
     if sections is None:
@@ -128,7 +129,7 @@ def build_node(name: str, *, context: Any, config: str | None = None, arm: str |
     if arm is not None and "arm" in declared:
         values["arm"] = arm
     values.update(overrides or {})
-    return cls(context=context, overrides=values, lockstep=lockstep)
+    return cls(context=context, overrides=values, lockstep=lockstep, bus=bus)
 
 
 def _parser(name: str) -> argparse.ArgumentParser:
