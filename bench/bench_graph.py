@@ -37,7 +37,6 @@ sys.path.insert(0, str(ROOT))
 
 from uarm_ros.nodes.bringup import Graph  # noqa: E402
 from uarm_ros.nodes.param_file import DEFAULT_CONFIG  # noqa: E402
-from uarm_ros.nodes.registry import available  # noqa: E402
 from uarm_ros.nodes.run import make_executor, spin_until  # noqa: E402
 
 NODES = ["plant", "encoder", "actuator", "trajectory", "controller"]
@@ -221,7 +220,7 @@ def main() -> None:
                     help="the test stand-in PD (default) or the registry's controller node")
     a = ap.parse_args()
     global REAL_CONTROLLER
-    REAL_CONTROLLER = a.controller == "registry" and available("controller")
+    REAL_CONTROLLER = a.controller == "registry"
     import platform
 
     import rclpy

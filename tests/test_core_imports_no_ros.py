@@ -1,40 +1,81 @@
-"""The core knows nothing of ROS: importing every core module loads no rclpy."""
+"""The core knows nothing of ROS: every module of uarm_ros and uarm_msgs_py that does not
+need rclpy imports none (the README's promise). The modules that do need it are listed
+here, and each of them must really import ROS at module level -- a module that no longer
+does belongs to the core and is then checked with it."""
 
 from __future__ import annotations
 
+import ast
+import importlib.util
 import pkgutil
 import subprocess
 import sys
 from pathlib import Path
 
+import uarm_msgs_py
 import uarm_ros
 
-# Everything outside these imports no rclpy (ARCHITECTURE.md).
-ROS_SIDE = {"nodes", "bringup", "send", "record", "bag", "plant_node", "encoder", "actuator",
-            "trajectory", "controller", "sequencer", "recording", "demo"}
+ROS_PACKAGES = ("rclpy", "rosidl_runtime_py", "std_msgs", "sensor_msgs", "builtin_interfaces",
+                "rosgraph_msgs", "trajectory_msgs", "diagnostic_msgs", "rcl_interfaces")
+ROS_MODULES = {
+    "uarm_msgs_py.qos", "uarm_msgs_py.convert",
+    "uarm_ros.nodes.base", "uarm_ros.nodes.drivers",
+    "uarm_ros.nodes.plant_node", "uarm_ros.nodes.encoder_node", "uarm_ros.nodes.actuator_node",
+    "uarm_ros.nodes.trajectory_node", "uarm_ros.nodes.controller_node",
+    "uarm_ros.nodes.sequencer_node", "uarm_ros.recording.recorder", "uarm_ros.record",
+}
+"""The modules that need ROS: the node classes and their base, the QoS profiles and the
+message converters, the recorder (an rclpy node) and its entry point."""
 
 
-def core_modules() -> list[str]:
-    root = Path(uarm_ros.__file__).parent
+def all_modules() -> list[str]:
     names = []
-    for info in pkgutil.walk_packages([str(root)], prefix="uarm_ros."):
-        top = info.name.split(".")[1]
-        if top in ROS_SIDE or info.name.endswith("__main__"):
-            continue
-        names.append(info.name)
+    for pkg in (uarm_ros, uarm_msgs_py):
+        names.append(pkg.__name__)
+        for info in pkgutil.walk_packages([str(Path(pkg.__file__).parent)],
+                                          prefix=pkg.__name__ + "."):
+            if not info.name.endswith("__main__"):
+                names.append(info.name)
     return names
 
 
-def test_core_modules_import_without_rclpy():
-    modules = core_modules()
-    assert "uarm_ros.model.arm" in modules
+def imports_ros_at_module_level(name: str) -> bool:
+    """A top-level import of a ROS package, or of another module that needs ROS."""
+    spec = importlib.util.find_spec(name)
+    assert spec is not None and spec.origin is not None
+    tree = ast.parse(Path(spec.origin).read_text())
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom) and node.module:
+            modules = [node.module]
+        elif isinstance(node, ast.Import):
+            modules = [a.name for a in node.names]
+        else:
+            continue
+        if any(m.split(".")[0] in ROS_PACKAGES or m in ROS_MODULES for m in modules):
+            return True
+    return False
+
+
+def test_every_module_that_does_not_need_ros_imports_none():
+    core = [m for m in all_modules() if m not in ROS_MODULES]
+    for must in ("uarm_ros.model.arm", "uarm_ros.lockstep.member", "uarm_ros.lockstep.master",
+                 "uarm_ros.nodes.params", "uarm_ros.nodes.local_bus", "uarm_msgs_py.names",
+                 "uarm_msgs_py.controller_msgs", "uarm_ros.sequencing.graph_robot"):
+        assert must in core
     code = (
         "import importlib, sys\n"
-        f"for name in {modules!r}:\n"
+        f"ros = {ROS_PACKAGES!r}\n"
+        f"for name in {core!r}:\n"
         "    importlib.import_module(name)\n"
-        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py', "
-        "'std_msgs', 'sensor_msgs'))\n"
-        "print(','.join(bad))\n"
+        "    bad = sorted(m for m in sys.modules if m.split('.')[0] in ros)\n"
+        "    if bad:\n"
+        "        print(name, 'pulled in', ','.join(bad[:5]))\n"
+        "        break\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "", f"core modules pulled in ROS: {out.stdout.strip()}"
+    assert out.stdout.strip() == "", out.stdout.strip()
+
+
+def test_the_modules_listed_as_needing_ros_do():
+    assert ROS_MODULES <= set(all_modules())
+    assert [m for m in sorted(ROS_MODULES) if not imports_ros_at_module_level(m)] == []

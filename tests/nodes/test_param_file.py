@@ -14,7 +14,7 @@ from uarm_ros.nodes.param_file import (
     node_overrides,
     resolve_path,
 )
-from uarm_ros.nodes.registry import NODES, RegistryError, available, node_class, register
+from uarm_ros.nodes.registry import NODES, RegistryError, node_class, register
 
 
 def write(tmp_path, text):
@@ -23,18 +23,13 @@ def write(tmp_path, text):
     return p
 
 
-def test_uarm_yaml_gives_every_available_node_valid_parameters():
+def test_uarm_yaml_gives_every_node_valid_parameters():
     sections = load_parameter_file(DEFAULT_CONFIG)
     names, classes = bringup_section(sections, str(DEFAULT_CONFIG))
-    assert names[0] == "plant" and set(names) <= set(NODES) and classes == {}
-    checked = []
+    assert names == list(NODES) and classes == {}
     for name in names:
-        specs = node_class(name).PARAMS if available(name) else None
-        values = node_overrides(sections, name, specs, str(DEFAULT_CONFIG))
-        checked.append(name)
-        if specs is not None:
-            assert values["rate_hz"] > 0
-    assert {"plant", "encoder", "actuator", "trajectory"} <= set(checked)
+        values = node_overrides(sections, name, node_class(name).PARAMS, str(DEFAULT_CONFIG))
+        assert values["rate_hz"] > 0
 
 
 def test_uarm_yaml_rates_are_the_issues():
@@ -120,12 +115,12 @@ def test_bringup_section_names_nodes_and_replacement_classes(tmp_path):
         bringup_section(load_parameter_file(bad), str(bad))
 
 
-def test_registry_lists_later_nodes_by_name_and_loads_lazily():
-    assert list(NODES)[:4] == ["plant", "encoder", "actuator", "trajectory"]
-    assert "controller" in NODES and "sequencer" in NODES    # plug in by name when written
+def test_registry_lists_the_nodes_by_name_and_loads_lazily():
+    assert list(NODES) == ["plant", "encoder", "actuator", "trajectory", "controller",
+                           "sequencer"]
     entry = register("standin_test", "tests.nodes.standin:StandInController")
     try:
-        assert entry.available() and node_class("standin_test").NAME == "controller"
+        assert entry.load().NAME == "controller" and node_class("standin_test") is entry.load()
     finally:
         del NODES["standin_test"]
     with pytest.raises(RegistryError, match=r"no node 'nope'; registered: \['plant'"):
@@ -134,7 +129,6 @@ def test_registry_lists_later_nodes_by_name_and_loads_lazily():
         register("a-b", "x:Y")
     missing = register("missing_test", "uarm_ros.nodes.nothing:Nope")
     try:
-        assert not missing.available()
         with pytest.raises(RegistryError, match=r"missing_test: module uarm_ros.nodes.nothing "
                                                 r"not found"):
             missing.load()
@@ -142,7 +136,7 @@ def test_registry_lists_later_nodes_by_name_and_loads_lazily():
         del NODES["missing_test"]
 
 
-def test_parameter_table_documents_every_available_node():
+def test_parameter_table_documents_every_node():
     table = parameter_table()
     for name in ("plant", "encoder", "actuator", "trajectory"):
         for spec in node_class(name).PARAMS:

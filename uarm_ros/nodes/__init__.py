@@ -10,7 +10,9 @@
 - :mod:`uarm_ros.nodes.run`: ``run_node`` (``python -m uarm_ros.<node>``), executors.
 - :mod:`uarm_ros.nodes.bringup`: :class:`Graph` (the graph in one process) and the
   ``bringup`` command line.
-- Nodes: ``plant``, ``encoder``, ``actuator``, ``trajectory`` (modules of the same names).
+- Nodes: ``plant``, ``encoder``, ``actuator``, ``trajectory``, ``controller``,
+  ``sequencer`` (modules ``<name>_node``).
+- :mod:`uarm_ros.nodes.local_bus`: in-process delivery of state messages (one process).
 
 Importing this package imports no rclpy; its modules do.
 

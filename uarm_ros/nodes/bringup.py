@@ -8,8 +8,8 @@
                                [--list-parameters]
 
 - The nodes are the config's ``bringup.nodes`` (default: every registered node), in that
-  order; a node whose module is not written yet is skipped with a note. ``node_classes``
-  (``["controller=my_pkg.mod:MyController"]``) in the same section replaces a class.
+  order. ``node_classes`` (``["controller=my_pkg.mod:MyController"]``) in the same section
+  replaces a class; a class that cannot be loaded is an error (exit 2, naming it).
 - One process (default): every node on one executor (:class:`Graph`); the EventsExecutor
   unless ``--executor`` says otherwise.
 - ``--processes``: one child per node, ``python -m uarm_ros.bringup --only NAME`` with the
@@ -69,8 +69,8 @@ def bringup_section(sections: Mapping[str, Mapping[str, Any]], source: str
 class Graph:
     """Nodes of the graph on one executor in this process (bringup's default, and tests').
 
-    ``names``: the nodes to start (default: the config's ``bringup.nodes`` that can be
-    loaded); ``overrides``: per node parameter values on top of the config;
+    ``names``: the nodes to start (default: the config's ``bringup.nodes``);
+    ``overrides``: per node parameter values on top of the config;
     ``node_classes``: name -> ``"module:Class"`` replacing the registry's class;
     ``expect``: in lockstep, the nodes the plant waits for (default: the others started);
     ``local_delivery``: the nodes hand their state messages to each other in process
@@ -95,9 +95,7 @@ class Graph:
         self.log = log or (lambda line: None)
         self.arm, self.lockstep = arm, lockstep
         self.overrides = {k: dict(v) for k, v in (overrides or {}).items()}
-        if names is None:
-            names = [n for n in cfg_names if self._loadable(n)]
-        self.names = list(names)
+        self.names = list(cfg_names if names is None else names)
         self.expect = list(expect) if expect is not None else [n for n in self.names
                                                               if n != "plant"]
         self._own_context = context is None
@@ -120,15 +118,6 @@ class Graph:
         except BaseException:
             self.close()
             raise
-
-    def _loadable(self, name: str) -> bool:
-        try:
-            ok = node_entry(name, self.node_classes).available()
-        except RegistryError:
-            ok = False
-        if not ok:
-            self.log(f"bringup: skipping {name}: its module is not available yet")
-        return ok
 
     # ------------------------------------------------------------ nodes
     def add(self, name: str, **overrides: Any) -> Any:
@@ -263,19 +252,15 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def parameter_table(names: Sequence[str] | None = None) -> str:
-    """Every loadable node's parameters (Markdown; for the README)."""
+    """Every registered node's parameters (Markdown; for the README)."""
     rows: list[tuple[str, Any]] = []
     for name in names or list(NODES):
-        e = NODES[name]
-        if not e.available():
-            continue
-        rows.extend((name, spec) for spec in e.load().PARAMS)
+        rows.extend((name, spec) for spec in NODES[name].load().PARAMS)
     return spec_table_markdown(rows)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    say = _say
     if args.list_parameters:
         print(parameter_table())
         return 0
@@ -287,20 +272,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         for n in names:
             if n not in NODES and n not in classes:
                 raise ConfigError(f"--nodes: no node {n!r}; registered: {list(NODES)}")
-        loadable = []
-        for n in names:
-            if node_entry(n, classes).available():
-                loadable.append(n)
-            else:
-                say(f"bringup: skipping {n}: its module is not available yet")
+            node_entry(n, classes).load()           # RegistryError: which, and why
     except (ConfigError, RegistryError) as exc:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2
     if args.processes and not args.only:
-        return _run_processes(args, loadable)
-    only = [args.only] if args.only else loadable
+        return _run_processes(args, names)
+    only = [args.only] if args.only else names
     expect = ([n for n in args.expect.split(",") if n] if args.expect is not None
-              else [n for n in loadable if n != "plant"])
+              else [n for n in names if n != "plant"])
     return _run_in_process(args, only, expect)
 
 

@@ -1,9 +1,8 @@
 """The node registry: every node of the graph by name, found by bringup and the entry points.
 
-An entry names its class as ``"module:Class"`` and is imported only when used, so the
-registry lists nodes whose modules are written later (the controller and the sequencer):
-:func:`available` tells whether one can be loaded yet. A node plugs in by adding its entry
-here (or at run time with :func:`register`, or from a config file's ``bringup`` section,
+An entry names its class as ``"module:Class"`` and is imported only when used (listing the
+nodes imports no rclpy). A node plugs in by adding its entry here (or at run time with
+:func:`register`, or from a config file's ``bringup`` section,
 ``node_classes: ["controller=my_pkg.my_module:MyController"]``). The name is the node's
 ROS name, its section in ``config/uarm.yaml`` and ``python -m uarm_ros.<name>``.
 """
@@ -11,7 +10,6 @@ ROS name, its section in ``config/uarm.yaml`` and ``python -m uarm_ros.<name>``.
 from __future__ import annotations
 
 import importlib
-import importlib.util
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -30,16 +28,6 @@ class NodeEntry:
     name: str
     target: str
     description: str
-
-    @property
-    def module(self) -> str:
-        return self.target.partition(":")[0]
-
-    def available(self) -> bool:
-        try:
-            return importlib.util.find_spec(self.module) is not None
-        except ModuleNotFoundError:
-            return False
 
     def load(self) -> type[UarmNode]:
         module, _, cls = self.target.partition(":")
@@ -78,10 +66,6 @@ def entry(name: str) -> NodeEntry:
 
 def node_class(name: str) -> type[UarmNode]:
     return entry(name).load()
-
-
-def available(name: str) -> bool:
-    return name in NODES and NODES[name].available()
 
 
 register("plant", "uarm_ros.nodes.plant_node:PlantNode",
