@@ -170,6 +170,58 @@ def test_actuator_watchdog_trips_at_the_timeout_and_recovers(make):
     assert not act.tripped and msg_to_actuation(act.actuation.last, 3).tau[0] == 1.0
 
 
+def test_actuator_watchdog_lets_queued_commands_in_after_its_own_stall(make):
+    """Issue 13: the watchdog tripped under ordinary load. A cycle that comes more than
+    half the timeout after the node's previous one (the process was stalled: the queued
+    command has not been handed over yet) publishes nothing and does not trip; the next
+    cycle judges: the command that arrives meanwhile keeps the arm going, and without one
+    it trips. One deferral in a row."""
+    act = make(ActuatorNode, rate_hz=1000.0, watchdog_cycles=20)   # 20 ms
+    act.command.receive(command([2.0, 0, 0], [False, False, False], 1.0))
+    act.run_cycle(Tick(0, act.now_ns(), 0.0))
+    t0 = act.command.time_ns                                      # its arrival (node clock)
+    act.run_cycle(Tick(0, t0 + 1_000_000, 0.0))
+    first = act.actuation.last
+    act.run_cycle(Tick(1, t0 + 60_000_000, 0.0))                 # 59 ms after its last cycle
+    assert not act.tripped and act.actuation.last is first       # nothing published
+    act.run_cycle(Tick(2, t0 + 61_000_000, 0.0))                 # no command came: trips
+    assert act.tripped and msg_to_actuation(act.actuation.last, 3).tau.tolist() == [0.0] * 3
+    act.command.receive(command([1.0, 0, 0], [False, False, False], 1.1))
+    act.run_cycle(Tick(3, act.now_ns(), 0.0))
+    t1 = act.command.time_ns
+    assert not act.tripped
+    act.run_cycle(Tick(4, t1 + 50_000_000, 0.0))                 # stalled, 50 ms: deferred
+    assert not act.tripped and act.trips == 1
+    act.command.receive(command([1.5, 0, 0], [False, False, False], 1.2))   # queued one
+    act.run_cycle(Tick(5, act.now_ns(), 0.0))
+    assert not act.tripped and act.trips == 1
+    assert msg_to_actuation(act.actuation.last, 3).tau[0] == 1.5
+
+
+def test_actuator_watchdog_timeout_derives_from_the_rate(make):
+    act = make(ActuatorNode, rate_hz=500.0, watchdog_cycles=25)
+    assert act.watchdog_timeout_s == pytest.approx(0.05)
+    act.set_parameters([Parameter("rate_hz", value=1000.0)])
+    assert act.watchdog_timeout_s == pytest.approx(0.025)
+
+
+def test_actuator_cycle_that_raises_sends_the_safe_command(make):
+    act = make(ActuatorNode)
+    act.command.receive(command([2.0, 0, 0], [False, False, False], 1.0))
+    act.run_cycle(Tick(0, act.command.time_ns, 0.0))
+    assert msg_to_actuation(act.actuation.last, 3).tau[0] == 2.0
+
+    def broken(*_):
+        raise FloatingPointError("limiter broke")
+
+    act.limiter.limit = broken
+    act.command.receive(command([3.0, 0, 0], [False, False, False], 1.001))
+    act.run_cycle(Tick(1, act.command.time_ns, 0.0))             # contained
+    out = msg_to_actuation(act.actuation.last, 3)
+    assert out.tau.tolist() == [0.0] * 3 and out.brakes.tolist() == [False, True, True]
+    assert act.faults == {"cycle": 1} and act.tripped
+
+
 def test_actuator_stop_sends_brakes_engaged_and_zero_torque(make):
     act = make(ActuatorNode)
     act.command.receive(command([2.0, 0, 0], [False, False, False], 1.0))
