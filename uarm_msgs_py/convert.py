@@ -4,8 +4,8 @@ Every ``*_to_msg`` takes arrays in SI units and radians plus a stamp -- a
 ``builtin_interfaces/Time`` (``node.get_clock().now().to_msg()``,
 :func:`stamp_from_seconds`) or integer nanoseconds, written into the message's own header
 stamp without a new Time object -- and optionally a message to fill in place (hot loops
-reuse one message per publisher: rclpy serialises on ``publish``, so reuse is safe; the
-nodes' local bus copies a message re-published while still queued). Every ``msg_to_*``
+reuse one message per publisher: rclpy serialises on ``publish``, and the nodes' local bus
+delivers a message before its producer's next cycle, so reuse is safe). Every ``msg_to_*``
 returns a NamedTuple of fresh float64 arrays (never views into the message) with the
 stamp as seconds, ``t``, and raises
 :class:`~uarm_msgs_py.errors.MessageError` when a message does not follow the layout of

@@ -15,15 +15,16 @@ last local producer of its topic goes. In lockstep a new local reader first gets
 producer's last message, as the transient-local DDS profile gives one.
 
 What the bus saves per message is rclpy's serialisation, the DDS hand-over, the take, the
-deserialisation into a new Python message and the executor's dispatch (about 40 us here);
-messages are not copied, so a reader converts what it keeps when it receives it (every
-StateInput does) and a producer that re-publishes a message object still queued gets a
-copy queued (its consumers would otherwise read the newer content twice).
+deserialisation into a new Python message and the executor's dispatch (about 40 us here).
+Messages are not copied: a reader converts what it keeps when it receives it (every
+StateInput does), and a producer fills its one message object again only in a later cycle,
+which runs after every delivery queued before it (the queue is first in, first out, and
+a cycle runs only in reaction to a delivery or in a later callback), so a queued message
+is never changed before it is delivered.
 """
 
 from __future__ import annotations
 
-import copy
 from collections import deque
 from typing import TYPE_CHECKING, Any
 
@@ -38,7 +39,6 @@ class LocalBus:
         self._producers: dict[str, list[Output]] = {}
         self._readers: dict[str, list[StateInput[Any]]] = {}
         self._queue: deque[tuple[StateInput[Any], Any]] = deque()
-        self._queued: dict[int, int] = {}        # id(message) -> deliveries still queued
         self._draining = False
 
     # ------------------------------------------------------------ membership
@@ -68,9 +68,7 @@ class LocalBus:
             inp.attach_dds()
             return
         if inp.node.lockstep:
-            for out in producers:
-                if out.last is not None:
-                    self._put(inp, out.last)
+            self._queue.extend((inp, out.last) for out in producers if out.last is not None)
 
     def remove_input(self, inp: StateInput[Any]) -> None:
         readers = self._readers.get(inp.topic, [])
@@ -79,22 +77,13 @@ class LocalBus:
         queue = self._queue
         for _ in range(len(queue)):              # in place: a running drain holds the deque
             item = queue.popleft()
-            if item[0] is inp:
-                self._unqueue(item[1])
-            else:
+            if item[0] is not inp:
                 queue.append(item)
 
     # ------------------------------------------------------------ delivery
     def send(self, readers: list[StateInput[Any]], msg: Any) -> None:
         """Queue ``msg`` for every reader of its topic."""
-        if self._queued.get(id(msg)):
-            msg = copy.deepcopy(msg)
-        for inp in readers:
-            self._put(inp, msg)
-
-    def _put(self, inp: StateInput[Any], msg: Any) -> None:
-        self._queue.append((inp, msg))
-        self._queued[id(msg)] = self._queued.get(id(msg), 0) + 1
+        self._queue.extend((inp, msg) for inp in readers)
 
     @property
     def pending(self) -> int:
@@ -110,15 +99,6 @@ class LocalBus:
         try:
             while queue:
                 inp, msg = queue.popleft()
-                self._unqueue(msg)
                 inp.deliver(msg)
         finally:
             self._draining = False
-
-    def _unqueue(self, msg: Any) -> None:
-        key = id(msg)
-        left = self._queued[key] - 1
-        if left:
-            self._queued[key] = left
-        else:
-            del self._queued[key]
