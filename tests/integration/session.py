@@ -17,7 +17,13 @@ from std_msgs.msg import String
 
 from uarm_msgs_py.controller_msgs import ControllerStatus, parse_controller_status
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state
-from uarm_msgs_py.names import CONTROLLER_STATUS, SEQUENCER_COMMAND, SEQUENCER_STATUS, TRUE_STATE
+from uarm_msgs_py.names import (
+    CONTROLLER_STATUS,
+    JOINT_STATES,
+    SEQUENCER_COMMAND,
+    SEQUENCER_STATUS,
+    TRUE_STATE,
+)
 from uarm_msgs_py.qos import COMMAND_QOS, STATE_LOG_QOS, STATUS_QOS
 from uarm_msgs_py.status import StatusEvent, parse_status
 from uarm_ros.nodes.bringup import Graph
@@ -51,7 +57,8 @@ class Session:
     """A graph and a user (see the module docstring)."""
 
     def __init__(self, ctx: Any, config: Path, *, record: str | None = None,
-                 names: list[str] | None = None, true_state: bool = False) -> None:
+                 names: list[str] | None = None, true_state: bool = False,
+                 joint_states: bool = False) -> None:
         self.graph = Graph(names, config=str(config), lockstep=True, context=ctx,
                            record=record)
         g = self.graph
@@ -59,6 +66,7 @@ class Session:
         self.events: list[tuple[float, StatusEvent]] = []
         self.controller: list[ControllerStatus] = []
         self.true: list[JointStateArrays] = []
+        self.joint_states: list[JointStateArrays] = []
         self._tag = itertools.count(1)
         n = g.plant_node.n
         self.node.create_subscription(String, SEQUENCER_STATUS, self._on_status, STATUS_QOS)
@@ -67,6 +75,9 @@ class Session:
         if true_state:
             self.node.create_subscription(JointState, TRUE_STATE, lambda m: self.true.append(
                 msg_to_joint_state(m, n)), STATE_LOG_QOS)
+        if joint_states:
+            self.node.create_subscription(JointState, JOINT_STATES, lambda m: self.joint_states
+                                          .append(msg_to_joint_state(m, n)), STATE_LOG_QOS)
         self.pub = self.node.create_publisher(String, SEQUENCER_COMMAND, COMMAND_QOS)
         g.executor.add_node(self.node)
         assert g.spin_until(lambda: self.pub.get_subscription_count() > 0, timeout=30), \

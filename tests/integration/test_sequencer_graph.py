@@ -3,12 +3,13 @@ one in-process executor, driven as a user drives it: command texts on
 /uarm/sequencer/command, statuses back on /uarm/sequencer/status.
 
 - Example 4.1 (uarm2, Table 4.4 gains, 0 -> [90, 90] deg) and Example 4.3 (uarm3, Table 4.11
-  gains, 0 -> [90, 90, 90] deg) through ``ptp``: done, the true final angles within one
-  encoder count of the set-point, the times to set-point within 5 % of the core simulation
+  gains, 0 -> [90, 90, 90] deg) through ``ptp``, the servo nodes at the simulation's 1 kHz
+  (the shipped configuration): done, the true final angles within one encoder count of
+  the set-point, the times to set-point within one control cycle of the core simulation
   (:func:`~uarm_ros.simulation.simulate_ptp` on the same "uarm" plant preset, with the
-  4096-count encoders and the same half-count lock criterion). Example 4.1 runs the servo
-  nodes at 1 kHz (the simulation's control rate) and records a bag, read back with rosbags;
-  Example 4.3 runs the shipped configuration (servo nodes at 500 Hz).
+  4096-count encoders and the same half-count lock criterion). Example 4.1 records a bag,
+  read back with rosbags.
+- The same command twice on two fresh graphs: bit-identical joint states and statuses.
 - (test_sequencer_commands.py: parallel lists, rejected commands, a run-time failure.)
 - ``abort()`` mid-motion: the motion and the queued command aborted, every brake engaged
   and zero torque at the actuator.
@@ -19,13 +20,14 @@ one in-process executor, driven as a user drives it: command texts on
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
-from tests.integration.session import COUNT, Session, write_config
+from tests.integration.session import COUNT, TIMEOUT, Session, write_config
 from uarm_msgs_py.names import (
     CONTROLLER_ACTUATION,
     CONTROLLER_STATUS,
@@ -110,11 +112,12 @@ def test_example_4_1_through_ptp_matches_the_simulation_and_its_bag_reads_back(c
 
 
 def test_example_4_3_through_ptp_matches_the_simulation(ctx, tmp_path):
-    """Example 4.3 with the shipped configuration (servo nodes at 500 Hz, the simulation's
-    controller at 1 kHz). Observed: sequence {3, 2, 1}; reach times {1: 8.382, 2: 4.356,
-    3: 2.162} s against {1: 8.395, 2: 4.354, 3: 2.161} s (0.15 % at most); true final errors
-    0.035, 0.036, 0.038 deg, below one count (0.088 deg). (At 1 kHz the graph gives the
-    simulation's numbers exactly: 8.395, 4.354, 2.161 s, 0.0423, 0.0396, 0.0408 deg.)"""
+    """Example 4.3 with the shipped configuration: the servo nodes at 1 kHz, input-triggered
+    (issue 12), the simulation's controller at 1 ms. In lockstep at the same rate the graph
+    is the simulation loop (counts -> encoder -> controller -> actuator -> plant in one
+    tick). Asserted: the sequence {3, 2, 1}, each time to set-point within one control
+    cycle (1 ms) of simulate_ptp's on the same "uarm" plant with encoders, the true final
+    angles within one encoder count and within 0.001 deg of the simulation's."""
     cfg = write_config(tmp_path / "graph.yaml")
     with Session(ctx, cfg) as s:
         cid, end = s.run("ptp(90, 90, 90)")
@@ -126,8 +129,9 @@ def test_example_4_3_through_ptp_matches_the_simulation(ctx, tmp_path):
     assert sim.done and sim.sequence_joints == [3, 2, 1]
     assert "sequence [3, 2, 1]" in progress[0]
     for j in (1, 2, 3):
-        assert result.reach_times[j] == pytest.approx(sim.reach_time[j], rel=0.05), j
+        assert result.reach_times[j] == pytest.approx(sim.reach_time[j], abs=1e-3 + 1e-9), j
     assert np.all(np.abs(np.radians([90.0] * 3) - q_final) <= COUNT)
+    assert np.degrees(q_final) == pytest.approx(np.degrees(sim.q_final), abs=1e-3)
     assert result.slipped == ()
     text = " ".join(progress)
     for phase in ("P motion: controlled [3]", "P motion: controlled [2]",
@@ -185,29 +189,38 @@ def test_the_encoder_restarted_mid_ptp_and_the_motion_ends_at_its_set_point(ctx,
 
 # ---------------------------------------------------------------- determinism
 def test_the_same_command_gives_the_same_run_twice(ctx, tmp_path):
-    """In lockstep the sequencer holds the run while it is idle, so a command sent from
-    outside lands at the same tick whatever the wall-clock timing: two runs of the same
-    command end in the same state bit for bit, with the same controller statuses (their
-    times included)."""
+    """Issue 8: the real controller and sequencer, in lockstep. The sequencer holds the run
+    while it is idle, so a command sent from outside lands at the same tick whatever the
+    wall-clock timing: two fresh graphs given the same command text on
+    /uarm/sequencer/command publish bit-identical joint states (every message from the
+    command on: stamps, angles, velocities, torques), the same sequencer statuses at the
+    same simulated times, the same controller statuses, and end in the same state."""
     runs = []
     for k in range(2):
-        with Session(ctx, write_config(tmp_path / f"graph{k}.yaml")) as s:
+        with Session(ctx, write_config(tmp_path / f"graph{k}.yaml"), joint_states=True) as s:
+            t_sent = s.t
             cid, end = s.run("ptp(0, 0, 45)")
             assert end.state is State.SUCCEEDED, end.message
-            runs.append((s.graph.plant_node.state.q.tolist(), s.t,
+            assert s.graph.spin_until(lambda s=s: s.joint_states[-1].t >= s.t - 1e-9, TIMEOUT)
+            states = [(js.t, js.q.tolist(), js.qd.tolist(), js.tau.tolist())
+                      for js in s.joint_states if t_sent <= js.t <= s.t]
+            runs.append((s.graph.plant_node.state.q.tolist(), s.t, states,
+                         [(t, e.to_json()) for t, e in s.events],
                          [c.to_json() for c in s.controller]))
-    (q1, t1, c1), (q2, t2, c2) = runs
+    (q1, t1, js1, seq1, c1), (q2, t2, js2, seq2, c2) = runs
     assert q1 == q2 and t1 == t2
+    assert len(js1) >= 1000 * (t1 - 0.01 - js1[0][0])            # every 1 kHz sample
+    assert js1 == js2                                             # bit for bit
+    assert seq1 == seq2 and [json.loads(e)["state"] for _, e in seq1][-1] == "succeeded"
     assert c1 == c2 and len(c1) >= 3
 
 
 def test_a_ptp_that_stalls_fails_with_the_joint_and_its_error(ctx, tmp_path):
     """ptp(10, 0, 20) on the "uarm" plant: 20 deg is 227.56 counts, so joint 3 must reach
     count 228 (0.039 deg past) to be within half a count; its P motion stops short, where
-    the VSC's torque no longer overcomes the dry friction (the graph at 500 Hz: read
-    19.951 deg, count 227; the core simulation at 1 kHz stalls too, at 19.863 deg, and never
-    reports done). With ptp_timeout_s = 3 s the goal fails and says which joints, by how
-    much."""
+    the VSC's torque no longer overcomes the dry friction (the graph's encoder reads count
+    227 or below; the core simulation at 1 kHz stalls too, at 19.863 deg, and never reports
+    done). With ptp_timeout_s = 3 s the goal fails and says which joints, by how much."""
     cfg = write_config(tmp_path / "graph.yaml", controller={"ptp_timeout_s": 3.0})
     with Session(ctx, cfg) as s:
         cid, end = s.run("ptp(10, 0, 20)")
