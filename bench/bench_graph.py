@@ -1,22 +1,30 @@
-"""The node graph's timing: achieved rates, sense-to-actuate latency, CPU, lockstep speed.
+"""The node graph's timing beside a bare-rclpy anchor of the same shape, in the same run.
 
     .venv/bin/python bench/bench_graph.py [--window 6] [--warmup 2] [--quick]
+                                          [--controller standin|registry]
 
-Graph: plant, encoder, actuator, trajectory and a controller (the test stand-in, a PD on
-joint 1 holding it at 10 deg: tests/nodes/standin.py; ``--controller registry`` runs the
-registry's controller node instead), on the 3-link UARM (config/uarm.yaml).
+Anchor (issue 12): plant timer 1 kHz -> encoder -> controller -> actuator -> plant, plain
+rclpy nodes in one process on the EventsExecutor, sensor_msgs/JointState, reliable
+keep-last 1, trivial arithmetic; ``timer``: every stage on its own 1 kHz timer reading the
+latest message, ``input``: every stage computing on its input's arrival. For lockstep the
+anchor is the same four hops free-running (each stage publishing on arrival, the plant
+sending the next sample when the actuation is back): what DDS allows per tick.
 
-Real time (wall clock), for each rate set (all at 1 kHz; servo nodes at 500 Hz):
-- one process, for each executor (events = rclpy.experimental.EventsExecutor, single,
-  multi): every node's achieved cycle rate over the window against its nominal rate
-  (cycles / wall time; the issue asks >= 99%), the latency from the sample time of the
-  counts a joint state was made of to the arrival at the plant of the torque computed from
-  it (p50/p99), the process's CPU (% of one core), and per-node cycle cost p50/p99;
-- one process per node (``bringup --only``): the same rates (from each node's
-  ``/uarm/diagnostics``), the plant's latency figures and each process's CPU.
-Lockstep: the real-time factor (simulated / wall seconds) in one process and one process
-per node.
-Figures depend on the machine and its load (2 shared cores here): run it idle.
+The graph: plant, encoder, actuator, trajectory and a controller (the test stand-in, a PD
+on joint 1 holding it at 10 deg: tests/nodes/standin.py; ``--controller registry`` runs
+the registry's controller node), 3-link UARM, servo nodes at 1 kHz:
+- real time, one process: for each trigger (``timer``, ``input``) with the local bus
+  (``bus``: in-process delivery between the nodes, the default) and without it (``dds``);
+  every node's achieved rate over the window against its nominal rate, the latency from
+  the sample time of the counts a command was made of to that command's arrival at the
+  plant (p50/p99), the process's CPU (% of one core), each node's cycle cost (p50/p99);
+  each figure also as a ratio to the anchor of the same trigger, measured just before;
+- real time, one process per node (``bringup --processes``, the shipped trigger: input):
+  rates from each node's /uarm/diagnostics, the plant's latency, the CPU of every process;
+- lockstep: the real-time factor (simulated / wall seconds) in one process (bus and dds)
+  and with one process per node, and the ticks per second against the anchor's loops.
+Prints the load average first. Figures depend on the machine and its load (2 shared cores
+here): the ratios are the part that survives a noisy machine.
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -40,24 +49,11 @@ from uarm_ros.nodes.param_file import DEFAULT_CONFIG  # noqa: E402
 from uarm_ros.nodes.run import make_executor, spin_until  # noqa: E402
 
 NODES = ["plant", "encoder", "actuator", "trajectory", "controller"]
+SERVO = ("encoder", "actuator", "controller")
 STANDIN = "tests.nodes.standin:StandInController"
 CLK = os.sysconf("SC_CLK_TCK")
-
-
 REAL_CONTROLLER = False
 """Set by --controller: the registry's controller node instead of the stand-in."""
-
-
-def controller_classes() -> dict[str, str]:
-    return {} if REAL_CONTROLLER else {"controller": STANDIN}
-
-
-def rates(servo: float) -> dict[str, dict[str, object]]:
-    over: dict[str, dict[str, object]] = {n: {"rate_hz": servo} for n in
-                                          ("encoder", "actuator", "controller")}
-    if not REAL_CONTROLLER:
-        over["controller"].update(setpoint_deg=10.0, follow_reference=False)
-    return over
 
 
 def pct(values: list[float], q: float) -> float:
@@ -67,49 +63,195 @@ def pct(values: list[float], q: float) -> float:
     return v[min(len(v) - 1, int(q * len(v)))]
 
 
-# ---------------------------------------------------------------- real time, one process
-def one_process(executor: str, servo: float, warmup: float, window: float) -> dict:
-    over = rates(servo)
-    g = Graph(NODES, executor=executor, overrides=over, node_classes=controller_classes())
+# ---------------------------------------------------------------- the bare-rclpy anchor
+def anchor(trigger: str, warmup: float, window: float) -> dict[str, Any]:
+    """The chain of the module docstring in plain rclpy: rates, latency, CPU."""
+    import rclpy
+    import rclpy.experimental
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    ex = rclpy.experimental.EventsExecutor(context=ctx)
+    latency: list[int] = []
+
+    class Stage(Node):
+        def __init__(self, name: str, src: str, dst: str) -> None:
+            super().__init__(f"anchor_{name}", context=ctx)
+            self.pub = self.create_publisher(JointState, dst, qos)
+            self.out = JointState(name=["joint1", "joint2", "joint3"])
+            self.latest: JointState | None = None
+            self.fresh = False
+            self.cycles = 0
+            self.create_subscription(JointState, src, self.on_msg, qos)
+            if trigger == "timer":
+                self.create_timer(0.001, self.on_timer)
+
+        def on_msg(self, msg: JointState) -> None:
+            self.latest, self.fresh = msg, True
+            if trigger == "input":
+                self.work()
+
+        def on_timer(self) -> None:
+            if self.fresh:
+                self.work()
+
+        def work(self) -> None:
+            msg = self.latest
+            assert msg is not None
+            self.fresh = False
+            self.out.header.stamp = msg.header.stamp
+            self.out.position = [2.0 * p + 1.0 for p in msg.position]
+            self.pub.publish(self.out)
+            self.cycles += 1
+
+    class AnchorPlant(Node):
+        def __init__(self) -> None:
+            super().__init__("anchor_plant", context=ctx)
+            self.pub = self.create_publisher(JointState, "/anchor/counts", qos)
+            self.msg = JointState(name=["joint1", "joint2", "joint3"], position=[0.0] * 3)
+            self.cycles = 0
+            self.last = -1
+            self.create_subscription(JointState, "/anchor/act", self.on_act, qos)
+            self.create_timer(0.001, self.step)
+
+        def step(self) -> None:
+            sec, nsec = divmod(time.time_ns(), 1_000_000_000)
+            self.msg.header.stamp.sec, self.msg.header.stamp.nanosec = sec, nsec
+            self.pub.publish(self.msg)
+            self.cycles += 1
+
+        def on_act(self, msg: JointState) -> None:
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if stamp != self.last:
+                self.last = stamp
+                latency.append(time.time_ns() - stamp)
+
+    plant = AnchorPlant()
+    stages = [Stage("encoder", "/anchor/counts", "/anchor/js"),
+              Stage("controller", "/anchor/js", "/anchor/cmd"),
+              Stage("actuator", "/anchor/cmd", "/anchor/act")]
+    nodes = [plant, *stages]
+    for n in nodes:
+        ex.add_node(n)
+    try:
+        spin_until(ex, lambda: False, timeout=warmup, slice_s=0.05)
+        c0 = [n.cycles for n in nodes]
+        latency.clear()
+        w0, cpu0 = time.monotonic(), time.process_time()
+        spin_until(ex, lambda: False, timeout=window, slice_s=0.05)
+        wall, cpu = time.monotonic() - w0, time.process_time() - cpu0
+        lat = [x / 1e3 for x in latency]
+        return {"cpu": 100 * cpu / wall, "latency": (pct(lat, 0.5), pct(lat, 0.99)),
+                "rates": {name: (n.cycles - c) / wall for name, n, c in
+                          zip(("plant", "encoder", "controller", "actuator"), nodes, c0,
+                              strict=True)}}
+    finally:
+        ex.shutdown()
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def anchor_free_running(window: float) -> float:
+    """Loops per second of the four hops publishing on arrival (the lockstep anchor)."""
+    import rclpy
+    import rclpy.experimental
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    ex = rclpy.experimental.EventsExecutor(context=ctx)
+    topics = ["/loop/counts", "/loop/js", "/loop/cmd", "/loop/act"]
+    nodes, pubs = [], []
+    loops = [0]
+    for i, (src, dst) in enumerate(zip(topics, topics[1:] + topics[:1], strict=True)):
+        node = Node(f"loop_{i}", context=ctx)
+        pub = node.create_publisher(JointState, dst, qos)
+        out = JointState(name=["joint1", "joint2", "joint3"], position=[0.0] * 3)
+
+        def relay(msg: JointState, pub: Any = pub, out: Any = out, first: bool = i == 0) -> None:
+            if first:
+                loops[0] += 1
+            out.header.stamp = msg.header.stamp
+            out.position = [p + 1.0 for p in msg.position]
+            pub.publish(out)
+
+        node.create_subscription(JointState, src, relay, qos)
+        nodes.append(node)
+        pubs.append(pub)
+        ex.add_node(node)
+    try:
+        spin_until(ex, lambda: all(p.get_subscription_count() for p in pubs), timeout=10)
+        pubs[-1].publish(JointState(name=["joint1", "joint2", "joint3"], position=[0.0] * 3))
+        spin_until(ex, lambda: loops[0] > 100, timeout=10)
+        n0, w0 = loops[0], time.monotonic()
+        spin_until(ex, lambda: False, timeout=window, slice_s=0.05)
+        return (loops[0] - n0) / (time.monotonic() - w0)
+    finally:
+        ex.shutdown()
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+# ---------------------------------------------------------------- the graph, one process
+def overrides(trigger: str) -> dict[str, dict[str, object]]:
+    over: dict[str, dict[str, object]] = {n: {"rate_hz": 1000.0, "trigger": trigger}
+                                          for n in SERVO}
+    if not REAL_CONTROLLER:
+        over["controller"].update(setpoint_deg=10.0, follow_reference=False)
+    return over
+
+
+def classes() -> dict[str, str]:
+    return {} if REAL_CONTROLLER else {"controller": STANDIN}
+
+
+def one_process(trigger: str, bus: bool, warmup: float, window: float) -> dict[str, Any]:
+    g = Graph(NODES, overrides=overrides(trigger), node_classes=classes(), local_delivery=bus)
     try:
         g.spin_for(warmup)
         c0 = {n: node.stats.cycles for n, node in g.nodes.items()}
-        g.plant_node.latency_ns.clear()
-        w0, cpu0, sim0 = time.monotonic(), time.process_time(), g.plant_node.sim_time
+        plant = g.plant_node
+        plant.latency_ns.clear()
+        w0, cpu0 = time.monotonic(), time.process_time()
         g.spin_for(window)
         wall, cpu = time.monotonic() - w0, time.process_time() - cpu0
-        out = {"cpu": 100 * cpu / wall, "nodes": {},
-               "sim_rate": (g.plant_node.sim_time - sim0) / wall}
+        nodes = {}
         for n, node in g.nodes.items():
-            achieved = (node.stats.cycles - c0[n]) / wall
             d = list(node.stats.durations)
-            out["nodes"][n] = (node.p.rate_hz, achieved, 1e6 * pct(d, 0.5), 1e6 * pct(d, 0.99))
-        lat = [x / 1e3 for x in g.plant_node.latency_ns]
-        out["latency"] = (pct(lat, 0.5), pct(lat, 0.99), len(lat))
-        out["overrun"] = g.plant_node.overrun_steps
-        out["steps"] = g.plant_node.sim_time
+            nodes[n] = (node.p.rate_hz, (node.stats.cycles - c0[n]) / wall,
+                        1e6 * pct(d, 0.5), 1e6 * pct(d, 0.99))
+        lat = [x / 1e3 for x in plant.latency_ns]
+        return {"cpu": 100 * cpu / wall, "nodes": nodes, "latency": (pct(lat, 0.5), pct(lat, 0.99)),
+                "overrun": plant.overrun_steps}
     finally:
         g.close()
-    return out
 
 
 # ---------------------------------------------------------------- one process per node
-def config_file(servo: float, tmp: Path) -> Path:
-    """config/uarm.yaml with the servo nodes at ``servo`` Hz (and the stand-in controller)."""
-    import re
+def config_file(tmp: Path, trigger: str) -> Path:
+    """config/uarm.yaml with the servo nodes' trigger, the stand-in controller unless the
+    registry's is asked for, and only the benchmark's nodes."""
+    import yaml
 
-    base = DEFAULT_CONFIG.read_text().split("bringup:")[0]
-    for node in ("encoder", "actuator", "controller"):
-        base = re.sub(rf"(\n{node}:\n  ros__parameters:\n    rate_hz: )[0-9.]+",
-                      rf"\g<1>{servo}", base)
+    data = yaml.safe_load(DEFAULT_CONFIG.read_text())
+    for n in SERVO:
+        data[n]["ros__parameters"].update(rate_hz=1000.0, trigger=trigger)
+    bringup = {"nodes": NODES}
     if not REAL_CONTROLLER:
-        base = re.sub(r"\ncontroller:\n  ros__parameters:\n(    .*\n)+",
-                      f"\ncontroller:\n  ros__parameters:\n    rate_hz: {servo}\n"
-                      "    setpoint_deg: 10.0\n    follow_reference: false\n", base)
-    classes = "" if REAL_CONTROLLER else f'    node_classes: ["controller={STANDIN}"]\n'
-    nodes = ", ".join(NODES)
-    p = tmp / f"graph_{int(servo)}.yaml"
-    p.write_text(base + f"bringup:\n  ros__parameters:\n    nodes: [{nodes}]\n{classes}")
+        data["controller"] = {"ros__parameters": overrides(trigger)["controller"]}
+        bringup["node_classes"] = [f"controller={STANDIN}"]
+    data["bringup"] = {"ros__parameters": bringup}
+    p = tmp / f"graph_{trigger}.yaml"
+    p.write_text(yaml.safe_dump(data, sort_keys=False))
     return p
 
 
@@ -118,7 +260,7 @@ def proc_cpu(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK
 
 
-def diagnostics_listener():
+def diagnostics_listener() -> tuple[Any, Any, Any, dict[str, dict[str, str]]]:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.node import Node
@@ -140,13 +282,15 @@ def diagnostics_listener():
     return ctx, node, ex, latest
 
 
-def processes(servo: float, lockstep: bool, warmup: float, window: float, tmp: Path) -> dict:
-    cfg = config_file(servo, tmp)
-    cmd = [sys.executable, "-m", "uarm_ros.bringup", "--processes", "--config", str(cfg)]
+def processes(lockstep: bool, warmup: float, window: float, tmp: Path) -> dict[str, Any]:
+    import rclpy
+
+    cmd = [sys.executable, "-m", "uarm_ros.bringup", "--processes", "--config",
+           str(config_file(tmp, "input"))]
     if lockstep:
         cmd.append("--lockstep")
-    parent = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                              start_new_session=True)
+    parent = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL,
+                              stdout=subprocess.DEVNULL, start_new_session=True)
     ctx, node, ex, latest = diagnostics_listener()
     try:
         spin_until(ex, lambda: all(n in latest for n in NODES), timeout=60)
@@ -154,20 +298,20 @@ def processes(servo: float, lockstep: bool, warmup: float, window: float, tmp: P
         children = [int(p) for p in subprocess.run(
             ["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout.split()]
         cpu0 = {pid: proc_cpu(pid) for pid in children}
-        sim0 = float(latest.get("plant", {}).get("sim_time_s", "nan"))
+        sim0 = float(latest["plant"]["sim_time_s"])
         w0 = time.monotonic()
         spin_until(ex, lambda: False, timeout=window)
         wall = time.monotonic() - w0
         cpu = {pid: 100 * (proc_cpu(pid) - c) / wall for pid, c in cpu0.items()
                if Path(f"/proc/{pid}").exists()}
-        sim1 = float(latest.get("plant", {}).get("sim_time_s", "nan"))
-        out = {"nodes": {n: (float(latest[n]["rate_hz"]), float(latest[n]["achieved_hz"]),
-                             float(latest[n]["cycle_us_p50"]), float(latest[n]["cycle_us_p99"]))
-                         for n in NODES if n in latest},
-               "cpu": sum(cpu.values()), "cpu_each": sorted(cpu.values(), reverse=True),
-               "latency": (float(latest["plant"].get("latency_us_p50", "nan")),
-                           float(latest["plant"].get("latency_us_p99", "nan")), 0),
-               "rtf": (sim1 - sim0) / wall if lockstep else float("nan")}
+        sim1 = float(latest["plant"]["sim_time_s"])
+        return {"nodes": {n: (float(latest[n]["rate_hz"]), float(latest[n]["achieved_hz"]),
+                              float(latest[n]["cycle_us_p50"]), float(latest[n]["cycle_us_p99"]))
+                          for n in NODES if n in latest},
+                "cpu": sum(cpu.values()), "cpu_each": sorted(cpu.values(), reverse=True),
+                "latency": (float(latest["plant"].get("latency_us_p50", "nan")),
+                            float(latest["plant"].get("latency_us_p99", "nan"))),
+                "rtf": (sim1 - sim0) / wall}
     finally:
         parent.send_signal(signal.SIGINT)
         try:
@@ -176,37 +320,45 @@ def processes(servo: float, lockstep: bool, warmup: float, window: float, tmp: P
             parent.kill()
         ex.shutdown()
         node.destroy_node()
-        import rclpy
         rclpy.try_shutdown(context=ctx)
-    return out
 
 
 # ---------------------------------------------------------------- lockstep, one process
-def lockstep_one_process(sim: float, servo: float) -> tuple[float, float]:
-    over = rates(servo)
-    g = Graph(NODES, lockstep=True, overrides=over, node_classes=controller_classes())
+def lockstep_one_process(sim: float, bus: bool) -> tuple[float, float]:
+    g = Graph(NODES, lockstep=True, overrides=overrides("input"), node_classes=classes(),
+              local_delivery=bus)
     try:
-        spin_until(g.executor, lambda: g.plant_node.sim_time >= 0.2, timeout=60)
-        s0, w0, c0 = g.plant_node.sim_time, time.monotonic(), time.process_time()
-        spin_until(g.executor, lambda: g.plant_node.sim_time >= s0 + sim, timeout=600)
+        plant = g.plant_node
+        spin_until(g.executor, lambda: plant.sim_time >= 0.2, timeout=60)
+        s0, w0, c0 = plant.sim_time, time.monotonic(), time.process_time()
+        spin_until(g.executor, lambda: plant.sim_time >= s0 + sim, timeout=600)
         wall = time.monotonic() - w0
-        return (g.plant_node.sim_time - s0) / wall, 100 * (time.process_time() - c0) / wall
+        return (plant.sim_time - s0) / wall, 100 * (time.process_time() - c0) / wall
     finally:
         g.close()
 
 
-def show(title: str, r: dict) -> None:
+# ---------------------------------------------------------------- report
+def show(title: str, r: dict[str, Any], base: dict[str, Any] | None) -> None:
     lat = r["latency"]
-    print(f"\n{title}: CPU {r['cpu']:.0f}% of one core"
-          + (f" (per process {', '.join(f'{c:.0f}' for c in r['cpu_each'])})" if "cpu_each" in r
-             else "")
-          + f"; sense-to-actuate latency p50 {lat[0]:.0f} us, p99 {lat[1]:.0f} us"
-          + (f"; simulated/wall time {r['sim_rate']:.3f} (overrun {r['overrun']} steps)"
-             if "overrun" in r else ""))
+    ratio = ""
+    if base is not None:
+        ratio = (f" = {r['cpu'] / base['cpu']:.2f} x the anchor's CPU, latency p50 "
+                 f"{lat[0] / base['latency'][0]:.2f} x, p99 {lat[1] / base['latency'][1]:.2f} x")
+    each = f" (per process {', '.join(f'{c:.0f}' for c in r['cpu_each'])})" if "cpu_each" in r else ""
+    print(f"\n{title}: CPU {r['cpu']:.0f}% of one core{each}; sense-to-actuate p50 "
+          f"{lat[0]:.0f} us, p99 {lat[1]:.0f} us{ratio}")
     print(f"  {'node':<11}{'nominal Hz':>11}{'achieved Hz':>12}{'ratio':>8}{'cycle p50 us':>14}"
           f"{'p99 us':>9}")
     for n, (nom, ach, p50, p99) in r["nodes"].items():
         print(f"  {n:<11}{nom:>11.0f}{ach:>12.1f}{100 * ach / nom:>7.1f}%{p50:>14.1f}{p99:>9.1f}")
+
+
+def show_anchor(trigger: str, a: dict[str, Any]) -> None:
+    rates = ", ".join(f"{n} {100 * r / 1000:.1f}%" for n, r in a["rates"].items())
+    print(f"\nanchor (bare rclpy), trigger {trigger}: CPU {a['cpu']:.0f}% of one core; "
+          f"sense-to-actuate p50 {a['latency'][0]:.0f} us, p99 {a['latency'][1]:.0f} us; "
+          f"rates {rates}")
 
 
 def main() -> None:
@@ -214,7 +366,8 @@ def main() -> None:
     ap.add_argument("--window", type=float, default=6.0, help="measured seconds per run")
     ap.add_argument("--warmup", type=float, default=2.0)
     ap.add_argument("--sim", type=float, default=5.0, help="lockstep: simulated seconds")
-    ap.add_argument("--quick", action="store_true", help="events executor and 1 kHz only")
+    ap.add_argument("--quick", action="store_true",
+                    help="trigger input with the bus only, and lockstep in one process")
     ap.add_argument("--only", choices=("realtime", "lockstep"), help="one half of the benchmark")
     ap.add_argument("--controller", choices=("standin", "registry"), default="standin",
                     help="the test stand-in PD (default) or the registry's controller node")
@@ -223,30 +376,36 @@ def main() -> None:
     REAL_CONTROLLER = a.controller == "registry"
     import platform
 
-    import rclpy
-
     print(f"graph benchmark: {', '.join(NODES)} (controller: "
           f"{'registry node' if REAL_CONTROLLER else 'test stand-in PD'}); python "
-          f"{platform.python_version()}, rclpy {rclpy.__file__.split('/')[-3]}, "
-          f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}")
-    servos = [1000.0] if a.quick else [1000.0, 500.0]
-    executors = ["events"] if a.quick else ["events", "single", "multi"]
+          f"{platform.python_version()}, {os.cpu_count()} CPUs, load average "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    triggers = ["input"] if a.quick else ["timer", "input"]
+    buses = [True] if a.quick else [True, False]
     with tempfile.TemporaryDirectory() as tmp:
-        for servo in servos if a.only != "lockstep" else []:
-            for ex in executors:
-                show(f"real time, one process, {ex} executor, servo nodes at {servo:.0f} Hz",
-                     one_process(ex, servo, a.warmup, a.window))
-            show(f"real time, one process per node, servo nodes at {servo:.0f} Hz",
-                 processes(servo, False, a.warmup, a.window, Path(tmp)))
-        print()
-        for servo in servos if a.only != "realtime" else []:
-            rtf, cpu = lockstep_one_process(a.sim, servo)
-            print(f"lockstep, one process (events executor), servo nodes at {servo:.0f} Hz: "
-                  f"real-time factor {rtf:.2f} (CPU {cpu:.0f}%)")
-            r = processes(servo, True, a.warmup, a.window, Path(tmp))
-            print(f"lockstep, one process per node, servo nodes at {servo:.0f} Hz: real-time "
-                  f"factor {r['rtf']:.2f} (CPU {r['cpu']:.0f}% over {len(r['cpu_each'])} "
-                  "processes)")
+        if a.only != "lockstep":
+            for trigger in triggers:
+                base = anchor(trigger, a.warmup, a.window)
+                show_anchor(trigger, base)
+                for bus in buses:
+                    show(f"graph, one process, trigger {trigger}, {'bus' if bus else 'dds'}",
+                         one_process(trigger, bus, a.warmup, a.window), base)
+            if not a.quick:
+                show("graph, one process per node, trigger input",
+                     processes(False, a.warmup, a.window, Path(tmp)), None)
+        if a.only != "realtime":
+            loops = anchor_free_running(a.window)
+            print(f"\nlockstep anchor (bare rclpy, four hops free-running): {loops:.0f} loops/s")
+            for bus in buses:
+                rtf, cpu = lockstep_one_process(a.sim, bus)
+                print(f"lockstep, one process, {'bus' if bus else 'dds'}: real-time factor "
+                      f"{rtf:.2f} (CPU {cpu:.0f}%) = {1000 * rtf / loops:.2f} x the anchor's "
+                      "loops per second")
+            if not a.quick:
+                r = processes(True, a.warmup, a.window, Path(tmp))
+                print(f"lockstep, one process per node: real-time factor {r['rtf']:.2f} (CPU "
+                      f"{r['cpu']:.0f}% over {len(r['cpu_each'])} processes)")
+    print(f"\nload average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
-"""The whole graph with the real controller and sequencer in lockstep on one in-process
-executor, and a user's node beside it that sends command texts and collects what a user
-would see: the sequencer's statuses, the controller's statuses, the plant's true state.
-Waits spin until a condition holds, with a timeout (never a fixed sleep)."""
+"""The whole graph with the real controller and sequencer on one in-process executor (in
+lockstep unless asked otherwise), and a user's node beside it that sends command texts and
+collects what a user would see: the sequencer's statuses, the controller's statuses, the
+joint states, the plant's true state. Waits spin until a condition holds, with a timeout
+(never a fixed sleep)."""
 
 from __future__ import annotations
 
@@ -58,8 +59,8 @@ class Session:
 
     def __init__(self, ctx: Any, config: Path, *, record: str | None = None,
                  names: list[str] | None = None, true_state: bool = False,
-                 joint_states: bool = False) -> None:
-        self.graph = Graph(names, config=str(config), lockstep=True, context=ctx,
+                 joint_states: bool = False, lockstep: bool = True) -> None:
+        self.graph = Graph(names, config=str(config), lockstep=lockstep, context=ctx,
                            record=record)
         g = self.graph
         self.node = Node(f"test_user_{next(_ids)}", context=ctx)
