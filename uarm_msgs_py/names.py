@@ -159,7 +159,9 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "state", "every node (1 Hz)",
               "bench, users",
               "one DiagnosticStatus per node: name = node, values rate_hz, achieved_hz, "
-              "cycle_us_p50, cycle_us_p99, cycles, late (and node-specific keys)"),
+              "cycle_us_p50, cycle_us_p99, cycles, late, lockstep, driver (timer, input, "
+              "lockstep, lockstep master), faults (exceptions contained) and node-specific "
+              "keys"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "plant (--lockstep)",
               "every node (use_sim_time)", "clock = simulated time"),
     TopicSpec(LOCKSTEP_JOIN, "std_msgs/msg/String", "latched", "every lockstep node", "plant",

@@ -432,7 +432,6 @@ class UarmNode(Node):
             current[spec.name] = spec.coerce(_from_ros(p.value))
         self._declaring = False
         self.p = Params(current)
-        self._cycle_count = 0
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, Q.STATE_QOS)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=self.steady)
@@ -625,7 +624,7 @@ class UarmNode(Node):
         """One cycle now, at time ``t`` (s, or a Tick), with the latest value of every input
         and every pending event, as a real-time cycle does (tests and tools drive a node
         with it without spinning)."""
-        tick = t if isinstance(t, Tick) else Tick(self._cycle_count, round(t * _NS), float(t))
+        tick = t if isinstance(t, Tick) else Tick(self.stats.cycles, round(t * _NS), float(t))
         self.take_inputs()
         self.run(tick)
 
@@ -646,8 +645,12 @@ class UarmNode(Node):
             self.fault("cycle", exc)
             self.contained("on_cycle_error", self.on_cycle_error)()
         w1 = time.perf_counter()
-        self._cycle_count += 1
         self.stats.record(w1, w1 - w0)
+
+    @property
+    def stopped(self) -> bool:
+        """:meth:`stop` has run: no more cycles."""
+        return self._stopped
 
     def stop(self) -> None:
         """Run :meth:`on_stop` and stop cycling (idempotent)."""

@@ -105,11 +105,11 @@ class _RealTime:
 
     def _cycle_now(self) -> None:
         node = self.node
-        if node._stopped:
+        if node.stopped:
             return
         node.take_inputs()
         t_ns = node.now_ns()
-        node.run(Tick(node._cycle_count, t_ns, t_ns * 1e-9))
+        node.run(Tick(node.stats.cycles, t_ns, t_ns * 1e-9))
 
     def _set_timer(self, period_s: float, callback: Any) -> None:
         self.stop()
@@ -184,10 +184,10 @@ class InputDriver(_RealTime):
             self._cycle_now()
 
     def _on_silence(self) -> None:
-        count = self.node._cycle_count
+        count = self.node.stats.cycles
         if count == self._seen:
             self._cycle_now()
-        self._seen = self.node._cycle_count
+        self._seen = self.node.stats.cycles
 
 
 def _simulated_clock(node: UarmNode) -> tuple[ROSClock, TimeSource]:
@@ -233,7 +233,7 @@ class MemberDriver:
         return self.member is not None and self.member.admitted
 
     def _live(self) -> LockstepMember | None:
-        return None if self.node._stopped else self.member
+        return None if self.node.stopped else self.member
 
     def restart(self) -> None:
         if self.member is not None:
@@ -415,7 +415,7 @@ class MasterDriver:
     def advance(self) -> None:
         """Step what is complete, at most MASTER_BURST ticks between two yields."""
         master = self.master
-        if self.node._stopped or master is None:
+        if self.node.stopped or master is None:
             return
         budget = MASTER_BURST - self._stepped
         if budget > 0:
@@ -455,5 +455,5 @@ class MasterDriver:
             self.advance()
 
     def _check_stall(self) -> None:
-        if self.master is not None and not self.node._stopped:
+        if self.master is not None and not self.node.stopped:
             self.master.check_stall(time.monotonic(), self.node.p.lockstep_resend_s)
