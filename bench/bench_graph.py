@@ -8,7 +8,8 @@ rclpy nodes in one process on the EventsExecutor, sensor_msgs/JointState, reliab
 keep-last 1, trivial arithmetic; ``timer``: every stage on its own 1 kHz timer reading the
 latest message, ``input``: every stage computing on its input's arrival. For lockstep the
 anchor is the same four hops free-running (each stage publishing on arrival, the plant
-sending the next sample when the actuation is back): what DDS allows per tick.
+sending the next sample when the actuation is back): what DDS allows per tick, in one
+process and with one process per stage.
 
 The graph: plant, encoder, actuator, trajectory and a controller (the test stand-in, a PD
 on joint 1 holding it at 10 deg: tests/nodes/standin.py; ``--controller registry`` runs
@@ -156,49 +157,93 @@ def anchor(trigger: str, warmup: float, window: float) -> dict[str, Any]:
         rclpy.try_shutdown(context=ctx)
 
 
-def anchor_free_running(window: float) -> float:
-    """Loops per second of the four hops publishing on arrival (the lockstep anchor)."""
-    import rclpy
-    import rclpy.experimental
+LOOP = ["/loop/counts", "/loop/js", "/loop/cmd", "/loop/act"]
+
+
+def _loop_stage(ctx: Any, i: int, loops: list[int]) -> tuple[Any, Any]:
+    """Stage ``i`` of the free-running loop: relays LOOP[i] to LOOP[i + 1] on arrival."""
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
     qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    node = Node(f"loop_{i}", context=ctx)
+    pub = node.create_publisher(JointState, LOOP[(i + 1) % 4], qos)
+    out = JointState(name=["joint1", "joint2", "joint3"], position=[0.0] * 3)
+
+    def relay(msg: JointState) -> None:
+        loops[0] += 1
+        out.header.stamp = msg.header.stamp
+        out.position = [p + 1.0 for p in msg.position]
+        pub.publish(out)
+
+    node.create_subscription(JointState, LOOP[i], relay, qos)
+    return node, pub
+
+
+def anchor_free_running(window: float) -> float:
+    """Loops per second of the four hops publishing on arrival in one process."""
+    import rclpy
+    import rclpy.experimental
+    from sensor_msgs.msg import JointState
+
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     ex = rclpy.experimental.EventsExecutor(context=ctx)
-    topics = ["/loop/counts", "/loop/js", "/loop/cmd", "/loop/act"]
-    nodes, pubs = [], []
-    loops = [0]
-    for i, (src, dst) in enumerate(zip(topics, topics[1:] + topics[:1], strict=True)):
-        node = Node(f"loop_{i}", context=ctx)
-        pub = node.create_publisher(JointState, dst, qos)
-        out = JointState(name=["joint1", "joint2", "joint3"], position=[0.0] * 3)
-
-        def relay(msg: JointState, pub: Any = pub, out: Any = out, first: bool = i == 0) -> None:
-            if first:
-                loops[0] += 1
-            out.header.stamp = msg.header.stamp
-            out.position = [p + 1.0 for p in msg.position]
-            pub.publish(out)
-
-        node.create_subscription(JointState, src, relay, qos)
-        nodes.append(node)
-        pubs.append(pub)
+    counts = [[0] for _ in LOOP]
+    stages = [_loop_stage(ctx, i, counts[i]) for i in range(4)]
+    for node, _ in stages:
         ex.add_node(node)
     try:
-        spin_until(ex, lambda: all(p.get_subscription_count() for p in pubs), timeout=10)
-        pubs[-1].publish(JointState(name=["joint1", "joint2", "joint3"], position=[0.0] * 3))
-        spin_until(ex, lambda: loops[0] > 100, timeout=10)
-        n0, w0 = loops[0], time.monotonic()
+        spin_until(ex, lambda: all(p.get_subscription_count() for _, p in stages), timeout=10)
+        stages[-1][1].publish(JointState(name=["joint1", "joint2", "joint3"], position=[0.0] * 3))
+        spin_until(ex, lambda: counts[0][0] > 100, timeout=10)
+        n0, w0 = counts[0][0], time.monotonic()
         spin_until(ex, lambda: False, timeout=window, slice_s=0.05)
-        return (loops[0] - n0) / (time.monotonic() - w0)
+        return (counts[0][0] - n0) / (time.monotonic() - w0)
     finally:
         ex.shutdown()
-        for n in nodes:
-            n.destroy_node()
+        for node, _ in stages:
+            node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+def loop_stage_main(i: int, window: float) -> None:
+    """One stage of the loop in its own process (``--loop-stage``); stage 3 starts the
+    loop, stage 0 prints the loops per second."""
+    import rclpy
+    import rclpy.experimental
+    from sensor_msgs.msg import JointState
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    ex = rclpy.experimental.EventsExecutor(context=ctx)
+    loops = [0]
+    node, pub = _loop_stage(ctx, i, loops)
+    ex.add_node(node)
+    spin_until(ex, lambda: pub.get_subscription_count() > 0, timeout=30)
+    if i == 3:
+        spin_until(ex, lambda: False, timeout=2.0)       # every stage matched by then
+        pub.publish(JointState(name=["joint1", "joint2", "joint3"], position=[0.0] * 3))
+    spin_until(ex, lambda: loops[0] > 100, timeout=30)
+    n0, w0 = loops[0], time.monotonic()
+    spin_until(ex, lambda: False, timeout=window, slice_s=0.05)
+    if i == 0:
+        print((loops[0] - n0) / (time.monotonic() - w0), flush=True)
+    ex.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
+def anchor_processes(window: float) -> float:
+    """Loops per second of the four hops with one process per stage."""
+    procs = [subprocess.Popen([sys.executable, __file__, "--loop-stage", str(i), "--window",
+                               str(window)], stdout=subprocess.PIPE, text=True)
+             for i in range(4)]
+    out = procs[0].communicate(timeout=window + 90)[0]
+    for p in procs[1:]:
+        p.wait(timeout=60)
+    return float(out.strip().splitlines()[-1])
 
 
 # ---------------------------------------------------------------- the graph, one process
@@ -371,7 +416,11 @@ def main() -> None:
     ap.add_argument("--only", choices=("realtime", "lockstep"), help="one half of the benchmark")
     ap.add_argument("--controller", choices=("standin", "registry"), default="standin",
                     help="the test stand-in PD (default) or the registry's controller node")
+    ap.add_argument("--loop-stage", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.loop_stage is not None:
+        loop_stage_main(a.loop_stage, a.window)
+        return
     global REAL_CONTROLLER
     REAL_CONTROLLER = a.controller == "registry"
     import platform
@@ -402,9 +451,12 @@ def main() -> None:
                       f"{rtf:.2f} (CPU {cpu:.0f}%) = {1000 * rtf / loops:.2f} x the anchor's "
                       "loops per second")
             if not a.quick:
+                per = anchor_processes(a.window)
+                print(f"lockstep anchor, one process per stage: {per:.0f} loops/s")
                 r = processes(True, a.warmup, a.window, Path(tmp))
                 print(f"lockstep, one process per node: real-time factor {r['rtf']:.2f} (CPU "
-                      f"{r['cpu']:.0f}% over {len(r['cpu_each'])} processes)")
+                      f"{r['cpu']:.0f}% over {len(r['cpu_each'])} processes) = "
+                      f"{1000 * r['rtf'] / per:.2f} x the anchor's loops per second")
     print(f"\nload average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 

@@ -43,7 +43,7 @@ from uarm_msgs_py.convert import ActuationArrays, actuation_to_msg, msg_to_actua
 from uarm_msgs_py.names import ACTUATOR_ACTUATION, ACTUATOR_STATUS, CONTROLLER_ACTUATION
 from uarm_ros.control import TorqueLimiter
 from uarm_ros.nodes.base import Tick, UarmNode
-from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
+from uarm_ros.nodes.common import any_at, arm_spec, load_arm, load_roles, per_joint, roles_spec
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec, trigger_spec
 
 _NS = 1_000_000_000
@@ -141,7 +141,7 @@ class ActuatorNode(UarmNode):
             return
         self._deferred = False
         tau, brakes = cmd.tau, cmd.brakes         # the input's own arrays: copied to change
-        if tau[self.passive].any() or brakes[self.active].any():
+        if any_at(tau, self.roles.passive) or any_at(brakes, self.roles.active):
             self.ignored_cycles += 1
             self.warn_once("ignored", "command asks torque of a joint without a motor or a brake "
                            "of a joint without one: that part is dropped")

@@ -60,3 +60,10 @@ def per_joint(values: Sequence[float], n: int, name: str, what: str = "joint") -
         raise ConfigError(f"{name}: {len(values)} values; give one for every {what} or one per "
                           f"{what} ({n})")
     return v
+
+
+def any_at(values: NDArray[np.generic], joints: Sequence[int]) -> bool:
+    """Any nonzero ``values[j]`` for the 0-based ``joints``: the per-cycle check of a
+    command (plain Python: numpy's ``any`` costs a few us on a 3-element array)."""
+    v = values.tolist()
+    return any(v[j] for j in joints)

@@ -42,7 +42,7 @@ from uarm_msgs_py.convert import (
 from uarm_msgs_py.names import ACTUATOR_ACTUATION, ENCODER_COUNTS, ROBOT_DESCRIPTION, TRUE_STATE
 from uarm_ros.lockstep import MASTER, LockstepMaster
 from uarm_ros.nodes.base import Tick, UarmNode
-from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
+from uarm_ros.nodes.common import any_at, arm_spec, load_arm, load_roles, per_joint, roles_spec
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec, positive
 from uarm_ros.plant import Plant, PlantConfig, PlantConfigError, PlantError
@@ -141,10 +141,10 @@ class PlantNode(UarmNode):
         if cmd is not self.command:         # a new command: split it once
             self.command = cmd
             tau, brakes = cmd.tau, cmd.brakes
-            if tau[self.passive].any():
+            if any_at(tau, self.roles.passive):
                 self.warn_once("tau_passive", f"actuation asks torque {tau[self.passive].tolist()}"
                                f" of joints without a motor {self.roles.passive_joints}: ignored")
-            if brakes[self.active].any():
+            if any_at(brakes, self.roles.active):
                 self.warn_once("brake_active", f"actuation asks a brake of joints without one "
                                f"{self.roles.active_joints}: ignored")
             self._split = (tau[self.active], brakes[self.passive])
