@@ -89,20 +89,10 @@ from dataclasses import dataclass, field
 from functools import reduce
 from typing import Any
 
-from uarm_msgs_py.errors import MessageError
+from uarm_msgs_py.errors import MessageError, json_object
 
 MASTER = "plant"
 """The name of the lockstep master (the plant node)."""
-
-
-def _obj(text: str, what: str) -> dict[str, Any]:
-    try:
-        data = json.loads(text)
-    except (TypeError, json.JSONDecodeError) as exc:
-        raise MessageError(f"lockstep {what}: not JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise MessageError(f"lockstep {what}: expected a JSON object")
-    return data
 
 
 def _dumps(data: dict[str, Any]) -> str:
@@ -137,7 +127,7 @@ class Join:
 
     @classmethod
     def from_json(cls, text: str) -> Join:
-        d = _obj(text, "join")
+        d = json_object(text, "lockstep join")
         try:
             rate = float(d["rate_hz"])
             if not (math.isfinite(rate) and rate > 0):
@@ -198,7 +188,7 @@ class Epoch:
 
     @classmethod
     def from_json(cls, text: str) -> Epoch:
-        d = _obj(text, "epoch")
+        d = json_object(text, "lockstep epoch")
         try:
             members = {n: Member(n, int(m["period"]), int(m["since"]),
                                  _delays(m.get("inputs", {}), "epoch"),
@@ -232,7 +222,7 @@ class Done:
 
     @classmethod
     def from_json(cls, text: str) -> Done:
-        d = _obj(text, "done")
+        d = json_object(text, "lockstep done")
         try:
             return cls(str(d["node"]), str(d["session"]), int(d["tick"]), int(d["epoch"]),
                        {str(k): int(v) for k, v in d.get("events", {}).items()},

@@ -621,20 +621,16 @@ class UarmNode(Node):
         return self.get_clock().now().nanoseconds
 
     def run_cycle(self, t: float | Tick) -> None:
-        """One cycle now, at time ``t`` (s, or a Tick), with the latest value of every input
-        and every pending event, as a real-time cycle does (tests and tools drive a node
-        with it without spinning)."""
+        """One real-time cycle at time ``t`` (s, or a Tick): the latest value of every input,
+        every pending event, then :meth:`run` (the real-time drivers call it; tests and
+        tools drive a node with it without spinning)."""
         tick = t if isinstance(t, Tick) else Tick(self.stats.cycles, round(t * _NS), float(t))
-        self.take_inputs()
-        self.run(tick)
-
-    def take_inputs(self) -> None:
-        """Every input's latest value and every pending event, for a real-time cycle."""
         for inp in self.inputs:
             inp.take_latest()
         for ev in self.events:
             if ev.pending:
                 ev.apply()
+        self.run(tick)
 
     def run(self, tick: Tick) -> None:
         """Run the cycle of ``tick`` (contained) and count it."""

@@ -105,11 +105,9 @@ class _RealTime:
 
     def _cycle_now(self) -> None:
         node = self.node
-        if node.stopped:
-            return
-        node.take_inputs()
-        t_ns = node.now_ns()
-        node.run(Tick(node.stats.cycles, t_ns, t_ns * 1e-9))
+        if not node.stopped:
+            t_ns = node.now_ns()
+            node.run_cycle(Tick(node.stats.cycles, t_ns, t_ns * 1e-9))
 
     def _set_timer(self, period_s: float, callback: Any) -> None:
         self.stop()
@@ -442,7 +440,7 @@ class MasterDriver:
             return
         if self.master is not None:
             self.master.on_join(join)
-            self.advance()
+        self.advance()
 
     def _on_done(self, msg: String) -> None:
         try:
@@ -452,7 +450,7 @@ class MasterDriver:
             return
         if self.master is not None:
             self.master.on_done(done)
-            self.advance()
+        self.advance()
 
     def _check_stall(self) -> None:
         if self.master is not None and not self.node.stopped:
