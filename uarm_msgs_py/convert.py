@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import cache
 from typing import Any, NamedTuple, TypeAlias
 
 import numpy as np
@@ -70,8 +71,16 @@ def _vector(x: ArrayLike, n: int, what: str) -> list[float]:
     return v.tolist()
 
 
+@cache
+def _name_list(n: int) -> list[str]:
+    """joint1..jointN as a list: what a message's ``name`` holds (compared, never handed out)."""
+    return list(joint_names(n))
+
+
 def _order(names: Sequence[str], n: int, what: str) -> NDArray[np.intp] | None:
     """None when ``names`` is joint1..jointN in order, else the index array to reorder."""
+    if names == _name_list(n):             # a list (every message's): no tuple made
+        return None
     expected = joint_names(n)
     got = tuple(names)
     if got == expected:
@@ -108,15 +117,16 @@ def _fill_joint_state(msg: JointState | None, stamp: Stamp, n: int) -> JointStat
     if msg is None:
         msg = JointState()
     _set_stamp(msg.header, stamp)
-    names = joint_names(n)
-    if tuple(msg.name) != names:
+    names = _name_list(n)
+    if msg.name != names:
         msg.name = list(names)
     return msg
 
 
 def _stacked(fields: tuple[Sequence[float], ...], n: int) -> Array | None:
-    """The fields of a message as one fresh (len(fields), n) float64 array, or None when
-    they do not all hold n numbers (the caller then names what is wrong)."""
+    """The fields of a message as one fresh (len(fields), n) float64 array (one numpy call
+    instead of one per field), or None when they do not all hold n numbers (the caller
+    then names what is wrong field by field)."""
     try:
         a = np.array(fields, dtype=float)
     except (ValueError, TypeError):
@@ -138,11 +148,7 @@ def joint_state_to_msg(q: ArrayLike, qd: ArrayLike, tau: ArrayLike, stamp: Stamp
                        msg: JointState | None = None) -> JointState:
     """q (rad), qd (rad/s), tau (N m; 0 for passive joints) -> JointState, joint1..jointN."""
     n = int(np.size(q))
-    a = _stacked((q, qd, tau), n)  # type: ignore[arg-type]
-    if a is None:
-        pos, vel, eff = _vector(q, n, "q"), _vector(qd, n, "qd"), _vector(tau, n, "tau")
-    else:
-        pos, vel, eff = a.tolist()
+    pos, vel, eff = _vector(q, n, "q"), _vector(qd, n, "qd"), _vector(tau, n, "tau")
     msg = _fill_joint_state(msg, stamp, n)
     msg.position, msg.velocity, msg.effort = pos, vel, eff
     return msg

@@ -68,8 +68,8 @@ def test_an_integer_stamp_is_written_into_the_message_own_header():
 @given(st.integers(1, 6).flatmap(lambda n: st.tuples(vectors(n), vectors(n), vectors(n))),
        st.permutations(range(6)))
 def test_one_stacked_conversion_equals_the_per_field_layout(qs, perm):
-    """The converters build every field from one (3, n) array: the same numbers, in any
-    wire order of the names, as field by field."""
+    """The message-to-array converters read every field into one (k, n) array: the same
+    numbers, in any wire order of the names, as field by field."""
     q, qd, tau = qs
     n = q.size
     order = [i for i in perm if i < n]
