@@ -114,14 +114,15 @@ class MemberPort(Protocol):
 class _View(NamedTuple):
     """This member's view of one epoch: its record, the inputs it waits for (input,
     producer period, producer since, delay), the inputs it takes as they are, its event
-    inputs (counted or not) and its event outputs with their member readers."""
+    inputs (counted or not) and its event outputs with their member readers, until they
+    are all matched (then the list is emptied: a reader that leaves makes a new epoch)."""
 
     schedule: Schedule
     me: Member | None
     waits: list[tuple[Input, int, int, int]]
     latest: list[Input]
     events: list[tuple[EventQueue, bool]]
-    event_outs: list[tuple[EventOutput, int]]
+    unmatched: list[tuple[EventOutput, int]]
 
 
 class LockstepMember:
@@ -279,10 +280,11 @@ class LockstepMember:
                     counts.append(max(need, 0))
                 else:
                     counts.append(None)
-            for out, readers in view.event_outs:
-                if out.matched() < readers:
+            if view.unmatched:                       # no event published before it is read
+                if any(out.matched() < readers for out, readers in view.unmatched):
                     self.port.retry_later()
                     return
+                view.unmatched.clear()
             for inp, period, since, delay in view.waits:
                 j = ((k - delay) // period) * period
                 if j >= since:
