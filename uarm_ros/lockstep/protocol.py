@@ -271,10 +271,6 @@ class Schedule:
     def _key(self, k: int) -> int:
         return k % self._period if k >= self._settled else -1 - k
 
-    def due(self, name: str, k: int) -> bool:
-        m = self.members.get(name)
-        return m is not None and m.due(k)
-
     def required_tick(self, topic: str, k: int, delay: int) -> int | None:
         """The tick whose message on state ``topic`` a cycle at ``k`` reads (None: not waited)."""
         p = self.producer.get(topic)

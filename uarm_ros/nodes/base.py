@@ -109,10 +109,6 @@ FAULT_TEXT_CHARS = 300
 """Most characters of an exception's message quoted in a fault's log line."""
 
 
-def stamp_ns(stamp: Time) -> int:
-    return stamp.sec * _NS + stamp.nanosec
-
-
 def ns_to_stamp(ns: int) -> Time:
     sec, nanosec = divmod(ns, _NS)
     return Time(sec=sec, nanosec=nanosec)
@@ -680,11 +676,6 @@ class UarmNode(Node):
         """Ask to stop taking part: the plant takes the node out at the tick boundary after
         the request reaches it (until then the run waits for the node as before)."""
         self.driver.leave()
-
-    @property
-    def lockstep_member(self) -> bool:
-        """In the lockstep run's roster now."""
-        return self.driver.admitted
 
     # ------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:

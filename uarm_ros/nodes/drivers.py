@@ -57,10 +57,6 @@ _TICK_SUB_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 class Driver(Protocol):
     kind: ClassVar[str]
 
-    @property
-    def admitted(self) -> bool:
-        """Lockstep: in the run's roster (False outside lockstep)."""
-
     def start(self) -> None: ...
 
     def restart(self) -> None: ...
@@ -120,10 +116,6 @@ class _RealTime:
 
     def on_event(self) -> None:
         return
-
-    @property
-    def admitted(self) -> bool:
-        return False
 
     def hold(self, hold: bool) -> None:
         raise RuntimeError(f"{self.node.get_name()}: lockstep_hold outside lockstep")
@@ -225,10 +217,6 @@ class MemberDriver:
             outputs=[o.topic for o in node.outputs if not o.event and o.lockstep],
             event_outputs=[o for o in node.outputs if o.event and o.lockstep], port=self)
         self.member.join()
-
-    @property
-    def admitted(self) -> bool:
-        return self.member is not None and self.member.admitted
 
     def _live(self) -> LockstepMember | None:
         return None if self.node.stopped else self.member
@@ -367,10 +355,6 @@ class MasterDriver:
 
     def on_event(self) -> None:
         return
-
-    @property
-    def admitted(self) -> bool:
-        return True
 
     def hold(self, hold: bool) -> None:
         raise RuntimeError("the lockstep master does not hold its own run")
