@@ -294,6 +294,24 @@ class EventInput:
                 node.fault(f"event {self.topic}", exc)
 
 
+class Subscribers:
+    """How many DDS subscriptions match a publisher, asked of DDS once every ``every`` calls
+    (about 2 us a question; a subscription matched meanwhile is seen within ``every``
+    messages, which DDS discovery itself takes longer than)."""
+
+    def __init__(self, pub: Any, every: int = 8) -> None:
+        self.pub, self.every = pub, every
+        self._left = 0
+        self._count = 0
+
+    def __call__(self) -> int:
+        self._left -= 1
+        if self._left <= 0:
+            self._left = self.every
+            self._count = self.pub.get_subscription_count()
+        return self._count
+
+
 class Output:
     """A publisher of the node. State outputs keep their last message (re-published on a
     lockstep resend); event outputs count what they publish (the lockstep Done reports it).
@@ -310,6 +328,7 @@ class Output:
                 kind_qos = Q.LOCKSTEP_STATE_QOS
             qos = kind_qos
         self.pub: Any = node.create_publisher(msgtype, topic, qos)
+        self.subscribers = Subscribers(self.pub)
         self.count = 0
         self.last: Any = None
         local = node.bus is not None and (qos is Q.STATE_QOS or qos is Q.LOCKSTEP_STATE_QOS)
@@ -319,10 +338,10 @@ class Output:
 
     @property
     def wanted(self) -> bool:
-        """Anyone reads this output now: a reader on the bus, or a DDS subscription matched
-        (asked of DDS: about 2 us; rclpy's matched events crash the EventsExecutor when a
-        node is destroyed, so they are not used)."""
-        return bool(self._readers) or self.pub.get_subscription_count() > 0
+        """Anyone reads this output: a reader on the bus, or a DDS subscription matched (as
+        :class:`Subscribers` counts them: rclpy's matched events crash the EventsExecutor
+        when a node is destroyed, so they are not used)."""
+        return bool(self._readers) or self.subscribers() > 0
 
     def publish(self, msg: Any) -> None:
         readers = self._readers
@@ -331,7 +350,7 @@ class Output:
         else:
             if readers:
                 self.node.bus.send(readers, msg)      # type: ignore[union-attr]
-            if self.pub.get_subscription_count():
+            if self.subscribers():
                 self.pub.publish(msg)
         if self.event:
             self.count += 1

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 import uuid
+from functools import lru_cache
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, cast
 
 from rclpy.clock import ROSClock
@@ -34,7 +35,7 @@ from uarm_msgs_py import qos as Q
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.names import CLOCK, LOCKSTEP_DONE, LOCKSTEP_EPOCH, LOCKSTEP_JOIN, LOCKSTEP_TICK
 from uarm_ros.lockstep import Done, Epoch, Join, LockstepMaster, LockstepMember
-from uarm_ros.nodes.base import Tick, ns_to_stamp
+from uarm_ros.nodes.base import Subscribers, Tick, ns_to_stamp
 
 if TYPE_CHECKING:
     from uarm_ros.nodes.base import StateInput, UarmNode
@@ -180,6 +181,13 @@ class InputDriver(_RealTime):
         self._seen = self.node.stats.cycles
 
 
+@lru_cache(maxsize=2)
+def _sim_time(t_ns: int) -> RosTime:
+    """The rclpy Time of tick time ``t_ns``, made once for every node of a process that
+    sets its clock to it (about 1.5 us each)."""
+    return RosTime(nanoseconds=t_ns)
+
+
 def _simulated_clock(node: UarmNode) -> tuple[ROSClock, TimeSource]:
     """The node's ROS clock as simulated time, set by the driver (an rclpy TimeSource
     without a node subscribes to nothing; the driver keeps it)."""
@@ -254,7 +262,7 @@ class MemberDriver:
         self._done_pub.publish(String(data=done.to_json()))
 
     def run_cycle(self, k: int, t_ns: int) -> None:
-        self.clock.set_ros_time_override(RosTime(nanoseconds=t_ns))
+        self.clock.set_ros_time_override(_sim_time(t_ns))
         self.node.run(Tick(k, t_ns, t_ns * 1e-9))
 
     def republish(self) -> None:
@@ -322,6 +330,7 @@ class MasterDriver:
         self._burst: Any = None
         self._stepped = 0                     # ticks stepped since the last yield
         self._clock_pub = node.create_publisher(ClockMsg, CLOCK, Q.CLOCK_QOS)
+        self._clock_readers = Subscribers(self._clock_pub)
         self._clock_msg = ClockMsg()
         self._tick_pub = node.create_publisher(ClockMsg, LOCKSTEP_TICK, Q.COMMAND_QOS)
         self._tick_msg = ClockMsg()
@@ -367,9 +376,9 @@ class MasterDriver:
         self._epoch_pub.publish(String(data=epoch.to_json()))
 
     def publish_tick(self, k: int, t_ns: int, signal: bool) -> None:
-        self.clock.set_ros_time_override(RosTime(nanoseconds=t_ns))
+        self.clock.set_ros_time_override(_sim_time(t_ns))
         stamp = None
-        if self._clock_pub.get_subscription_count():     # nobody listens: nothing to send
+        if self._clock_readers():                  # nobody listens: nothing to send
             stamp = self._clock_msg.clock = ns_to_stamp(t_ns)
             self._clock_pub.publish(self._clock_msg)
         if signal:

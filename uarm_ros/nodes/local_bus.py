@@ -9,7 +9,8 @@ callback that published returns (every callback of a node ends with :meth:`Local
 in the order published, each through the reader's contained ``receive`` -- so a cycle never
 runs inside another node's cycle. DDS still carries every message to readers outside the
 bus (a recorder, a monitor, another process): a state output publishes on DDS while a
-subscription outside the bus matches it. A reader whose topic has a local producer holds
+subscription outside the bus matches it (asked of DDS every few messages:
+:class:`~uarm_ros.nodes.base.Subscribers`). A reader whose topic has a local producer holds
 no DDS subscription (it would receive every message twice); it subscribes again when the
 last local producer of its topic goes. In lockstep a new local reader first gets the
 producer's last message, as the transient-local DDS profile gives one.
