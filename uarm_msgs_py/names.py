@@ -49,7 +49,7 @@ MARKERS = "/uarm/markers"
 TIP_POSE = "/uarm/tip_pose"
 CLOCK = "/clock"
 # ---------------------------------------------------------------- lockstep protocol
-# (uarm_msgs_py.lockstep; outside /uarm so that recording /uarm/* leaves them out)
+# (uarm_ros.lockstep; outside /uarm so that recording /uarm/* leaves them out)
 LOCKSTEP_JOIN = "/lockstep/join"
 LOCKSTEP_EPOCH = "/lockstep/epoch"
 LOCKSTEP_DONE = "/lockstep/done"
@@ -164,7 +164,9 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "state", "every node (1 Hz)",
               "bench, users",
               "one DiagnosticStatus per node: name = node, values rate_hz, achieved_hz, "
-              "cycle_us_p50, cycle_us_p99, cycles, late (and node-specific keys)"),
+              "cycle_us_p50, cycle_us_p99, cycles, late, lockstep, driver (timer, input, "
+              "lockstep, lockstep master), faults (exceptions contained) and node-specific "
+              "keys"),
     TopicSpec(MARKERS, "visualization_msgs/msg/MarkerArray", "latched", "markers",
               "RViz2, Foxglove, users",
               "the whole scene in every message, frame `base_link` (m), stamped with the joint "
@@ -181,14 +183,14 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "plant (--lockstep)",
               "every node (use_sim_time)", "clock = simulated time"),
     TopicSpec(LOCKSTEP_JOIN, "std_msgs/msg/String", "latched", "every lockstep node", "plant",
-              "data = JSON join/leave request (uarm_msgs_py.lockstep.Join)"),
+              "data = JSON join/leave request (uarm_ros.lockstep.Join)"),
     TopicSpec(LOCKSTEP_EPOCH, "std_msgs/msg/String", "latched", "plant", "every lockstep node",
-              "data = JSON roster, periods, event counts (uarm_msgs_py.lockstep.Epoch)"),
+              "data = JSON roster, periods, event counts (uarm_ros.lockstep.Epoch)"),
     TopicSpec(LOCKSTEP_DONE, "std_msgs/msg/String", "lockstep", "every lockstep node", "plant",
-              "data = JSON tick done / epoch acknowledged (uarm_msgs_py.lockstep.Done)"),
+              "data = JSON tick done / epoch acknowledged (uarm_ros.lockstep.Done)"),
     TopicSpec(LOCKSTEP_TICK, "rosgraph_msgs/msg/Clock", "command", "plant",
               "lockstep nodes without a per-tick input",
-              "clock = t_k of a tick at which such a node is due (uarm_msgs_py.lockstep)"),
+              "clock = t_k of a tick at which such a node is due (uarm_ros.lockstep)"),
 )
 
 _BY_NAME = {t.name: t for t in TOPICS}

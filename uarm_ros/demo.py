@@ -146,7 +146,7 @@ def run_graph(command: str, bag: Path, config: str | None, timeout: float
         def on_status(msg: String) -> None:
             event = parse_status(msg.data)
             events.append(event)
-            print(f"  t={graph.plant.plant.t:6.3f} s  {format_event(event)}", flush=True)
+            print(f"  t={graph.plant_node.sim_time:6.3f} s  {format_event(event)}", flush=True)
             note = sequence_note(command, event.message, noted)
             if note:
                 noted.append(note)

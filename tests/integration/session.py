@@ -1,7 +1,8 @@
-"""The whole graph with the real controller and sequencer in lockstep on one in-process
-executor, and a user's node beside it that sends command texts and collects what a user
-would see: the sequencer's statuses, the controller's statuses, the plant's true state.
-Waits spin until a condition holds, with a timeout (never a fixed sleep)."""
+"""The whole graph with the real controller and sequencer on one in-process executor (in
+lockstep unless asked otherwise), and a user's node beside it that sends command texts and
+collects what a user would see: the sequencer's statuses, the controller's statuses, the
+joint states, the plant's true state. Waits spin until a condition holds, with a timeout
+(never a fixed sleep)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,13 @@ from std_msgs.msg import String
 
 from uarm_msgs_py.controller_msgs import ControllerStatus, parse_controller_status
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state
-from uarm_msgs_py.names import CONTROLLER_STATUS, SEQUENCER_COMMAND, SEQUENCER_STATUS, TRUE_STATE
+from uarm_msgs_py.names import (
+    CONTROLLER_STATUS,
+    JOINT_STATES,
+    SEQUENCER_COMMAND,
+    SEQUENCER_STATUS,
+    TRUE_STATE,
+)
 from uarm_msgs_py.qos import COMMAND_QOS, STATE_LOG_QOS, STATUS_QOS
 from uarm_msgs_py.status import StatusEvent, parse_status
 from uarm_ros.nodes.bringup import Graph
@@ -51,34 +58,39 @@ class Session:
     """A graph and a user (see the module docstring)."""
 
     def __init__(self, ctx: Any, config: Path, *, record: str | None = None,
-                 names: list[str] | None = None, true_state: bool = False) -> None:
-        self.graph = Graph(names, config=str(config), lockstep=True, context=ctx,
+                 names: list[str] | None = None, true_state: bool = False,
+                 joint_states: bool = False, lockstep: bool = True) -> None:
+        self.graph = Graph(names, config=str(config), lockstep=lockstep, context=ctx,
                            record=record)
         g = self.graph
         self.node = Node(f"test_user_{next(_ids)}", context=ctx)
         self.events: list[tuple[float, StatusEvent]] = []
         self.controller: list[ControllerStatus] = []
         self.true: list[JointStateArrays] = []
+        self.joint_states: list[JointStateArrays] = []
         self._tag = itertools.count(1)
-        n = g.plant.n
+        n = g.plant_node.n
         self.node.create_subscription(String, SEQUENCER_STATUS, self._on_status, STATUS_QOS)
         self.node.create_subscription(String, CONTROLLER_STATUS, lambda m: self.controller.append(
             parse_controller_status(m.data)), STATUS_QOS)
         if true_state:
             self.node.create_subscription(JointState, TRUE_STATE, lambda m: self.true.append(
                 msg_to_joint_state(m, n)), STATE_LOG_QOS)
+        if joint_states:
+            self.node.create_subscription(JointState, JOINT_STATES, lambda m: self.joint_states
+                                          .append(msg_to_joint_state(m, n)), STATE_LOG_QOS)
         self.pub = self.node.create_publisher(String, SEQUENCER_COMMAND, COMMAND_QOS)
         g.executor.add_node(self.node)
         assert g.spin_until(lambda: self.pub.get_subscription_count() > 0, timeout=30), \
             "the sequencer does not subscribe to its commands"
 
     def _on_status(self, msg: String) -> None:
-        self.events.append((self.graph.plant.plant.t, parse_status(msg.data)))
+        self.events.append((self.graph.plant_node.sim_time, parse_status(msg.data)))
 
     @property
     def t(self) -> float:
         """The plant's simulated time (s)."""
-        return float(self.graph.plant.plant.t)
+        return float(self.graph.plant_node.sim_time)
 
     # ------------------------------------------------------------ commands
     def send(self, text: str) -> int:

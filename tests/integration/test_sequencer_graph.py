@@ -3,14 +3,13 @@ one in-process executor, driven as a user drives it: command texts on
 /uarm/sequencer/command, statuses back on /uarm/sequencer/status.
 
 - Example 4.1 (uarm2, Table 4.4 gains, 0 -> [90, 90] deg) and Example 4.3 (uarm3, Table 4.11
-  gains, 0 -> [90, 90, 90] deg) through ``ptp``: succeeded, the true final angles within one
-  encoder count of the set-point; at the simulation's 1 kHz the reach times within one
-  control cycle and the final errors of the core simulation, and within 5 % of it at 500 Hz
+  gains, 0 -> [90, 90, 90] deg) through ``ptp``, the servo nodes at the simulation's 1 kHz
+  (the shipped configuration): succeeded, the true final angles within one encoder count of
+  the set-point, the times to set-point within one control cycle of the core simulation
   (:func:`~uarm_ros.simulation.simulate_ptp` on the same "uarm" plant preset, with the
-  4096-count encoders and the same rest criterion, the factory's: half a count to lock).
-  Example 4.1 runs the servo nodes at 1 kHz (the simulation's control rate) and records a
-  bag, read back with rosbags; Example 4.3 runs at 1 kHz and in the shipped configuration
-  (servo nodes at 500 Hz).
+  4096-count encoders and the same half-count lock criterion). Example 4.1 records a bag,
+  read back with rosbags.
+- The same command twice on two fresh graphs: bit-identical joint states and statuses.
 - (test_sequencer_commands.py: parallel lists, rejected commands, a run-time failure.)
 - Table 4.5's delta = 0.5 row: settled outside its band, in the controller's and the
   sequencer's statuses, as in the simulation.
@@ -23,13 +22,14 @@ one in-process executor, driven as a user drives it: command texts on
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
-from tests.integration.session import COUNT, Session, write_config
+from tests.integration.session import COUNT, TIMEOUT, Session, write_config
 from uarm_msgs_py.names import (
     CONTROLLER_ACTUATION,
     CONTROLLER_STATUS,
@@ -93,7 +93,7 @@ def test_example_4_1_through_ptp_matches_the_simulation_and_its_bag_reads_back(c
     with Session(ctx, cfg, record=str(bag)) as s:
         cid, end = s.run("ptp(90, 90)")
         assert end.state is State.SUCCEEDED, end.message
-        q_final = s.graph.plant.plant.state.q.copy()
+        q_final = s.graph.plant_node.state.q.copy()
         result = ptp_result(s)
     sim = simulated(UARM2, "2AP", [90.0, 90.0], TABLE_4_4)
     assert sim.done and sim.sequence_joints == [2, 1]
@@ -131,24 +131,26 @@ def test_example_4_1_through_ptp_matches_the_simulation_and_its_bag_reads_back(c
 
 
 def test_example_4_3_through_ptp_matches_the_simulation(ctx, tmp_path):
-    """Example 4.3 with the shipped configuration (servo nodes at 500 Hz, the simulation's
-    controller at 1 kHz). Observed: sequence {3, 2, 1}; reach times {1: 8.382, 2: 4.356,
-    3: 2.162} s against {1: 8.395, 2: 4.354, 3: 2.161} s (0.15 % at most); true final errors
-    0.035, 0.036, 0.038 deg, below one count (0.088 deg). (At 1 kHz the graph gives the
-    simulation's numbers exactly: 8.395, 4.354, 2.161 s, 0.0423, 0.0396, 0.0408 deg.)"""
+    """Example 4.3 with the shipped configuration: the servo nodes at 1 kHz, input-triggered
+    (issue 12), the simulation's controller at 1 ms. In lockstep at the same rate the graph
+    is the simulation loop (counts -> encoder -> controller -> actuator -> plant in one
+    tick). Asserted: the sequence {3, 2, 1}, each time to set-point within one control
+    cycle (1 ms) of simulate_ptp's on the same "uarm" plant with encoders, the true final
+    angles within one encoder count and within 0.001 deg of the simulation's."""
     cfg = write_config(tmp_path / "graph.yaml")
     with Session(ctx, cfg) as s:
         cid, end = s.run("ptp(90, 90, 90)")
         assert end.state is State.SUCCEEDED, end.message
-        q_final = s.graph.plant.plant.state.q.copy()
+        q_final = s.graph.plant_node.state.q.copy()
         result = ptp_result(s)
         progress = [e.message for e in s.of(cid) if e.task is not None]
     sim = simulated(UARM3, "3APP", [90.0] * 3, TABLE_4_11)
     assert sim.done and sim.sequence_joints == [3, 2, 1]
     assert "sequence [3, 2, 1]" in progress[0]
     for j in (1, 2, 3):
-        assert result.reach_times[j] == pytest.approx(sim.reach_time[j], rel=0.05), j
+        assert result.reach_times[j] == pytest.approx(sim.reach_time[j], abs=1e-3 + 1e-9), j
     assert np.all(np.abs(np.radians([90.0] * 3) - q_final) <= COUNT)
+    assert np.degrees(q_final) == pytest.approx(np.degrees(sim.q_final), abs=1e-3)
     assert result.slipped == ()
     text = " ".join(progress)
     for phase in ("P motion: controlled [3]", "P motion: controlled [2]",
@@ -204,13 +206,13 @@ def test_abort_mid_motion_stops_everything_and_holds_the_arm_on_its_brakes(ctx, 
         second = s.send("ptp(0, 0, 0)")
         assert "queued behind 1" in s.of(second)[0].message
         assert s.graph.spin_until(lambda: s.t >= 1.0, timeout=60)     # phase 1 under way
-        moving = abs(s.graph.plant.plant.state.qd[2])
+        moving = abs(s.graph.plant_node.state.qd[2])
         abort = s.send("abort()")
         assert s.wait(abort).state is State.SUCCEEDED
         assert s.end(first).state is State.ABORTED
         assert s.end(second).state is State.ABORTED
         assert "before it started" in s.end(second).message
-        actuator, plant = s.graph["actuator"], s.graph.plant
+        actuator, plant = s.graph["actuator"], s.graph.plant_node
         # the controller applies the hold at its next cycle, the actuator forwards it
         assert s.graph.spin_until(lambda: plant.command.tau.tolist() == [0.0] * 3, timeout=30)
         assert actuator.last_tau.tolist() == [0.0, 0.0, 0.0]
@@ -233,31 +235,41 @@ def test_the_encoder_restarted_mid_ptp_and_the_motion_ends_at_its_set_point(ctx,
         cid = s.send("ptp(90, 90)")
         assert s.graph.spin_until(lambda: s.t >= 0.5, timeout=60)
         s.graph.remove("encoder")
-        k = s.graph.plant.k
+        k = s.graph.plant_node.lockstep_master.k
         s.graph.spin_for(0.2)
-        assert s.graph.plant.k <= k + 2          # without its encoder (500 Hz) the run waits
+        assert s.graph.plant_node.lockstep_master.k <= k + 1    # without its encoder the run waits
         s.graph.add("encoder")
         end = s.wait(cid)
         assert end.state is State.SUCCEEDED, end.message
-        q = s.graph.plant.plant.state.q
+        q = s.graph.plant_node.state.q
         assert np.all(np.abs(np.radians([90.0, 90.0]) - q) <= COUNT)
 
 
 # ---------------------------------------------------------------- determinism
 def test_the_same_command_gives_the_same_run_twice(ctx, tmp_path):
-    """In lockstep the sequencer holds the run while it is idle, so a command sent from
-    outside lands at the same tick whatever the wall-clock timing: two runs of the same
-    command end in the same state bit for bit, with the same controller statuses (their
-    times included)."""
+    """Issue 8: the real controller and sequencer, in lockstep. The sequencer holds the run
+    while it is idle, so a command sent from outside lands at the same tick whatever the
+    wall-clock timing: two fresh graphs given the same command text on
+    /uarm/sequencer/command publish bit-identical joint states (every message from the
+    command on: stamps, angles, velocities, torques), the same sequencer statuses at the
+    same simulated times, the same controller statuses, and end in the same state."""
     runs = []
     for k in range(2):
-        with Session(ctx, write_config(tmp_path / f"graph{k}.yaml")) as s:
+        with Session(ctx, write_config(tmp_path / f"graph{k}.yaml"), joint_states=True) as s:
+            t_sent = s.t
             cid, end = s.run("ptp(0, 0, 45)")
             assert end.state is State.SUCCEEDED, end.message
-            runs.append((s.graph.plant.plant.state.q.tolist(), s.t,
+            assert s.graph.spin_until(lambda s=s: s.joint_states[-1].t >= s.t - 1e-9, TIMEOUT)
+            states = [(js.t, js.q.tolist(), js.qd.tolist(), js.tau.tolist())
+                      for js in s.joint_states if t_sent <= js.t <= s.t]
+            runs.append((s.graph.plant_node.state.q.tolist(), s.t, states,
+                         [(t, e.to_json()) for t, e in s.events],
                          [c.to_json() for c in s.controller]))
-    (q1, t1, c1), (q2, t2, c2) = runs
+    (q1, t1, js1, seq1, c1), (q2, t2, js2, seq2, c2) = runs
     assert q1 == q2 and t1 == t2
+    assert len(js1) >= 1000 * (t1 - 0.01 - js1[0][0])            # every 1 kHz sample
+    assert js1 == js2                                             # bit for bit
+    assert seq1 == seq2 and [json.loads(e)["state"] for _, e in seq1][-1] == "succeeded"
     assert c1 == c2 and len(c1) >= 3
 
 

@@ -52,8 +52,8 @@ def test_topic_hz_measures_the_encoder(graph):
                             "3")
     assert rc == 0, err
     rates = [float(r) for r in re.findall(r"average rate: ([\d.]+)", out)]
-    # the encoder's 500 Hz (config/uarm.yaml), less what a loaded 2-core machine loses
-    assert rates and 200 < rates[-1] < 550, out
+    # the encoder's 1 kHz (config/uarm.yaml), less what a loaded 2-core machine loses
+    assert rates and 400 < rates[-1] < 1050, out
 
 
 def test_a_topic_without_publisher_says_so(graph):
@@ -67,7 +67,7 @@ def test_param_list_get_set_dump(graph):
     assert rc == 0, err
     assert {"rate_hz", "cutoff_hz", "counts_per_rev"} <= set(out.split())
     rc, out, err = run_tool(graph, "uarm_ros.param", "get", "encoder", "rate_hz")
-    assert (rc, out.strip()) == (0, "500.0"), err
+    assert (rc, out.strip()) == (0, "1000.0"), err
     rc, out, err = run_tool(graph, "uarm_ros.param", "set", "encoder", "rate_hz", "400")
     assert rc == 0 and out.strip() == "set /encoder rate_hz = 400", err
     assert encoder.p.rate_hz == 400.0                     # an integer given for a double

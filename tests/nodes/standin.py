@@ -1,7 +1,8 @@
-"""A stand-in controller node for the tests until the real controller node exists: a PD on
-the active joint 1 with every brake engaged (an A motion with the passive joints locked),
-following the trajectory node's reference of joint 1 when there is one, else holding
-``setpoint_deg``. Built on the node base exactly as the real controller will be."""
+"""A stand-in controller node for the tests and the graph benchmark: a PD on the active joint
+1 with every brake engaged (an A motion with the passive joints locked), following the
+trajectory node's reference of joint 1 when there is one, else holding ``setpoint_deg``.
+Built on the node base as the real controller is (a trigger input, the same topics), with
+the arithmetic of a trivial controller, so the graph's own costs show."""
 
 from __future__ import annotations
 
@@ -13,9 +14,9 @@ from trajectory_msgs.msg import JointTrajectory
 
 from uarm_msgs_py.convert import actuation_to_msg, msg_to_joint_state, msg_to_reference
 from uarm_msgs_py.names import CONTROLLER_ACTUATION, JOINT_STATES, REFERENCE
-from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
+from uarm_ros.nodes.base import Tick, UarmNode
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, roles_spec
-from uarm_ros.nodes.params import ParamSpec, rate_spec
+from uarm_ros.nodes.params import ParamSpec, rate_spec, trigger_spec
 
 TARGET = "tests.nodes.standin:StandInController"
 
@@ -24,6 +25,7 @@ class StandInController(UarmNode):
     NAME = "controller"
     PARAMS = (
         rate_spec(1000.0),
+        trigger_spec(),
         arm_spec(),
         roles_spec(),
         ParamSpec("setpoint_deg", 0.0, "joint 1 set-point without a reference", "deg"),
@@ -31,8 +33,8 @@ class StandInController(UarmNode):
         ParamSpec("kd", 15.0, "derivative gain", "N m s/rad", lo=0.0),
         ParamSpec("follow_reference", True, "follow /uarm/trajectory/reference of joint 1"),
         ParamSpec("publishing", True, "publish commands (false: go silent, for the watchdog)"),
-        ParamSpec("stop_at_s", -1.0, "lockstep: after the cycle at this time, leave the run and "
-                  "go silent (-1: never)", "s"),
+        ParamSpec("stop_at_s", -1.0, "lockstep: at the cycle at this time, leave the run (silent "
+                  "from the tick the plant takes it out on; -1: never)", "s"),
     )
 
     def setup(self) -> None:
@@ -43,9 +45,10 @@ class StandInController(UarmNode):
         self.brakes[list(self.roles.passive)] = True
         self.tau = np.zeros(self.n)
         self.sent = 0
+        self.leaving = False
         self._msg = JointState()
         self.js = self.state_input(JOINT_STATES, JointState,
-                                   lambda m: msg_to_joint_state(m, self.n), delay=0)
+                                   lambda m: msg_to_joint_state(m, self.n), delay=0, trigger=True)
         self.ref = self.state_input(REFERENCE, JointTrajectory, msg_to_reference, delay=0)
         self.out = self.output(CONTROLLER_ACTUATION, JointState)
 
@@ -60,12 +63,13 @@ class StandInController(UarmNode):
             q_d, qd_d = float(ref.q[i]), float(ref.qd[i])
         self.tau[0] = self.p.kp * (q_d - js.q[0]) + self.p.kd * (qd_d - js.qd[0])
         stamp = tick.t_ns if self.lockstep else self.js.stamp_ns
-        self.out.publish(actuation_to_msg(self.tau, self.brakes, ns_to_stamp(stamp), self._msg))
+        self.out.publish(actuation_to_msg(self.tau, self.brakes, stamp, self._msg))
         self.sent += 1
         self.last_stamp_ns = stamp
         if self.lockstep and 0 <= self.p.stop_at_s <= tick.t + 1e-12:
-            self.lockstep_leave()
-            self.p.publishing = False
+            if not self.leaving:             # the run waits for it until it is out: no
+                self.leaving = True          # more cycles then, so nothing published
+                self.lockstep_leave()
 
 
 class GoalSender(UarmNode):

@@ -160,6 +160,6 @@ def test_the_markers_node_never_holds_the_lockstep(ctx):
     assert lockstep_members(["plant", "encoder", "actuator", "markers"]) == ["encoder", "actuator"]
     with Graph(["plant", "encoder", "actuator", "markers"], lockstep=True, context=ctx) as g:
         assert not g["markers"].lockstep
-        assert g.spin_until(lambda: g.plant.plant.t >= 0.2, timeout=60), \
+        assert g.spin_until(lambda: g.plant_node.sim_time >= 0.2, timeout=60), \
             "the plant did not step: it waits for a node that never joins"
         assert g.spin_until(lambda: g["markers"].published > 0, timeout=10)

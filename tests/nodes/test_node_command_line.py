@@ -104,9 +104,9 @@ def test_params_file_and_p_override_config_in_the_node(ctx, tmp_path):
 
 def test_p_without_a_prefix_reaches_every_node_that_declares_it():
     specs = {n: node_class(n).PARAMS for n in ("encoder", "actuator")}
-    got = ros_arg_parameters(["-p", "watchdog_timeout_s:=0.1", "-p", "encoder:rate_hz:=250"],
+    got = ros_arg_parameters(["-p", "watchdog_cycles:=20", "-p", "encoder:rate_hz:=250"],
                              specs)
-    assert got == {"encoder": {"rate_hz": 250.0}, "actuator": {"watchdog_timeout_s": 0.1}}
+    assert got == {"encoder": {"rate_hz": 250.0}, "actuator": {"watchdog_cycles": 20}}
 
 
 @pytest.mark.parametrize("rule, message", [
@@ -137,10 +137,10 @@ def test_bringup_hands_the_ros_args_to_its_graph(monkeypatch):
 
     monkeypatch.setattr(bringup, "Graph", graph)
     assert bringup.main(["--nodes", "encoder,actuator", "--ros-args", "-p",
-                         "encoder:rate_hz:=250", "-p", "watchdog_timeout_s:=0.1"]) == 2
+                         "encoder:rate_hz:=250", "-p", "watchdog_cycles:=20"]) == 2
     assert seen == {"names": ["encoder", "actuator"],
                     "overrides": {"encoder": {"rate_hz": 250.0},
-                                  "actuator": {"watchdog_timeout_s": 0.1}}}
+                                  "actuator": {"watchdog_cycles": 20}}}
 
 
 def test_bringup_processes_pass_the_ros_args_to_every_child(monkeypatch):

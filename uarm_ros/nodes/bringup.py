@@ -8,15 +8,15 @@
                                [--list-parameters] [--ros-args -p [node:]name:=value ...]
 
 - The nodes are the config's ``bringup.nodes`` (default: every registered node), in that
-  order; a node whose module is not written yet is skipped with a note. ``node_classes``
-  (``["controller=my_pkg.mod:MyController"]``) in the same section replaces a class.
+  order. ``node_classes`` (``["controller=my_pkg.mod:MyController"]``) in the same section
+  replaces a class; a class that cannot be loaded is an error (exit 2, naming it).
 - One process (default): every node on one executor (:class:`Graph`); the EventsExecutor
   unless ``--executor`` says otherwise.
 - ``--processes``: one child per node, ``python -m uarm_ros.bringup --only NAME`` with the
   same options, each in its own process group; SIGINT/SIGTERM are forwarded to every
   child, which stops cleanly; children that do not exit within 10 s are killed.
 - ``--lockstep``: the plant owns ``/clock`` and waits, before tick 0, for every other node
-  started (its ``lockstep_expect``); :mod:`uarm_msgs_py.lockstep` is the protocol.
+  started (its ``lockstep_expect``); :mod:`uarm_ros.lockstep` is the protocol.
 - ``--record DIR``: record ``/uarm/*`` into a bag (in process, or as a child running
   ``uarm_ros.record``); the bag is closed on the way out.
 - ``--duration S``: stop by itself after S seconds (lockstep in one process: simulated
@@ -99,10 +99,12 @@ def lockstep_members(names: Sequence[str], node_classes: Mapping[str, str] | Non
 class Graph:
     """Nodes of the graph on one executor in this process (bringup's default, and tests').
 
-    ``names``: the nodes to start (default: the config's ``bringup.nodes`` that can be
-    loaded); ``overrides``: per node parameter values on top of the config;
+    ``names``: the nodes to start (default: the config's ``bringup.nodes``);
+    ``overrides``: per node parameter values on top of the config;
     ``node_classes``: name -> ``"module:Class"`` replacing the registry's class;
-    ``expect``: in lockstep, the nodes the plant waits for (default: the others started).
+    ``expect``: in lockstep, the nodes the plant waits for (default: the others started);
+    ``local_delivery``: the nodes hand their state messages to each other in process
+    (:mod:`uarm_ros.nodes.local_bus`; DDS still carries them to every other reader).
     """
 
     def __init__(self, names: Sequence[str] | None = None, *, config: str | None = None,
@@ -110,8 +112,11 @@ class Graph:
                  overrides: Mapping[str, Mapping[str, Any]] | None = None,
                  node_classes: Mapping[str, str] | None = None, context: Any = None,
                  expect: Sequence[str] | None = None, record: str | None = None,
-                 storage: str = "mcap", log: Callable[[str], None] | None = None) -> None:
+                 storage: str = "mcap", log: Callable[[str], None] | None = None,
+                 local_delivery: bool = True) -> None:
         import rclpy
+
+        from uarm_ros.nodes.local_bus import LocalBus
 
         self.config = str(config or DEFAULT_CONFIG)
         self.sections = load_parameter_file(self.config)
@@ -120,9 +125,7 @@ class Graph:
         self.log = log or (lambda line: None)
         self.arm, self.lockstep = arm, lockstep
         self.overrides = {k: dict(v) for k, v in (overrides or {}).items()}
-        if names is None:
-            names = [n for n in cfg_names if self._loadable(n)]
-        self.names = list(names)
+        self.names = list(cfg_names if names is None else names)
         self.expect = list(expect) if expect is not None else \
             lockstep_members(self.names, self.node_classes)
         self._own_context = context is None
@@ -131,6 +134,7 @@ class Graph:
             rclpy.init(context=context)
         self.context = context
         self.executor = make_executor(context, executor)
+        self.bus = LocalBus() if local_delivery else None
         self.nodes: dict[str, Any] = {}
         self.recorder: Any = None
         self.writer: Any = None
@@ -145,15 +149,6 @@ class Graph:
             self.close()
             raise
 
-    def _loadable(self, name: str) -> bool:
-        try:
-            ok = node_entry(name, self.node_classes).available()
-        except RegistryError:
-            ok = False
-        if not ok:
-            self.log(f"bringup: skipping {name}: its module is not available yet")
-        return ok
-
     # ------------------------------------------------------------ nodes
     def add(self, name: str, **overrides: Any) -> Any:
         """Start node ``name`` (again, after :meth:`remove`)."""
@@ -165,7 +160,7 @@ class Graph:
             values["lockstep_expect"] = ",".join(n for n in self.expect if n != "plant")
         node = build_node(name, context=self.context, config=self.config, arm=self.arm,
                           lockstep=self.lockstep, overrides=values,
-                          node_classes=self.node_classes, sections=self.sections)
+                          node_classes=self.node_classes, sections=self.sections, bus=self.bus)
         self.nodes[name] = node
         self.executor.add_node(node)
         return node
@@ -182,7 +177,8 @@ class Graph:
         return self.nodes[name]
 
     @property
-    def plant(self) -> Any:
+    def plant_node(self) -> Any:
+        """The plant node (``.simulator`` is its simulated arm, ``.sim_time`` its time)."""
         return self.nodes["plant"]
 
     def _start_recorder(self, directory: str, storage: str) -> None:
@@ -225,7 +221,7 @@ class Graph:
         if plant is not None:
             if not self.lockstep and actuator is not None:
                 def safe() -> bool:
-                    cmd = plant.actuation._latest
+                    cmd = plant.actuation.latest
                     return cmd is not None and bool(cmd.brakes[plant.passive].all()) and \
                         bool((cmd.tau == 0).all())
                 _spin_until(self.executor, safe, timeout=1.0, slice_s=0.02)
@@ -234,7 +230,7 @@ class Graph:
             plant.stop()
             report["plant_brakes"] = bool(plant.command.brakes[plant.passive].all())
             report["plant_torque_zero"] = bool((plant.command.tau == 0).all())
-            report["sim_time_s"] = plant.plant.t
+            report["sim_time_s"] = plant.sim_time
         if self.recorder is not None:
             from uarm_ros.recording.recorder import drain
 
@@ -289,19 +285,15 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def parameter_table(names: Sequence[str] | None = None) -> str:
-    """Every loadable node's parameters (Markdown; for the README)."""
+    """Every registered node's parameters (Markdown; for the README)."""
     rows: list[tuple[str, Any]] = []
     for name in names or list(NODES):
-        e = NODES[name]
-        if not e.available():
-            continue
-        rows.extend((name, spec) for spec in e.load().PARAMS)
+        rows.extend((name, spec) for spec in NODES[name].load().PARAMS)
     return spec_table_markdown(rows)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args, ros_args = parse_node_args(_parser(), sys.argv[1:] if argv is None else argv)
-    say = _say
     if args.list_parameters:
         print(parameter_table())
         return 0
@@ -316,23 +308,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         for n in names:
             if n not in NODES and n not in classes:
                 raise ConfigError(f"--nodes: no node {n!r}; registered: {list(NODES)}")
-        loadable = []
-        for n in names:
-            if node_entry(n, classes).available():
-                loadable.append(n)
-            else:
-                say(f"bringup: skipping {n}: its module is not available yet")
-        only = [args.only] if args.only else loadable
+            node_entry(n, classes).load()           # RegistryError: which, and why
+        only = [args.only] if args.only else names
         # checked against the whole graph here; with --processes each child applies its own
         overrides = ros_arg_parameters(ros_args, {n: node_entry(n, classes).load().PARAMS
-                                                  for n in loadable}) if ros_args else {}
+                                                  for n in names}) if ros_args else {}
     except (ConfigError, RegistryError) as exc:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2
     if args.processes and not args.only:
-        return _run_processes(args, loadable, ros_args, classes)
+        return _run_processes(args, names, ros_args, classes)
     expect = ([n for n in args.expect.split(",") if n] if args.expect is not None
-              else lockstep_members(loadable, classes))
+              else lockstep_members(names, classes))
     return _run_in_process(args, only, expect, overrides)
 
 
@@ -369,10 +356,10 @@ def _run_in_process(args: argparse.Namespace, names: list[str], expect: list[str
         _say(f"bringup: {', '.join(graph.nodes)} running ({mode}, one process); Ctrl-C to stop")
         start = time.monotonic()
         if args.duration is not None and args.lockstep and "plant" in graph.nodes:
-            plant = graph.plant
+            plant = graph.plant_node
 
             def done() -> bool:
-                return bool(stop) or plant.plant.t >= args.duration
+                return bool(stop) or plant.sim_time >= args.duration
         elif args.duration is not None:
             def done() -> bool:
                 return bool(stop) or time.monotonic() - start >= args.duration

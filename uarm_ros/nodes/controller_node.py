@@ -45,7 +45,7 @@ from uarm_ros.control.laws import TorqueLimiter
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
-from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
+from uarm_ros.nodes.params import ParamSpec, positive, rate_spec, trigger_spec
 
 _REST = RestCriterion.for_sensor("encoder", counts_per_rev=ENCODER_COUNTS)
 """The rest criterion's defaults on the encoders' joint states (its one factory)."""
@@ -80,7 +80,7 @@ class ControllerNode(UarmNode):
 
     NAME = "controller"
     PARAMS = (
-        rate_spec(1000.0), arm_spec(), roles_spec(),
+        rate_spec(1000.0), trigger_spec(), arm_spec(), roles_spec(),
         ParamSpec("gains", "config/gains/table4_11.yaml", "gains file (config/gains/*.yaml): "
                   "VSC entries per strategy (P1, P2, ... per P phase), Table 4.11 by default"),
         ParamSpec("pid_gains", "", "PID gains file ('' = kp 100, kd 20, ki 0 for A, P and AP, "
@@ -131,7 +131,7 @@ class ControllerNode(UarmNode):
                                precheck=require_controllable)
         lim = self.arm.joint_limits(default=(-math.inf, math.inf))
         self.runner = GoalRunner(self.ctx, power_range=lim[list(self.roles.active)])
-        self.driver = MessageDriver(self.runner, self.arm, gains, self.p.controller,
+        self.messages = MessageDriver(self.runner, self.arm, gains, self.p.controller,
                                     lambda: self.reference.value)
         self._configure(values, gains)
         self._t = 0.0
@@ -139,7 +139,8 @@ class ControllerNode(UarmNode):
         self._brakes_in: Any = None
         self._brakes_out = np.zeros(self.n, dtype=bool)
         self._act_msg, self._rho_msg = JointState(), JointState()
-        self.joints = self.state_input(topics.JOINT_STATES, JointState, self._convert, delay=0)
+        self.joints = self.state_input(topics.JOINT_STATES, JointState, self._convert, delay=0,
+                                       trigger=True)
         self.true_state = self.state_input(topics.TRUE_STATE, JointState, self._convert,
                                            delay=None)
         self.reference = self.state_input(topics.REFERENCE, JointTrajectory,
@@ -161,7 +162,7 @@ class ControllerNode(UarmNode):
 
     def _configure(self, v: dict[str, Any], gains: GainsTable | None = None) -> None:
         """Everything made from parameters (setup and changes); ConfigError on a bad file."""
-        ctx, d = self.ctx, self.driver
+        ctx, d = self.ctx, self.messages
         d.set_gains(gains if gains is not None else _gains_table(v))
         du = tuple(float(x) for x in per_joint(v["du"], 4, "du", "uncertainty factor (m, l, lc, I)"))
         lim = per_joint(v["torque_limit"], self.roles.n_a, "torque_limit", "active joint")
@@ -188,7 +189,7 @@ class ControllerNode(UarmNode):
 
     def on_parameters(self, changed: dict[str, Any]) -> None:
         files = "gains" in changed or "pid_gains" in changed
-        self._configure(self.p.as_dict(), None if files else self.driver.gains)
+        self._configure(self.p.as_dict(), None if files else self.messages.gains)
 
     def _convert(self, msg: JointState) -> Any:
         return convert.msg_to_joint_state(msg, self.n)
@@ -197,18 +198,18 @@ class ControllerNode(UarmNode):
     def _publish(self, q: Any) -> None:
         """The statuses, the mode and the gains table of this cycle."""
         true = self.true_state.value
-        for st in self.driver.statuses(self._t, q, None if true is None else true.q,
+        for st in self.messages.statuses(self._t, q, None if true is None else true.q,
                                        self.get_logger().warning):
             self.status.publish(String(data=st.to_json()))
-        mode = self.driver.mode_changed()
+        mode = self.messages.mode_changed()
         if mode is not None:
             self.mode_out.publish(String(data=mode.to_json()))
-        if self.driver.gains_changed:
+        if self.messages.gains_changed:
             self.publish_gains()
 
     def publish_gains(self) -> None:
-        self.driver.gains_changed = False
-        table = self.driver.gains
+        self.messages.gains_changed = False
+        table = self.messages.gains
         self.gains_out.publish(String(data=cm.gains_table_to_json(table.to_json_table(),
                                                                   table.source)))
 
@@ -221,11 +222,11 @@ class ControllerNode(UarmNode):
         self._t = t
         for parse, item in self._pending:
             if parse is parse_mode:
-                self.driver.mode(item, t, q, qd)
+                self.messages.mode(item, t, q, qd)
             elif parse is parse_goal_status:
-                self.driver.trajectory_status(item, t)
+                self.messages.trajectory_status(item, t)
             else:
-                self.driver.goal(item, t, q, qd)
+                self.messages.goal(item, t, q, qd)
         self._pending.clear()
         age = max(0.0, (tick.t_ns - self.joints.time_ns) * 1e-9)
         cmd = self.runner.update(t, q, qd, age=age)
@@ -250,5 +251,5 @@ class ControllerNode(UarmNode):
         g, lim = self.runner.goal, self.ctx.limiter
         return {"task": g.kind if g is not None else "none",
                 "goal": g.id if g is not None and g.id is not None else "none",
-                "controller": self.driver.kind, "goals_done": self.driver.goals_done,
+                "controller": self.messages.kind, "goals_done": self.messages.goals_done,
                 "limited_cycles": lim.count if lim is not None else 0}
