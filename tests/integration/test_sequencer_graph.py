@@ -304,5 +304,5 @@ def test_the_shipped_gains_break_the_stall_away(ctx, tmp_path, command):
     with Session(ctx, cfg) as s:
         cid, end = s.run(command)
         assert end.state is State.SUCCEEDED, end.message
-        q_final = s.graph.plant.plant.state.q.copy()
+        q_final = s.graph.plant_node.state.q.copy()
     assert np.all(np.abs(q_final - goal) <= COUNT)

@@ -14,6 +14,7 @@ import pytest
 from rclpy.node import Node
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
 from tests.introspection.conftest import run_tool
 from tests.msgs.ros_env import ros_context, ros_env
@@ -98,6 +99,7 @@ def test_play_publishes_the_bags_clock(tmp_path):
         clocks: list[int] = []
         node.create_subscription(Clock, N.CLOCK, lambda m: clocks.append(
             m.clock.sec * 1_000_000_000 + m.clock.nanosec), 100)
+        node.create_subscription(JointState, N.JOINT_STATES, lambda m: None, 100)
         executor = make_executor(ctx, "single")
         executor.add_node(node)
 
@@ -108,7 +110,7 @@ def test_play_publishes_the_bags_clock(tmp_path):
 
         try:
             rc, _, err = run_tool(Spinner, "uarm_ros.bag", "play", str(tmp_path / "run"),
-                                  "--clock", "50", "--delay", "1")
+                                  "--clock", "50", "--wait-for-subscribers")
         finally:
             executor.shutdown()
             node.destroy_node()

@@ -48,7 +48,8 @@ def add_play_parser(sub: Any) -> None:
     play.add_argument("--delay", type=float, default=0.0, metavar="S",
                       help="wait S seconds (wall) after creating the publishers (default 0)")
     play.add_argument("--wait-for-subscribers", action="store_true",
-                      help="start once every played topic has a subscriber")
+                      help="start once every played topic (and /clock with --clock) has a "
+                           "subscriber")
     play.add_argument("--wait-timeout", type=float, default=10.0, metavar="S",
                       help="... for at most S seconds (default 10)")
 
@@ -138,9 +139,10 @@ def _play(args: argparse.Namespace, reader: Any) -> int:
         clock_pub = node.create_publisher(Clock, CLOCK, CLOCK_QOS) if args.clock else None
         if args.wait_for_subscribers:
             deadline = time.monotonic() + args.wait_timeout
-            while not stop and any(p.get_subscription_count() == 0 for p in pubs.values()):
+            waited = dict(pubs) if clock_pub is None else {**pubs, CLOCK: clock_pub}
+            while not stop and any(p.get_subscription_count() == 0 for p in waited.values()):
                 if time.monotonic() > deadline:
-                    lonely = sorted(t for t, p in pubs.items() if p.get_subscription_count() == 0)
+                    lonely = sorted(t for t, p in waited.items() if p.get_subscription_count() == 0)
                     print(f"bag play: no subscriber for {lonely} after {args.wait_timeout:g} s; "
                           "playing anyway", file=sys.stderr)
                     break
