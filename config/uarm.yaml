@@ -70,7 +70,10 @@ sequencer:
     plan_a_speed_deg_s: 20.0         # A steps (Example 5.3)
     plan_goal_tol_deg: 0.5           # plan(...) ends this close to its goal, or plans again
     plan_replans: 2
+    plan_timeout_s: 120.0            # wall s: the planner process stops and the plan fails
+    plan_memory_mb: 4096.0           # the planner process's memory bound beyond its footprint
     ack_timeout_s: 1.0
+    controller_timeout_s: 3.0        # wall s without the controller's 1 Hz heartbeat: lost
     hold_when_idle: true             # lockstep: the run waits while nothing is to do
 
 bringup:

@@ -3,11 +3,13 @@
 - :mod:`uarm_msgs_py.names`: topic names, message types, QoS kinds and the meaning of
   every field and unit (``TOPICS``; ``topic_table_markdown()`` for the README).
 - :mod:`uarm_msgs_py.status`: the sequencer's status JSON (``StatusEvent``,
-  ``build_status``, ``parse_status``).
+  ``build_status``, ``parse_status``) and the client ids of exactly-once delivery
+  (``tag_command``, ``is_tagged``).
 - :mod:`uarm_msgs_py.mode`: the controller's mode JSON and the vocabularies of
   controllers, strategies and trajectory profiles.
 - :mod:`uarm_msgs_py.trajectory_goal`: the trajectory node's goal and goal-status JSON.
 - :mod:`uarm_msgs_py.controller_msgs`: the controller node's goal, goal-status and gains JSON.
+- :mod:`uarm_msgs_py.plant_msgs`: the simulated plant's reset request and answer JSON.
 - :mod:`uarm_msgs_py.lockstep`: the lockstep protocol (schemas and scheduling rules).
 - :mod:`uarm_msgs_py.qos`: the rclpy QoS profiles (imports rclpy).
 - :mod:`uarm_msgs_py.convert`: numpy <-> message converters (imports the ROS messages).
@@ -42,6 +44,8 @@ from uarm_msgs_py.names import (
     LOCKSTEP_TICK,
     MODE,
     MODE_REQUEST,
+    PLANT_RESET,
+    PLANT_STATUS,
     REFERENCE,
     ROBOT_DESCRIPTION,
     SEQUENCER_COMMAND,
@@ -56,12 +60,15 @@ from uarm_msgs_py.names import (
     topic,
     topic_table_markdown,
 )
+from uarm_msgs_py.plant_msgs import ResetRequest, ResetStatus, parse_reset_request, parse_reset_status
 from uarm_msgs_py.status import (
     TERMINAL_STATES,
     State,
     StatusEvent,
     build_status,
+    is_tagged,
     parse_status,
+    tag_command,
 )
 from uarm_msgs_py.trajectory_goal import GOAL_STATES, Goal, GoalStatus, parse_goal, parse_goal_status
 
@@ -97,7 +104,9 @@ __all__ = [
     "parse_goal", "parse_goal_status", "CLOCK", "CONTROLLERS", "CONTROLLER_ACTUATION",
     "CONTROLLER_GAINS", "CONTROLLER_GOAL", "CONTROLLER_STATUS", "COUPLING",
     "ENCODER_COUNTS", "JOINT_STATES", "MODE", "MODE_REQUEST", "MessageError", "Mode",
-    "PROFILES", "REFERENCE", "ROBOT_DESCRIPTION", "SEQUENCER_COMMAND", "SEQUENCER_STATUS",
+    "PLANT_RESET", "PLANT_STATUS", "PROFILES", "REFERENCE", "ROBOT_DESCRIPTION",
+    "ResetRequest", "ResetStatus", "SEQUENCER_COMMAND", "SEQUENCER_STATUS", "is_tagged",
+    "parse_reset_request", "parse_reset_status", "tag_command",
     "STRATEGIES", "TERMINAL_STATES", "TOPICS", "TRUE_STATE", "State", "StatusEvent",
     "TopicSpec", "build_status", "joint_name", "joint_names", "parse_mode", "parse_status",
     "topic", "topic_table_markdown", *_WHERE,

@@ -9,14 +9,14 @@ QoS kinds (profiles in :mod:`uarm_msgs_py.qos`):
 - ``state``: a state variable of Chimera's table (section 4.8.2): the latest value wins.
   Reliable, keep-last 1, volatile.
 - ``command``: every message counts, none lost, never replayed to a late joiner.
-  Reliable, keep-last 100, volatile.
+  Reliable, keep-all, volatile.
 - ``status``: every event counts; a late monitor sees the recent ones.
-  Reliable, keep-last 100, transient-local.
+  Reliable, keep-last 1000, transient-local.
 - ``latched``: a slowly changing state a late joiner needs at once.
   Reliable, keep-last 1, transient-local.
 - ``clock``: ``/clock`` in simulated time, matching rclpy's own time source.
 - ``lockstep``: the lockstep protocol's acknowledgements: none lost, never replayed.
-  Reliable, keep-last 100, volatile (as ``command``).
+  Reliable, keep-last 100, transient-local.
 """
 
 from __future__ import annotations
@@ -45,6 +45,8 @@ CONTROLLER_GOAL = "/uarm/controller/goal"
 CONTROLLER_STATUS = "/uarm/controller/status"
 CONTROLLER_GAINS = "/uarm/controller/gains"
 DIAGNOSTICS = "/uarm/diagnostics"
+PLANT_RESET = "/uarm/plant/reset"
+PLANT_STATUS = "/uarm/plant/status"
 CLOCK = "/clock"
 # ---------------------------------------------------------------- lockstep protocol
 # (uarm_msgs_py.lockstep; outside /uarm so that recording /uarm/* leaves them out)
@@ -156,8 +158,15 @@ TOPICS: tuple[TopicSpec, ...] = (
               "sequencer, users, bags",
               'data = JSON `{"watchdog": ok/tripped/stopped, "limited": [joints], "limited_cycles", '
               '"ignored_cycles", "message"}` on every change (uarm_ros.nodes.actuator_node)'),
+    TopicSpec(PLANT_RESET, "std_msgs/msg/String", "command", "sequencer (reset(...)), users",
+              "plant (simulation only)",
+              'data = JSON `{"id", "q": [rad, ...]}`: put the simulated arm at q, at rest, every '
+              "brake engaged (uarm_msgs_py.plant_msgs)"),
+    TopicSpec(PLANT_STATUS, "std_msgs/msg/String", "status", "plant", "sequencer, users",
+              'data = JSON `{"id", "state": succeeded/failed, "message", "t"}`: the answer to a '
+              "reset request (uarm_msgs_py.plant_msgs)"),
     TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "state", "every node (1 Hz)",
-              "bench, users",
+              "bench, users; the sequencer (the controller's heartbeat)",
               "one DiagnosticStatus per node: name = node, values rate_hz, achieved_hz, "
               "cycle_us_p50, cycle_us_p99, cycles, late (and node-specific keys)"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "plant (--lockstep)",

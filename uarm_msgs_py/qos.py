@@ -13,12 +13,17 @@ Reasoning, once:
   unacknowledged older one, which is exactly "latest value wins".
 - Subscribers that want every sample of a state topic (recorders, loggers) use
   :data:`STATE_LOG_QOS`: same contract, a deep reader-side queue.
-- Commands are reliable with a deep history and volatile: none is lost, and a restarted
-  sequencer never replays commands sent before it started. Publishers wait for a matched
-  subscriber before publishing (``uarm_ros.send`` does).
-- Statuses are reliable, deep and transient-local: none is lost, and a monitor that joins
-  late still sees the recent events. Transient-local publishers also match volatile
-  subscribers, so a default subscription works.
+- Commands are reliable, keep-all and volatile: none is replaced by a later one (a burst of
+  500 on a keep-last 100 queue lost 33), and a restarted sequencer never replays commands
+  sent before it started. Keep-all holds what a reader has not taken yet, up to Fast DDS's
+  default resource limit of 5000 samples in flight. A sample published before a reader
+  matched is not delivered to it (volatile): publishers wait for the sequencer's
+  subscription to match, and republish what the sequencer has not acknowledged with the
+  same client id (:mod:`uarm_msgs_py.status`; ``uarm_ros.send`` does both).
+- Statuses are reliable, keep-last 1000 and transient-local: a reader that falls behind by
+  less than 1000 events (a burst of 1000 commands answered in one cycle) loses none, and a
+  monitor that joins late still sees the recent events. Transient-local publishers also
+  match volatile subscribers, so a default subscription works.
 - Latched topics (mode, robot description): reliable, keep-last 1, transient-local.
 - ``/clock``: rclpy's time source subscribes best-effort, keep-last 1; the plant publishes
   reliable keep-last 1, which that subscription (and any other) matches.
@@ -53,15 +58,15 @@ STATE_LOG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                            durability=DurabilityPolicy.VOLATILE)
 """Subscribing to a state topic when every sample matters (recorders)."""
 
-COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-"""Commands: none lost, none replayed."""
+"""Commands: none lost, none replayed (keep-all)."""
 
-STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""Statuses: none lost; late joiners see the last 100."""
+"""Statuses: none lost; late joiners see the last 1000."""
 
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,

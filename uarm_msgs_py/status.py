@@ -3,7 +3,8 @@
 Schema (fixed by issue 4)::
 
     {"id": int,                 # the command's number, assigned by the sequencer on receipt
-     "command": str,            # the command text exactly as received
+     "command": str,            # the command text exactly as received (a text over the
+                                # length limit: its first and last 80 characters)
      "state": "accepted" | "running" | "succeeded" | "failed" | "rejected" | "aborted",
      "message": str,            # why (rejected: where and why; failed: the reason); may be ""
      "task": str}               # optional: the sub-task the event is about
@@ -15,12 +16,21 @@ Events without ``task`` are about the whole command; a command's life is
 end the command. A client waits for the first event without ``task`` whose state is in
 :data:`TERMINAL_STATES`.
 
+Client ids (exactly-once delivery): a client may end its command text with the comment
+``/* send:<client id> */`` (:func:`tag_command`; 1-64 of ``A-Z a-z 0-9 _ . : -``), unique per
+command. The sequencer runs a command once per client id: a message whose client id it has
+seen (of its last 1000) is a duplicate, which is not run again; the latest whole-command
+event of the first one is published again instead. So a client republishes a command of
+which it has seen no status yet (it may have been lost in discovery) without the risk of
+running it twice, and recognises its events by the tag (:func:`is_tagged`).
+
 Pure Python: the core (sequencing) builds events with it, no ROS needed.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
@@ -121,3 +131,34 @@ def parse_status(text: str) -> StatusEvent:
         raise MessageError(f"status state: {state!r}; allowed: {_ALLOWED}")
     return StatusEvent(data["id"], data["command"], as_state(state), data["message"],
                        data.get("task"))
+
+
+_CLIENT_ID = re.compile(r"/\*\s*send:([A-Za-z0-9_.:-]{1,64})\s*\*/\s*\Z")
+_CLIENT_TAIL = 100
+"""The client id's comment is looked for in the last characters of a text only."""
+ECHO_CHARS = 80
+"""A status echoes a text over the length limit by its first and last characters."""
+
+
+def tag_command(text: str, client: str) -> str:
+    """The text as a client publishes it: the command and a comment carrying its client id."""
+    return f"{text} /* send:{client} */"
+
+
+def is_tagged(event: StatusEvent, client: str) -> bool:
+    """The event is about the command published with client id ``client``."""
+    return event.command.endswith(f"/* send:{client} */")
+
+
+def client_id(text: str) -> str | None:
+    """The client id a command text ends with (:func:`tag_command`), or None."""
+    m = _CLIENT_ID.search(text[-_CLIENT_TAIL:])
+    return None if m is None else m.group(1)
+
+
+def echo(text: str, limit: int) -> str:
+    """The command text a status carries: the text itself, or for one over ``limit``
+    characters its first and last :data:`ECHO_CHARS` (the client id's tag is at the end)."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:ECHO_CHARS]} ...[{len(text)} characters]... {text[-ECHO_CHARS:]}"

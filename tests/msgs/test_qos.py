@@ -26,10 +26,10 @@ def test_profiles_are_as_documented():
     assert (Q.STATE_QOS.reliability, Q.STATE_QOS.history, Q.STATE_QOS.depth,
             Q.STATE_QOS.durability) == (ReliabilityPolicy.RELIABLE, HistoryPolicy.KEEP_LAST, 1,
                                         DurabilityPolicy.VOLATILE)
-    assert (Q.COMMAND_QOS.reliability, Q.COMMAND_QOS.depth, Q.COMMAND_QOS.durability) == (
-        ReliabilityPolicy.RELIABLE, 100, DurabilityPolicy.VOLATILE)
+    assert (Q.COMMAND_QOS.reliability, Q.COMMAND_QOS.history, Q.COMMAND_QOS.durability) == (
+        ReliabilityPolicy.RELIABLE, HistoryPolicy.KEEP_ALL, DurabilityPolicy.VOLATILE)
     assert (Q.STATUS_QOS.reliability, Q.STATUS_QOS.depth, Q.STATUS_QOS.durability) == (
-        ReliabilityPolicy.RELIABLE, 100, DurabilityPolicy.TRANSIENT_LOCAL)
+        ReliabilityPolicy.RELIABLE, 1000, DurabilityPolicy.TRANSIENT_LOCAL)
     assert Q.qos_for("/uarm/joint_states") is Q.STATE_QOS
     assert Q.qos_for("/uarm/controller/mode") is Q.LATCHED_QOS
 

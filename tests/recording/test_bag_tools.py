@@ -65,7 +65,7 @@ def test_reading_what_is_not_a_bag_says_so(tmp_path):
 def test_info_has_the_fields_of_ros2_bag_info(tmp_path):
     write_run(tmp_path / "run", n=11, dt=0.1)
     info = bag_info(tmp_path / "run")
-    assert info.files == ("run.mcap",) and info.storage == "mcap"
+    assert info.files == ("run_0.mcap",) and info.storage == "mcap"     # rosbag2 naming
     assert info.messages == 4 * 11 + 1
     # start: the description at T0; end: the last sample at T0 + 1 s + 1 us
     assert info.start_ns == T0_NS and info.duration_ns == 1_000_001_000

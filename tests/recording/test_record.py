@@ -62,14 +62,17 @@ def test_topic_recorder_discovers_topics_that_appear_later(tmp_path):
         recorder = TopicRecorder(rec_node, writer, ["/uarm/*"], discovery_period=0.05,
                                  on_event=lines.append)
         try:
-            assert recorder.topics == ()
+            commands = {t.name for t in N.TOPICS if t.qos == "command" and t.name.startswith(
+                "/uarm/")}
+            assert set(recorder.topics) == commands      # subscribed at once (keep-all)
             # the description is latched and published before anyone records it
             desc = pub_node.create_publisher(String, N.ROBOT_DESCRIPTION, LATCHED_QOS)
             desc.publish(String(data="<robot name='uarm3'/>"))
             js = pub_node.create_publisher(JointState, N.JOINT_STATES, STATE_QOS)
             other = pub_node.create_publisher(String, "/elsewhere", 10)
             assert spin_until(executor, lambda: set(recorder.topics) == {
-                N.ROBOT_DESCRIPTION, N.JOINT_STATES} and js.get_subscription_count() == 1)
+                N.ROBOT_DESCRIPTION, N.JOINT_STATES} | commands
+                and js.get_subscription_count() == 1)
             sent = states(300)
             for msg in sent:
                 js.publish(msg)
@@ -154,7 +157,9 @@ def test_record_cli_leaves_a_complete_bag_when_stopped(tmp_path, storage, sig):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert err.wait_for(f"stopped ({sig.name}): 400 messages on 2 topic(s)"), err.seen
+    # three topics: the two published, and /uarm/plant/reset (a command topic under
+    # /uarm/plant/*, subscribed at once; no message)
+    assert err.wait_for(f"stopped ({sig.name}): 400 messages on 3 topic(s)"), err.seen
     got = list(read_messages(bag))
     assert sorted({m.topic for m in got}) == [N.JOINT_STATES, N.TRUE_STATE]
     for topic in (N.JOINT_STATES, N.TRUE_STATE):

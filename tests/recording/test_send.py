@@ -23,7 +23,8 @@ from uarm_msgs_py import names as N  # noqa: E402
 from uarm_msgs_py.qos import COMMAND_QOS, STATUS_QOS  # noqa: E402
 from uarm_msgs_py.status import parse_status  # noqa: E402
 from uarm_ros.model import Arm  # noqa: E402
-from uarm_ros.recording.send import format_event, is_ours, tag_command  # noqa: E402
+from uarm_msgs_py.status import is_tagged, tag_command  # noqa: E402
+from uarm_ros.recording.send import format_event  # noqa: E402
 from uarm_ros.sequencing import ArmSpec, Executor  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -85,7 +86,7 @@ def test_tagging_keeps_commands_apart():
     from uarm_msgs_py.status import State, StatusEvent
 
     ev = StatusEvent(3, text, State.RUNNING, "phase 2/3", "1:1 ptp(90, 90, 90)")
-    assert is_ours(ev, "abc") and not is_ours(ev, "abd")
+    assert is_tagged(ev, "abc") and not is_tagged(ev, "abd")
     assert format_event(ev) == "[running] command 3 1:1 ptp(90, 90, 90): phase 2/3"
 
 
@@ -120,7 +121,8 @@ def test_a_failed_command_exits_1_and_json_lines_follow_the_schema(sequencer):
 def test_timeout_exits_4_and_says_the_command_may_still_run(sequencer):
     out = run_send(sequencer, "wait(100)", "--timeout", "1")
     assert out.returncode == 4
-    assert "no end after 1 s; the command may still run" in out.stderr
+    assert ("no end after 1 s (--timeout); its last status: [running] command 1; the command "
+            "may still run") in out.stderr
     assert sequencer.executor.running == 1
 
 
@@ -128,7 +130,8 @@ def test_no_sequencer_exits_5():
     with ros_context():
         out = run_send(None, "wait(1)", "--connect-timeout", "0.5")
     assert out.returncode == 5
-    assert "no sequencer on /uarm/sequencer/command" in out.stderr
+    assert ("no sequencer: waited 0.5 s for a node that publishes /uarm/sequencer/status and "
+            "subscribes /uarm/sequencer/command") in out.stderr
 
 
 def test_bad_options_exit_2():

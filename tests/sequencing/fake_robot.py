@@ -59,6 +59,9 @@ class FakeRobot:
     def start_cartesian(self, command: Cartesian) -> int:
         return self._start(("start_cartesian", command.axis, command))
 
+    def start_reset(self, target: Sequence[float]) -> int:
+        return self._start(("start_reset", tuple(target)))
+
     def start_plan(self, target: Sequence[float]) -> int:
         return self._start(("start_plan", tuple(target)))
 

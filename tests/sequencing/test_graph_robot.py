@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-from concurrent.futures import Future
 
 import numpy as np
 import pytest
@@ -164,15 +163,39 @@ def test_cancel_and_hold(w3):
     assert w3.goals[-1].kind == "hold"
 
 
+class Job:
+    """A plan job already ended (the PlanJob protocol of the planner worker)."""
+
+    def __init__(self, result=None, error=None, progress=()) -> None:
+        self._result, self._error = result, error
+        self._progress = list(progress)
+        self.ended = progress == ()
+
+    def done(self) -> bool:
+        return self.ended
+
+    def result(self):
+        if self._error is not None:
+            raise self._error
+        return self._result
+
+    def cancel(self) -> bool:
+        return False
+
+    def progress(self):
+        if self._progress:
+            return self._progress.pop(0)
+        self.ended = True
+        return None
+
+
 def _plan_future(q0, goal):
-    fut: Future = Future()
     roles = JointRoles.parse("2AP")
     try:
         plan = plan_path(ARM2, roles, q0, goal, resolution=math.radians(2.0))
-        fut.set_result((plan, execution_steps(plan)))
+        return Job((plan, execution_steps(plan)))
     except NoPathError as exc:
-        fut.set_exception(exc)
-    return fut
+        return Job(error=exc)
 
 
 def test_a_plan_is_executed_step_by_step_and_re_planned_when_it_ends_off_the_goal():
@@ -221,9 +244,7 @@ def test_a_step_failing_fails_the_plan_and_an_impossible_plan_fails_before_movin
     assert st.message == "segment 1 step 1/3 failed: refused: not controllable"
 
     def no_path(q0, goal):
-        fut: Future = Future()
-        fut.set_exception(NoPathError("goal [90, 0] deg is enclosed by obstacles"))
-        return fut
+        return Job(error=NoPathError("goal [90, 0] deg is enclosed by obstacles"))
 
     w = Wire(ARM2, "2AP", planner=no_path)
     h = w.robot.start_plan(np.radians([90.0, 0.0]))

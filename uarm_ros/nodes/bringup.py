@@ -160,9 +160,10 @@ class Graph:
         from rclpy.parameter import Parameter
 
         from uarm_ros.recording.bagfile import BagWriter
-        from uarm_ros.recording.recorder import DEFAULT_PATTERNS, TopicRecorder
+        from uarm_ros.recording.recorder import DEFAULT_PATTERNS, SPLIT_BYTES, SPLIT_S, TopicRecorder
 
-        self.writer = BagWriter(directory, storage)
+        self.writer = BagWriter(directory, storage, max_duration_s=SPLIT_S,
+                                max_size_bytes=SPLIT_BYTES)
         self._rec_node = Node("uarm_bringup_recorder", context=self.context,
                               parameter_overrides=[Parameter("use_sim_time", value=self.lockstep)])
         self.executor.add_node(self._rec_node)

@@ -20,6 +20,12 @@ A command that asks torque of a joint without a motor, or a brake of a joint wit
 cannot be carried out by the hardware: that part is ignored and reported once (the
 actuator node never sends such commands). Stopping the node engages every brake of the
 simulated arm and cuts the torque (the hardware's power-off state).
+
+Reset (simulation only, :mod:`uarm_msgs_py.plant_msgs`): a request on ``/uarm/plant/reset``
+puts the simulated arm at its ``q``, at rest, every brake engaged, between two steps (the
+simulated time goes on); the answer is on ``/uarm/plant/status``. Refused, with the reason,
+for a ``q`` of the wrong length or beyond a mechanical limiter. The sequencer's
+``reset(...)`` uses it; the real arm's driver has no such topic.
 """
 
 from __future__ import annotations
@@ -62,15 +68,19 @@ from uarm_msgs_py.names import (
     LOCKSTEP_EPOCH,
     LOCKSTEP_JOIN,
     LOCKSTEP_TICK,
+    PLANT_RESET,
+    PLANT_STATUS,
     ROBOT_DESCRIPTION,
     TRUE_STATE,
 )
+from uarm_msgs_py.plant_msgs import ResetStatus, parse_reset_request
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec, positive
 from uarm_ros.plant import Plant, PlantConfig, PlantConfigError, PlantError
-from uarm_ros.units import deg_to_rad
+from uarm_ros.plant.mjcf import stop_joints
+from uarm_ros.units import deg_to_rad, rad_to_deg
 
 _NS = 1_000_000_000
 _BURST = 50
@@ -148,6 +158,9 @@ class PlantNode(UarmNode):
         self.true_out = self.output(TRUE_STATE, JointState)
         self.description_out = self.output(ROBOT_DESCRIPTION, String, lockstep=False)
         self.description_out.publish(description_to_msg(self.arm.to_urdf()))
+        self.reset_status = self.output(PLANT_STATUS, String, event=True, lockstep=False)
+        self.create_subscription(String, PLANT_RESET, self._on_reset, Q.COMMAND_QOS)
+        self.resets = 0
         self._counts_msg = JointState()
         self._true_msg = JointState()
         if self.lockstep:
@@ -198,8 +211,42 @@ class PlantNode(UarmNode):
             self.true_out.publish(joint_state_to_msg(st.q, st.qd, self._tau_full, stamp,
                                                      self._true_msg))
 
+    # ------------------------------------------------------------ reset (simulation only)
+    def _on_reset(self, msg: String) -> None:
+        try:
+            req = parse_reset_request(msg.data)
+        except MessageError as exc:
+            self.get_logger().warning(f"{PLANT_RESET}: refused: {exc}")
+            return
+        why = self._reset_refusal(req.q)
+        deg = ", ".join(f"{v:.2f}" for v in rad_to_deg(req.q))
+        if not why:
+            self.state = self.plant.reset(np.array(req.q), 0.0, brakes=[True] * self.roles.n_p,
+                                          t=self.plant.t)
+            self.resets += 1
+            self.get_logger().info(f"reset to [{deg}] deg (request {req.id})")
+        message = why or (f"the simulated arm was put at [{deg}] deg at t = {self.plant.t:.3f} "
+                          "s, at rest, every brake engaged")
+        self.reset_status.publish(String(data=ResetStatus(
+            req.id, "failed" if why else "succeeded", message, round(self.plant.t, 9)).to_json()))
+
+    def _reset_refusal(self, q: tuple[float, ...]) -> str:
+        """Why the simulated arm cannot be put at ``q`` ("" when it can)."""
+        if len(q) != self.n:
+            return f"q has {len(q)} angle(s); the arm has {self.n} joints"
+        lim = self.arm.joint_limits()
+        for j in stop_joints(self.arm, self.roles, self.plant.config):
+            lo, hi = float(lim[j, 0]), float(lim[j, 1])
+            if not lo <= q[j] <= hi:
+                return (f"joint {j + 1} at {float(rad_to_deg(q[j])):g} deg is beyond its "
+                        f"mechanical limiters [{float(rad_to_deg(lo)):g}, "
+                        f"{float(rad_to_deg(hi)):g}] deg")
+        return ""
+
     def on_stop(self) -> None:
         """Power off: every brake engaged, no torque."""
+        if not hasattr(self, "_safe"):          # stopped before its setup ended
+            return
         self.command = self._safe
 
     def diagnostics(self) -> dict[str, Any]:

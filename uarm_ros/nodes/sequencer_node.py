@@ -2,22 +2,33 @@
 command-parser and a separate thread which executes these commands and checks their status
 at a fixed cycle rate".
 
-- Reads ``/uarm/sequencer/command`` (one command text per message, reliable, none lost) and
-  hands every text to the sequencing :class:`~uarm_ros.sequencing.Executor` (parse,
-  validate against the arm, queue, run as task trees; ``abort()`` at once), which reports
-  every status event on ``/uarm/sequencer/status`` (:mod:`uarm_msgs_py.status`): rejected
-  with line and column, accepted, running, progress (``running`` with ``task``),
-  succeeded, failed with the reason, aborted.
+- Reads ``/uarm/sequencer/command`` (one command text per message, reliable, keep-all) and
+  hands every text to the sequencing :class:`~uarm_ros.sequencing.Executor` (the limits,
+  parse, validate against the arm, queue, run as task trees; ``abort()`` at once; a
+  duplicate of a client id already seen is not run again), which reports every status
+  event on ``/uarm/sequencer/status`` (:mod:`uarm_msgs_py.status`): rejected with line and
+  column, accepted, running, progress (``running`` with ``task``), succeeded, failed with
+  the reason, aborted. Every command gets its answer: nothing a message holds raises out
+  of the handlers.
 - Ticks the executor every cycle (``rate_hz``, 50 Hz) at the node's clock.
 - The robot the executor drives is :class:`~uarm_ros.sequencing.graph_robot.GraphRobot`: goals
   to the controller (``/uarm/controller/goal``) and the trajectory node
   (``/uarm/trajectory/goal``), mode requests (``/uarm/controller/mode_request``), the
   controller's statuses (``/uarm/controller/status``) back; the measured configuration
   from ``/uarm/joint_states``; the controller's latched mode and gains as mirrors.
-- ``plan(q1, ..., qn)``: planned in a worker thread from the measured configuration among
-  the obstacles of the ``obstacles`` file (chapter 5), so the executor never blocks; in
-  lockstep the run is held while the planner works (simulated time stands still, the
-  result lands at the same tick every run).
+- ``plan(q1, ..., qn)``: planned in a worker process (:mod:`uarm_ros.planning.worker`:
+  ``plan_memory_mb`` beyond its footprint, ``plan_timeout_s``, nice 10) from the measured
+  configuration among the obstacles of the ``obstacles`` file (chapter 5), so neither the
+  executor nor the interpreter of the graph's process ever waits on it; its progress comes
+  as ``running`` statuses. In lockstep the run is held while the planner works
+  (simulated time stands still, the result lands at the same tick every run).
+- ``reset(q1, ..., qn)`` (simulation only): the controller holds, the plant
+  (``/uarm/plant/reset``) puts the simulated arm at q; in lockstep the run is held while
+  the plant answers. Refused when no simulated plant listens.
+- The controller's heartbeat: every node publishes ``/uarm/diagnostics`` once a second;
+  when none has come from ``controller_node`` for ``controller_timeout_s`` (wall time),
+  the running command fails with the reason, and commands that need the controller are
+  refused with it until its heartbeat returns (a restarted controller).
 - Lockstep: with ``hold_when_idle`` the node holds the run while it has nothing to do (no
   command queued or running, no plan being made); a command arriving releases it, so the
   command lands at the node's next tick whatever the wall-clock timing.
@@ -26,10 +37,11 @@ at a fixed cycle rate".
 from __future__ import annotations
 
 import math
-from concurrent.futures import Future, ThreadPoolExecutor
+import time
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -37,30 +49,36 @@ from std_msgs.msg import String
 from uarm_msgs_py import qos as Q
 from uarm_msgs_py.controller_msgs import parse_controller_status, parse_gains_table
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state
-from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.mode import parse_mode
 from uarm_msgs_py.names import (
     CONTROLLER_GAINS,
     CONTROLLER_GOAL,
     CONTROLLER_STATUS,
+    DIAGNOSTICS,
     JOINT_STATES,
     MODE,
     MODE_REQUEST,
+    PLANT_RESET,
+    PLANT_STATUS,
     SEQUENCER_COMMAND,
     SEQUENCER_STATUS,
     TRAJECTORY_GOAL,
 )
+from uarm_msgs_py.plant_msgs import parse_reset_status
 from uarm_msgs_py.status import StatusEvent
 from uarm_ros.nodes.base import EventInput, Tick, UarmNode
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, roles_spec
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
-from uarm_ros.planning import ObstacleConfigError, Obstacles, execution_steps, load_obstacles, plan_path
+from uarm_ros.planning import ObstacleConfigError, Obstacles, load_obstacles
+from uarm_ros.planning.worker import PlanJob, PlannerProcess, PlanRequest
 from uarm_ros.sequencing import ArmSpec, Executor
-from uarm_ros.sequencing.graph_robot import GraphRobot, PlanResult
+from uarm_ros.sequencing.graph_robot import GraphRobot
 
 PLAN_POLL_S = 0.01
 """Wall-clock period at which a held lockstep run checks whether the planner is done."""
+HEARTBEAT_CHECK_S = 0.25
+"""Wall-clock period of the check of the controller's heartbeat."""
 
 
 class _CommandInput(EventInput):
@@ -99,8 +117,17 @@ class SequencerNode(UarmNode):
                   check=positive),
         ParamSpec("plan_replans", 2, "plan(...): most re-plans after the first execution",
                   lo=0),
-        ParamSpec("ack_timeout_s", 1.0, "a motion fails when the controller does not answer "
-                  "its goal within this time", "s", check=positive),
+        ParamSpec("plan_timeout_s", 120.0, "plan(...): planning stops and fails after this long "
+                  "(wall time)", "s", check=positive),
+        ParamSpec("plan_memory_mb", 4096.0, "plan(...): the planner process's memory bound "
+                  "beyond its footprint", "MB", check=positive),
+        ParamSpec("ack_timeout_s", 1.0, "a motion fails when the controller (a reset: the "
+                  "plant) does not answer within this time", "s", check=positive),
+        ParamSpec("controller_node", "controller", "the node whose /uarm/diagnostics heartbeat "
+                  "says the controller is alive", read_only=True),
+        ParamSpec("controller_timeout_s", 3.0, "the running command fails, and commands that "
+                  "need the controller are refused, when its heartbeat (1 Hz) has not come "
+                  "for this long (wall time)", "s", check=positive),
         ParamSpec("hold_when_idle", True, "lockstep: hold the run while there is nothing to do"),
     )
 
@@ -109,8 +136,10 @@ class SequencerNode(UarmNode):
         self.roles = load_roles(self.p.roles, self.arm)
         self.n = self.arm.n
         self.obstacles = self._load_obstacles(self.p.obstacles)
-        self._planner_pool: ThreadPoolExecutor | None = None
+        self._planner: PlannerProcess | None = None
         self._plan_timer: Any = None
+        self._heartbeat: float | None = None      # wall time of the controller's last one
+        self.refused_messages = 0
         self._held = False
         self._quiet = True
         self._sent_before = 0
@@ -121,6 +150,7 @@ class SequencerNode(UarmNode):
         self.mode_out = self.output(MODE_REQUEST, String, event=True)
         self.traj_out = self.output(TRAJECTORY_GOAL, String, event=True)
         self.status_out = self.output(SEQUENCER_STATUS, String, event=True, lockstep=False)
+        self.reset_out = self.output(PLANT_RESET, String, event=True, lockstep=False)
         self.robot = GraphRobot(
             self.arm, self.roles,
             send_goal=lambda text: self.goal_out.publish(String(data=text)),
@@ -128,7 +158,9 @@ class SequencerNode(UarmNode):
             send_trajectory=lambda text: self.traj_out.publish(String(data=text)),
             joint_state=self._q, clock=lambda: self.now, planner=self._plan,
             ack_timeout=self.p.ack_timeout_s, plan_tol=math.radians(self.p.plan_goal_tol_deg),
-            plan_replans=self.p.plan_replans, log=self._warn)
+            plan_replans=self.p.plan_replans, log=self._warn,
+            send_reset=lambda text: self.reset_out.publish(String(data=text)),
+            reset_listeners=self.reset_out.matched, velocity=self._qd)
         self.commands = Executor(self.robot, ArmSpec.from_arm(self.arm, self.roles),
                                  self._on_status)
         self.controller_in = self.event_input(CONTROLLER_STATUS, String, self._on_controller)
@@ -136,6 +168,11 @@ class SequencerNode(UarmNode):
         self.events.append(self.command_in)
         self.create_subscription(String, MODE, self._on_mode, Q.LATCHED_QOS)
         self.create_subscription(String, CONTROLLER_GAINS, self._on_gains, Q.LATCHED_QOS)
+        self.create_subscription(String, PLANT_STATUS, self._on_plant, Q.STATUS_QOS)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
+                                 Q.STATE_LOG_QOS)
+        self.create_timer(HEARTBEAT_CHECK_S, self._check_controller,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _warn(self, line: str) -> None:
         self.get_logger().warning(line)
@@ -161,6 +198,11 @@ class SequencerNode(UarmNode):
         self.robot.ack_timeout = self.p.ack_timeout_s
         self.robot.plan_tol = math.radians(self.p.plan_goal_tol_deg)
         self.robot.plan_replans = self.p.plan_replans
+        if self._planner is not None and {"plan_timeout_s", "plan_memory_mb"} & set(changed):
+            self._planner.timeout_s = self.p.plan_timeout_s
+            if "plan_memory_mb" in changed:       # the bound is set at the worker's start
+                self._planner.close()
+                self._planner = None
 
     def _convert(self, msg: JointState) -> JointStateArrays:
         return msg_to_joint_state(msg, self.n)
@@ -169,55 +211,97 @@ class SequencerNode(UarmNode):
         js = self.joints.value
         return None if js is None else js.q
 
+    def _qd(self) -> np.ndarray | None:
+        js = self.joints.value
+        return None if js is None else js.qd
+
     # ------------------------------------------------------------ events
+    def _contained(self, what: str, exc: Exception) -> None:
+        """A message whose handling failed: counted and reported (once per kind), dropped."""
+        self.refused_messages += 1
+        self.warn_once(f"handler:{what}:{type(exc).__name__}",
+                       f"{what}: message dropped: {type(exc).__name__}: {exc}")
+
     def _on_command(self, msg: String) -> None:
-        self.commands.submit(msg.data)
+        try:
+            self.commands.submit(msg.data)      # answers every text; never raises
+        except Exception as exc:  # the executor's own guard failed: still go on
+            self._contained(SEQUENCER_COMMAND, exc)
 
     def _on_status(self, event: StatusEvent) -> None:
         self.status_out.publish(String(data=event.to_json()))
         self.events_out += 1
 
     def _on_controller(self, msg: String) -> None:
-        self.robot.on_status(parse_controller_status(msg.data))   # MessageError: dropped
+        try:
+            self.robot.on_status(parse_controller_status(msg.data))
+        except Exception as exc:  # MessageError, or a status the robot cannot use
+            self._contained(CONTROLLER_STATUS, exc)
 
     def _on_mode(self, msg: String) -> None:
         try:
             self.robot.on_mode(parse_mode(msg.data))
-        except MessageError as exc:
-            self.warn_once("mode", f"{MODE}: {exc}")
+        except Exception as exc:
+            self._contained(MODE, exc)
 
     def _on_gains(self, msg: String) -> None:
         try:
             self.robot.on_gains(*parse_gains_table(msg.data))
-        except MessageError as exc:
-            self.warn_once("gains", f"{CONTROLLER_GAINS}: {exc}")
+        except Exception as exc:
+            self._contained(CONTROLLER_GAINS, exc)
+
+    def _on_plant(self, msg: String) -> None:
+        try:
+            self.robot.on_plant_status(parse_reset_status(msg.data))
+        except Exception as exc:
+            self._contained(PLANT_STATUS, exc)
+        self.update_hold()
+
+    # ------------------------------------------------------------ the controller's heartbeat
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        if not any(st.name == self.p.controller_node for st in msg.status):
+            return
+        self._heartbeat = time.monotonic()
+        if self.robot.controller_down:
+            self.robot.controller_back()
+            self.get_logger().info(f"the controller ({self.p.controller_node}) is back: "
+                                   "commands are accepted again")
+
+    def _check_controller(self) -> None:
+        seen = self._heartbeat
+        if seen is None or self.robot.controller_down or self._stopped:
+            return
+        age = time.monotonic() - seen
+        if age <= self.p.controller_timeout_s:
+            return
+        reason = (f"the controller stopped: no heartbeat from node '{self.p.controller_node}' "
+                  f"on {DIAGNOSTICS} for {age:.1f} s (controller_timeout_s = "
+                  f"{self.p.controller_timeout_s:g} s); start it again, then send the command "
+                  "again")
+        self.get_logger().error(reason)
+        self.robot.controller_lost(reason)
+        self._step()                    # in lockstep the run may be stalled on it: no cycle
 
     # ------------------------------------------------------------ planning
-    def _plan(self, q0: np.ndarray, goal: np.ndarray) -> Future[PlanResult]:
-        if self._planner_pool is None:
-            self._planner_pool = ThreadPoolExecutor(max_workers=1,
-                                                    thread_name_prefix="uarm_planner")
-        arm, roles, obstacles = self.arm, self.roles, self.obstacles
+    def _plan(self, q0: np.ndarray, goal: np.ndarray) -> PlanJob:
+        if self._planner is None:
+            self._planner = PlannerProcess(self.p.plan_memory_mb, self.p.plan_timeout_s)
         p = self.p
-
-        def work() -> PlanResult:
-            plan = plan_path(arm, roles, q0, goal, obstacles,
-                             resolution=math.radians(p.plan_resolution_deg),
-                             margin=p.plan_margin_m, progress=False)
-            steps = execution_steps(plan, step=math.radians(p.plan_step_deg),
-                                    threshold=p.plan_threshold,
-                                    a_speed=math.radians(p.plan_a_speed_deg_s))
-            return plan, steps
-
-        fut = self._planner_pool.submit(work)
+        job = self._planner.submit(PlanRequest(
+            self.arm, self.roles, self.obstacles, np.array(q0, dtype=float),
+            np.array(goal, dtype=float), resolution=math.radians(p.plan_resolution_deg),
+            margin=p.plan_margin_m, step=math.radians(p.plan_step_deg),
+            threshold=p.plan_threshold, a_speed=math.radians(p.plan_a_speed_deg_s)))
         if self.lockstep and self._plan_timer is None:
             self._plan_timer = self.create_timer(PLAN_POLL_S, self._on_plan_poll,
                                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
-        return fut
+        return job
 
     def _on_plan_poll(self) -> None:
-        if not self.robot.planning or all(r.future is None or r.future.done()
-                                          for r in self.robot.records.values()):
+        """Lockstep, while the run is held for the planner: its progress, and the release."""
+        if self.robot.planning:
+            self._step()
+        if not self.robot.planning:
             if self._plan_timer is not None:
                 self.destroy_timer(self._plan_timer)
                 self._plan_timer = None
@@ -227,23 +311,29 @@ class SequencerNode(UarmNode):
     def _sent(self) -> int:
         return self.goal_out.count + self.mode_out.count + self.traj_out.count
 
+    def _step(self) -> None:
+        """The executor's work of a cycle at the node's time (also run from the wall-clock
+        timers while a lockstep run waits: a plan's progress, a lost controller)."""
+        self.robot.update()
+        self.commands.tick(self.now)
+        self.robot.update()          # a motion the tick started may end at once (a refusal)
+
     def cycle(self, tick: Tick) -> None:
         self.now = tick.t
-        self.robot.update()
-        self.commands.tick(tick.t)
-        self.robot.update()          # a motion the tick started may end at once (a refusal)
+        self._step()
         sent = self._sent()          # since the last cycle: the event handlers' too (abort)
         self._quiet, self._sent_before = sent == self._sent_before, sent
         self.update_hold()
 
     def update_hold(self, planning_done: bool = False) -> None:
-        """Lockstep: hold the run while planning, or while idle (``hold_when_idle``) after a
-        cycle that sent nothing (what an ``abort()`` sent is applied before the run stops)."""
+        """Lockstep: hold the run while planning or while a reset waits for the plant, or
+        while idle (``hold_when_idle``) after a cycle that sent nothing (what an ``abort()``
+        sent is applied before the run stops)."""
         if not self.lockstep or self._stopped:
             return
         planning = self.robot.planning and not planning_done
         idle = self.commands.idle and self.command_in.pending == 0 and self._quiet
-        hold = planning or (self.p.hold_when_idle and idle)
+        hold = planning or self.robot.awaiting_plant or (self.p.hold_when_idle and idle)
         if hold != self._held:
             self._held = hold
             self.lockstep_hold(hold)
@@ -257,10 +347,13 @@ class SequencerNode(UarmNode):
         if self._held and self.lockstep:
             self._held = False
             self.lockstep_hold(False)
-        if self._planner_pool is not None:
-            self._planner_pool.shutdown(wait=False, cancel_futures=True)
+        if self._planner is not None:
+            self._planner.close()
 
     def diagnostics(self) -> dict[str, Any]:
         return {"running": self.commands.running if self.commands.running is not None
                 else "none", "queued": len(self.commands.queued),
-                "status_events": self.events_out, "held": self._held}
+                "status_events": self.events_out, "held": self._held,
+                "controller": "down" if self.robot.controller_down else (
+                    "alive" if self._heartbeat is not None else "not seen yet"),
+                "refused_messages": self.refused_messages}

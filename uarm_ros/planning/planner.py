@@ -41,6 +41,7 @@ import itertools
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, TextIO
 
@@ -199,12 +200,19 @@ def _directions(n_a: int) -> Array:
     return np.array(dirs, dtype=float)
 
 
-class _Progress:
-    """A one-line progress bar on a stream (stderr), redrawn at most 10 times a second."""
+ProgressCallback = Callable[[float, str], None]
+"""progress(fraction done in [0, 1], what is being done)."""
 
-    def __init__(self, enabled: bool, stream: TextIO | None = None) -> None:
-        self.enabled = enabled
+
+class _Progress:
+    """A one-line progress bar on a stream (stderr), or calls of ``callback``, at most 10 a
+    second."""
+
+    def __init__(self, enabled: bool, stream: TextIO | None = None,
+                 callback: ProgressCallback | None = None) -> None:
+        self.enabled = enabled or callback is not None
         self.stream = stream if stream is not None else sys.stderr
+        self.callback = callback
         self._last = 0.0
         self._shown = False
 
@@ -215,6 +223,9 @@ class _Progress:
         if not force and now - self._last < 0.1:
             return
         self._last = now
+        if self.callback is not None:
+            self.callback(min(max(fraction, 0.0), 1.0), text)
+            return
         width = 30
         filled = int(round(width * min(max(fraction, 0.0), 1.0)))
         self.stream.write(f"\rplanning [{'#' * filled}{'.' * (width - filled)}] "
@@ -223,7 +234,7 @@ class _Progress:
         self._shown = True
 
     def close(self) -> None:
-        if self.enabled and self._shown:
+        if self.enabled and self._shown and self.callback is None:
             self.stream.write(" done\n")
             self.stream.flush()
 
@@ -583,13 +594,15 @@ def _violations(arm: Arm, obstacles: Obstacles, segments: list[Segment]) -> Arra
 # ------------------------------------------------------------------ entry point
 def plan_path(arm: Arm, roles: JointRoles, start: ArrayLike, goal: ArrayLike,
               obstacles: Obstacles | None = None, *, resolution: float = math.radians(1.0),
-              max_segments: int = 20, margin: float = 0.0, progress: bool | None = None,
+              max_segments: int = 20, margin: float = 0.0,
+              progress: bool | ProgressCallback | None = None,
               step: float = DEFAULT_STEP, cspace: CSpaceMap | None = None) -> Plan:
     """Plan from ``start`` to ``goal`` (rad) among ``obstacles`` with the fewest switches, then
     the shortest path (module docstring). ``margin`` (m) thickens the links beyond the file's
     ``link_radius``. ``progress``: draw a progress bar on stderr (None: when stderr is a tty
-    and the search is big). ``cspace``: a precomputed bitmap at ``resolution`` for these
-    obstacles (it is computed otherwise). Raises :class:`NoPathError` with the reason.
+    and the search is big), or a :data:`ProgressCallback` called at most 10 times a second.
+    ``cspace``: a precomputed bitmap at ``resolution`` for these obstacles (it is computed
+    otherwise). Raises :class:`NoPathError` with the reason.
     """
     t0 = time.perf_counter()
     require_gravity_free(arm)
@@ -611,8 +624,14 @@ def plan_path(arm: Arm, roles: JointRoles, start: ArrayLike, goal: ArrayLike,
     motions = all_motions(roles)
     n_states_est = (math.prod(int((h - l) / resolution) + 1 for l, h in arm.joint_limits())
                     * len(motions) * (3 ** roles.n_a - 1))
-    show = progress if progress is not None else (sys.stderr.isatty() and n_states_est > 400_000)
-    bar = _Progress(bool(show))
+    callback: ProgressCallback | None = None
+    if callable(progress):
+        callback, show = progress, True
+    elif progress is not None:
+        show = bool(progress)
+    else:
+        show = sys.stderr.isatty() and n_states_est > 400_000
+    bar = _Progress(show and callback is None, callback=callback)
     try:
         if cspace is None:
             cmap = cspace_obstacles(arm, obs, resolution,

@@ -190,8 +190,9 @@ class Plant:
 
     # ------------------------------------------------------------------ setup
     def reset(self, q0: ArrayLike, qd0: ArrayLike | float = 0.0,
-              brakes: ArrayLike | None = None) -> PlantState:
-        """Start again at t = 0 from (q0, qd0) with the given brakes (default: all released).
+              brakes: ArrayLike | None = None, t: float = 0.0) -> PlantState:
+        """Start again at time ``t`` (s, default 0; a running simulation passes its own time
+        to go on from there) from (q0, qd0) with the given brakes (default: all released).
         Clears the event log (the state returned holds the events of the start: a joint
         starting outside its power range or on a limiter); the encoder rng carries on."""
         q = np.asarray(q0, dtype=float)
@@ -201,10 +202,12 @@ class Plant:
         if q.shape != (self.n,) or qd.shape != (self.n,):
             raise PlantError(f"reset: q0 and qd0 must hold {self.n} values each, got shapes"
                              f" {q.shape} and {qd.shape}")
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            raise PlantError(f"reset: q0 {q.tolist()} and qd0 {qd.tolist()} must be finite")
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and math.isfinite(t)):
+            raise PlantError(f"reset: q0 {q.tolist()}, qd0 {qd.tolist()} and t {t} must be "
+                             "finite")
         m, d = self.mj_model, self.mj_data
         mujoco.mj_resetData(m, d)
+        d.time = float(t)
         self._qpos[:] = q
         self._qvel[:] = qd
         self._floss[self._passive] = self._floss_released

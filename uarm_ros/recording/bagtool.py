@@ -1,8 +1,10 @@
 """``bag``: look into recorded runs (there is no ``ros2`` CLI here).
 
 ``python -m uarm_ros.bag info DIR [--json]``
-``python -m uarm_ros.bag export DIR --csv [--out DIR]``
+``python -m uarm_ros.bag export DIR [--csv] [--out DIR]``        (one CSV per topic)
+``python -m uarm_ros.bag export DIR --wide [--rate HZ] [--out FILE]`` (one resampled CSV)
 ``python -m uarm_ros.bag plot DIR --out FILE.png [--arm FILE]``
+``python -m uarm_ros.bag reindex DIR``   (rebuild what a killed recorder left)
 """
 
 from __future__ import annotations
@@ -22,17 +24,29 @@ def _parser() -> argparse.ArgumentParser:
     info = sub.add_parser("info", help="what ros2 bag info prints")
     info.add_argument("dir")
     info.add_argument("--json", action="store_true", help="print the fields as JSON")
-    export = sub.add_parser("export", help="one CSV file per topic")
+    export = sub.add_parser("export", help="CSV: one file per topic, or one wide file "
+                                           "resampled on a common time base")
     export.add_argument("dir")
-    export.add_argument("--csv", action="store_true", default=True,
-                        help="CSV files (the only format, the default)")
-    export.add_argument("--out", default=None, help="output directory (default: DIR_csv)")
+    fmt = export.add_mutually_exclusive_group()
+    fmt.add_argument("--csv", dest="wide", action="store_false",
+                     help="one CSV file per topic, every message a row (the default)")
+    fmt.add_argument("--wide", dest="wide", action="store_true",
+                     help="one CSV, a row every 1/RATE s from the first message, a column per "
+                          "numeric field of every topic holding its latest sample")
+    export.add_argument("--rate", type=float, default=None, metavar="HZ",
+                        help="--wide: the rows' rate (default 100 Hz)")
+    export.add_argument("--out", default=None,
+                        help="output directory (default: DIR_csv), or with --wide the file "
+                             "(default: DIR.csv)")
     plot = sub.add_parser("plot", help="Appendix B's four axes: motion, angles, coupling, torques")
     plot.add_argument("dir")
     plot.add_argument("--out", required=True, help="the PNG file to write")
     plot.add_argument("--arm", default=None,
                       help="arm YAML for the stick figures (default: the bag's robot_description)")
     plot.add_argument("--snapshots", type=int, default=12, help="stick figures drawn (default 12)")
+    reindex = sub.add_parser("reindex", help="rebuild metadata.yaml and salvage the split a "
+                                             "killed recorder was writing")
+    reindex.add_argument("dir")
     return p
 
 
@@ -45,10 +59,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             info = bag_info(args.dir)
             print(json.dumps(info.to_dict(), indent=2) if args.json else format_info(info))
         elif args.action == "export":
-            from uarm_ros.recording.export import export_csv
+            from uarm_ros.recording.export import DEFAULT_RATE_HZ, export_csv, export_wide
 
-            for path in export_csv(args.dir, args.out):
-                print(path)
+            if args.rate is not None and not args.wide:
+                print("bag: --rate is an option of --wide (one resampled CSV)", file=sys.stderr)
+                return 2
+            if args.wide:
+                print(export_wide(args.dir, args.out,
+                                  DEFAULT_RATE_HZ if args.rate is None else args.rate))
+            else:
+                for path in export_csv(args.dir, args.out):
+                    print(path)
+        elif args.action == "reindex":
+            from uarm_ros.recording.reindex import reindex
+
+            result = reindex(args.dir)
+            for note in result.notes:
+                print(f"note: {note}", file=sys.stderr)
+            print(f"{result.path}: {len(result.files)} file(s), {result.messages} message(s)")
         else:
             from uarm_ros.model import Arm, ArmConfigError
             from uarm_ros.recording.plot import plot_bag

@@ -5,14 +5,20 @@ is ``python -m uarm_ros.record DIR [--storage mcap|sqlite3] [topics...]``.
 
 - Topics are matched by name or glob (``/uarm/*``, the default, matches every topic under
   ``/uarm``) and subscribed when they first have a publisher (the recorder polls the graph),
-  so topics appearing later are recorded too.
+  so topics appearing later are recorded too. The graph's command topics
+  (``/uarm/sequencer/command`` and the goals, :data:`uarm_msgs_py.names.TOPICS`) are
+  subscribed at once with their own QoS (reliable, keep-all): their publishers (``send``)
+  live for one command, too briefly for discovery by polling.
 - Subscriptions take raw CDR (no deserialization) with a QoS that matches the publishers:
   reliable unless one publisher is best-effort, transient-local when every publisher is
   (latched topics arrive at once), keep-last 1000 so a burst is not lost.
 - Receive times from the node's clock (``--use-sim-time``: ``/clock``), as ``ros2 bag``.
+- Splits (``--max-bag-duration``, default 10 s; ``--max-bag-size``, default 256 MiB): the
+  bag is written as consecutive complete files, metadata.yaml rewritten after each
+  (:mod:`.bagfile`). A recorder killed with SIGKILL loses at most the split it was writing;
+  ``python -m uarm_ros.bag reindex DIR`` salvages its complete chunks (mcap).
 - SIGINT (Ctrl-C) and SIGTERM stop it cleanly: messages already received are drained and
   written, then the bag's index and metadata.yaml; the bag is complete and readable.
-  (SIGKILL cannot be handled: a killed recorder leaves no metadata.)
 """
 
 from __future__ import annotations
@@ -31,10 +37,16 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
+from uarm_msgs_py.names import TOPICS
+from uarm_msgs_py.qos import COMMAND_QOS
 from uarm_ros.recording.bagfile import STORAGES, BagError, BagWriter, known_type
 
 DEFAULT_PATTERNS = ("/uarm/*",)
 DEPTH = 1000
+SPLIT_S = 10.0
+"""Default longest split of a recording (s): what a SIGKILL may lose."""
+SPLIT_BYTES = 256 * 2**20
+"""Default largest split of a recording (message bytes)."""
 
 
 def message_class(msgtype: str) -> type | None:
@@ -94,6 +106,9 @@ class TopicRecorder:
         self._skipped: set[str] = set()
         self._clock = node.get_clock()
         self._timer = node.create_timer(discovery_period, self._on_timer)
+        for spec in TOPICS:
+            if spec.qos == "command" and self.wants(spec.name):
+                self._subscribe(spec.name, [spec.msgtype], [COMMAND_QOS], COMMAND_QOS)
         self.discover()
 
     @property
@@ -109,6 +124,7 @@ class TopicRecorder:
 
     def _on_timer(self) -> None:
         self.discover()
+        self._writer.split_if_due(self._clock.now().nanoseconds)
 
     def discover(self) -> list[str]:
         """Subscribe to every new matching topic that has a publisher; the new topics."""
@@ -128,7 +144,8 @@ class TopicRecorder:
         self._on_event(f"skipping {topic}: {why}")
         return False
 
-    def _subscribe(self, topic: str, types: Sequence[str], profiles: list[QoSProfile]) -> bool:
+    def _subscribe(self, topic: str, types: Sequence[str], profiles: list[QoSProfile],
+                   qos: QoSProfile | None = None) -> bool:
         msgtype = types[0]
         if len(types) > 1:
             self._on_event(f"{topic} has several types {list(types)}; recording {msgtype}")
@@ -145,7 +162,7 @@ class TopicRecorder:
             writer.write(topic, clock.now().nanoseconds, data)
 
         self._subs[topic] = self._node.create_subscription(
-            cls, topic, write, subscription_qos(profiles), raw=True)
+            cls, topic, write, qos or subscription_qos(profiles), raw=True)
         self._on_event(f"recording {topic} [{msgtype}]")
         return True
 
@@ -189,6 +206,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="storage plugin (default: mcap)")
     p.add_argument("--use-sim-time", action="store_true",
                    help="stamp messages with /clock time instead of the system clock")
+    p.add_argument("--max-bag-duration", type=float, default=SPLIT_S, metavar="S",
+                   help=f"start a new split file every S seconds (default {SPLIT_S:g}; 0: "
+                        "never); a SIGKILL loses at most the split being written")
+    p.add_argument("--max-bag-size", type=int, default=SPLIT_BYTES, metavar="BYTES",
+                   help=f"start a new split file after BYTES of messages (default "
+                        f"{SPLIT_BYTES}; 0: no limit)")
     return p
 
 
@@ -199,7 +222,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     try:
-        writer = BagWriter(args.dir, args.storage)
+        writer = BagWriter(args.dir, args.storage, max_duration_s=args.max_bag_duration,
+                           max_size_bytes=args.max_bag_size)
     except BagError as exc:
         print(f"record: {exc}", file=sys.stderr)
         return 2

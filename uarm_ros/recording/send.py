@@ -1,43 +1,55 @@
-"""``send``: publish one command to the sequencer and follow its statuses.
+"""``send``: deliver one command to the sequencer, exactly once, and follow its statuses.
 
 ``python -m uarm_ros.send "ptp(90, 90, 90)" [--timeout S] [--connect-timeout S] [--json]``
 
-The text is published on ``/uarm/sequencer/command`` with a comment appended that makes it
-unique, ``/* send:<tag> */`` (the command language ignores comments); the statuses whose
-``command`` carries the tag are this command's, so concurrent senders and the status history
-of a transient-local topic never mix. Events print as they come, one per line (``--json``:
-the raw JSON). The first event without ``task`` in a terminal state ends it.
+1. The text is checked here first for what cannot travel (a control character: rclpy would
+   cut the text at a NUL and the prefix would run) and for the length limit, with the
+   checks of the sequencer itself (:func:`uarm_ros.sequencing.limits.check_text`).
+2. ``send`` waits for the sequencer itself: a node that publishes
+   ``/uarm/sequencer/status`` and subscribes ``/uarm/sequencer/command``, whose status
+   publisher this process has matched, and for every subscription of the command topic to
+   match its publisher (a recorder's too; after :data:`MATCH_GRACE_S` without them, e.g. a
+   stale endpoint of a killed process, it goes on).
+3. It publishes the text tagged with a client id (``/* send:<id> */``, the command language
+   ignores comments; :func:`uarm_msgs_py.status.tag_command`) and republishes the same text
+   until the sequencer acknowledges it with a first status (a command published before a
+   subscription matched is lost on a volatile topic); the sequencer runs a client id once
+   (a duplicate gets the first one's latest status again).
+4. The statuses whose ``command`` carries the tag are this command's; they print as they
+   come, one per line (``--json``: the raw JSON), each whole-command state once. The first
+   event without ``task`` in a terminal state ends it.
 
-Exit status: 0 succeeded; 1 failed; 2 rejected; 3 aborted; 4 timed out (the command may
-still run: send ``abort()`` to stop it); 5 no sequencer listening; 130 interrupted (Ctrl-C;
-the command keeps running).
+Exit status: 0 succeeded; 1 failed; 2 rejected (by the sequencer, or here before sending);
+3 aborted; 4 timed out (the command may still run: send ``abort()`` to stop it); 5 no
+sequencer, or no acknowledgement; 130 interrupted (Ctrl-C; the command keeps running).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
 import uuid
 from collections.abc import Sequence
 from types import FrameType
+from typing import Any
 
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.names import SEQUENCER_COMMAND, SEQUENCER_STATUS
-from uarm_msgs_py.status import State, StatusEvent, parse_status
+from uarm_msgs_py.status import State, StatusEvent, is_tagged, parse_status, tag_command
+from uarm_ros.sequencing.errors import CommandError
+from uarm_ros.sequencing.limits import MAX_CHARS, check_text
 
 EXIT = {State.SUCCEEDED: 0, State.FAILED: 1, State.REJECTED: 2, State.ABORTED: 3}
 EXIT_TIMEOUT, EXIT_NO_SEQUENCER, EXIT_INTERRUPTED = 4, 5, 130
-
-
-def tag_command(text: str, tag: str) -> str:
-    """The text as published: the command and a comment carrying ``tag``."""
-    return f"{text} /* send:{tag} */"
-
-
-def is_ours(event: StatusEvent, tag: str) -> bool:
-    return f"/* send:{tag} */" in event.command
+DEFAULT_TIMEOUT_S = 300.0
+"""How long ``send`` follows a command by default (``--timeout``)."""
+MATCH_GRACE_S = 1.0
+"""After the sequencer matched, how long ``send`` waits for the other command readers."""
+RETRY_S = (0.25, 0.5, 1.0, 2.0)
+"""Waits before each republication of an unacknowledged command (the last one repeats)."""
 
 
 def format_event(event: StatusEvent) -> str:
@@ -46,15 +58,28 @@ def format_event(event: StatusEvent) -> str:
     return f"{text}: {event.message}" if event.message else text
 
 
+def sequencer_nodes(node: Any) -> list[str]:
+    """The nodes that publish the sequencer's statuses and read its commands (the sequencer
+    itself, not a recorder)."""
+    def names(infos: Any) -> set[str]:
+        return {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos}
+
+    return sorted(names(node.get_publishers_info_by_topic(SEQUENCER_STATUS))
+                  & names(node.get_subscriptions_info_by_topic(SEQUENCER_COMMAND)))
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m uarm_ros.send",
-        description="Send one command to the UARM sequencer and print its statuses.")
+        description="Send one command to the UARM sequencer (delivered exactly once) and "
+                    "print its statuses.")
     p.add_argument("command", help='the command text, e.g. "ptp(90, 90, 90)"')
-    p.add_argument("--timeout", type=float, default=None, metavar="S",
-                   help="give up after S seconds (default: wait for the end)")
+    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S, metavar="S",
+                   help="give up following the command after S seconds (default "
+                        f"{DEFAULT_TIMEOUT_S:g} s; it may still run then)")
     p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
-                   help="how long to wait for the sequencer (default: 10 s)")
+                   help="how long to wait for the sequencer, and then for its "
+                        "acknowledgement of the command (default: 10 s each)")
     p.add_argument("--json", action="store_true", help="print the raw status JSON lines")
     return p
 
@@ -63,10 +88,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     for name in ("timeout", "connect_timeout"):
         value = getattr(args, name)
-        if value is not None and not value > 0:
+        if not value > 0:
             print(f"send: --{name.replace('_', '-')} {value}: must be > 0 seconds",
                   file=sys.stderr)
             return 2
+    client = uuid.uuid4().hex[:16]
+    text = tag_command(args.command, client)
+    try:
+        check_text(args.command)
+        if len(text) > MAX_CHARS:
+            raise CommandError(f"the command has {len(args.command)} characters; the limit is "
+                               f"{MAX_CHARS} with the {len(text) - len(args.command)}-character "
+                               "client id send appends", 1, 1)
+    except CommandError as exc:
+        print(f"send: refused before sending: {exc}", file=sys.stderr)
+        return EXIT[State.REJECTED]
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -83,8 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    tag = uuid.uuid4().hex[:16]
-    node = Node(f"uarm_send_{tag[:8]}", context=context)
+    node = Node(f"uarm_send_{client[:8]}", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     events: list[StatusEvent] = []
@@ -94,39 +129,69 @@ def main(argv: Sequence[str] | None = None) -> int:
             event = parse_status(msg.data)
         except MessageError:
             return
-        if is_ours(event, tag):
+        if is_tagged(event, client):
             events.append(event)
 
     sub = node.create_subscription(String, SEQUENCER_STATUS, on_status, STATUS_QOS)
     pub = node.create_publisher(String, SEQUENCER_COMMAND, COMMAND_QOS)
     try:
+        # -- 1. the sequencer itself, and every reader of the command topic, matched
         deadline = time.monotonic() + args.connect_timeout
-        while not (pub.get_subscription_count() and sub.get_publisher_count()):
+        seen_at: float | None = None
+        while True:
             if stop:
                 return EXIT_INTERRUPTED
-            if time.monotonic() > deadline:
-                print(f"send: no sequencer on {SEQUENCER_COMMAND} / {SEQUENCER_STATUS} "
-                      f"(waited {args.connect_timeout:g} s); is the graph up, on this "
-                      "ROS_DOMAIN_ID?", file=sys.stderr)
+            now = time.monotonic()
+            if sequencer_nodes(node) and sub.get_publisher_count():
+                seen_at = now if seen_at is None else seen_at
+                readers = len(node.get_subscriptions_info_by_topic(SEQUENCER_COMMAND))
+                if pub.get_subscription_count() >= readers or now - seen_at > MATCH_GRACE_S:
+                    break
+            elif now > deadline:
+                domain = os.environ.get("ROS_DOMAIN_ID") or "0, unset"
+                print(f"send: no sequencer: waited {args.connect_timeout:g} s for a node that "
+                      f"publishes {SEQUENCER_STATUS} and subscribes {SEQUENCER_COMMAND}; is "
+                      f"the graph up, on this ROS_DOMAIN_ID ({domain})?", file=sys.stderr)
                 return EXIT_NO_SEQUENCER
-            executor.spin_once(timeout_sec=0.05)
-        pub.publish(String(data=tag_command(args.command, tag)))
-        end = None if args.timeout is None else time.monotonic() + args.timeout
-        printed = 0
+            executor.spin_once(timeout_sec=0.02)
+        # -- 2. publish until acknowledged, then follow
+        msg = String(data=text)
+        first = time.monotonic()
+        end = first + args.timeout
+        ack_deadline = first + args.connect_timeout
+        published, next_retry = 0, first
+        printed: set[State] = set()
+        shown = 0
         while True:
-            executor.spin_once(timeout_sec=0.05)
-            for event in events[printed:]:
+            now = time.monotonic()
+            if not events and now >= next_retry:
+                if now > ack_deadline:
+                    print(f"send: the sequencer did not acknowledge the command: published it "
+                          f"{published} time(s) over {now - first:.1f} s (client id {client}) "
+                          "and saw no status of it", file=sys.stderr)
+                    return EXIT_NO_SEQUENCER
+                pub.publish(msg)
+                next_retry = now + RETRY_S[min(published, len(RETRY_S) - 1)]
+                published += 1
+            executor.spin_once(timeout_sec=0.02)
+            for event in events[shown:]:
+                shown += 1
+                if event.task is None:
+                    if event.state in printed:
+                        continue           # the repeat a republished duplicate brought
+                    printed.add(event.state)
                 print(event.to_json() if args.json else format_event(event), flush=True)
-                printed += 1
                 if event.terminal:
                     return EXIT[event.state]
             if stop:
                 print("send: interrupted; the command keeps running (send abort() to stop it)",
                       file=sys.stderr)
                 return EXIT_INTERRUPTED
-            if end is not None and time.monotonic() > end:
-                print(f"send: no end after {args.timeout:g} s; the command may still run "
-                      "(send abort() to stop it)", file=sys.stderr)
+            if time.monotonic() > end:
+                last = next((e for e in reversed(events) if e.task is None), None)
+                state = f"; its last status: {format_event(last)}" if last else ""
+                print(f"send: no end after {args.timeout:g} s (--timeout){state}; the command "
+                      "may still run (send abort() to stop it)", file=sys.stderr)
                 return EXIT_TIMEOUT
     finally:
         executor.shutdown()

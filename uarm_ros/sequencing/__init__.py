@@ -6,7 +6,8 @@ C-language" and are "grouped recursively into lists of commands that are to be e
 either sequentially or in parallel". Pure Python: no ROS. The sequencer node implements
 :class:`Robot` on top of the graph and feeds :class:`Executor`.
 
-- :mod:`.syntax`: the grammar (lark) and the syntax tree.
+- :mod:`.limits`: the stated limits of a command text, checked before parsing work grows.
+- :mod:`.syntax`: the grammar (a recursive-descent parser) and the syntax tree.
 - :mod:`.validate`: the commands, their arguments, units and checks against the arm
   (:class:`ArmSpec`); :func:`compile_command`; the parallel-conflict rule (:func:`claims`).
 - :mod:`.commands`: validated commands (SI units, radians, 0-based joints).
@@ -25,6 +26,7 @@ from uarm_ros.sequencing.commands import (
     Par,
     Plan,
     Ptp,
+    Reset,
     Seq,
     SetController,
     SetGains,
@@ -42,7 +44,7 @@ from uarm_ros.sequencing.validate import BUILDERS, ArmSpec, Claims, claims, comp
 __all__ = [
     "BUILDERS", "Abort", "ArmSpec", "Behaviour", "Cartesian", "Claims", "Command",
     "CommandError", "Executor", "GainValue", "Lock", "MotionHandle", "MotionState",
-    "MotionStatus", "Move", "Par", "Plan", "Ptp", "Robot", "RobotError", "Seq",
+    "MotionStatus", "Move", "Par", "Plan", "Ptp", "Reset", "Robot", "RobotError", "Seq",
     "SetController", "SetGains", "SetTrajectory", "Span", "Status", "Unlock", "Wait",
     "build_tree", "claims", "compile_command", "parse",
 ]

@@ -150,11 +150,19 @@ class Plan(Command):
 
 
 @dataclass(frozen=True)
+class Reset(Command):
+    """``reset(q1, ..., qn)``: simulation only: put the simulated arm at ``target`` (rad), at
+    rest, every brake engaged (the recovery after a power cut)."""
+
+    target: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class Abort(Command):
     """``abort()``: stop what runs and what is queued; hold the arm on its brakes."""
 
 
-MOTIONS = (Ptp, Move, Cartesian, Plan)
+MOTIONS = (Ptp, Move, Cartesian, Plan, Reset)
 """Commands that move the arm."""
 SETTINGS = (SetController, SetGains, SetTrajectory)
 """Commands that change what later motions use."""

@@ -18,8 +18,8 @@ class CommandError(ValueError):
 
     def pointer(self, text: str) -> str:
         """The offending source line with a caret under the column, for terminals."""
-        lines = text.splitlines() or [""]
-        src = lines[self.line - 1] if 0 < self.line <= len(lines) else ""
+        lines = text.split("\n")            # the parser counts lines at line feeds
+        src = lines[self.line - 1].rstrip("\r") if 0 < self.line <= len(lines) else ""
         return f"{src}\n{' ' * max(self.column - 1, 0)}^"
 
 

@@ -8,7 +8,8 @@ as a :class:`~uarm_msgs_py.status.StatusEvent` (the JSON schema of ``/uarm/seque
 
 Events of one command (``task`` absent)::
 
-    submit: rejected (parse or validation error, "line L, column C: ...")      -- the end
+    submit: rejected (parse or validation error, "line L, column C: ...", a limit of
+            :mod:`.limits`, a full queue)                                      -- the end
             accepted (queued; message "queued behind k command(s)" when k > 0)
     tick:   running (when it starts) ... succeeded | failed (with the reason) | aborted
 
@@ -23,21 +24,30 @@ with ``task`` (the motion itself when the command is a single motion).
   motions are cancelled and report ``aborted``), aborts every queued command, then calls
   ``robot.hold()`` (every brake engaged) and succeeds.
 - An unexpected exception inside a tick fails the running command with
-  ``"internal error: ..."`` and holds the arm; the executor keeps serving.
+  ``"internal error: ..."`` and holds the arm; the executor keeps serving. Nothing a
+  command text holds makes :meth:`Executor.submit` raise: every text gets its answer.
+- Exactly once: a text ending with a client id (:func:`uarm_msgs_py.status.tag_command`)
+  already seen is a duplicate; it is not run again, the latest whole-command event of the
+  first one is emitted again (the last :data:`KEEP_CLIENTS` client ids are remembered).
+- At most :data:`~uarm_ros.sequencing.limits.MAX_QUEUED` commands wait; one more is rejected.
 """
 
 from __future__ import annotations
 
-from collections import deque
+from collections import OrderedDict, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from uarm_msgs_py.status import State, StatusEvent
+from uarm_msgs_py.status import State, StatusEvent, client_id, echo
 from uarm_ros.sequencing.commands import Abort, Command
-from uarm_ros.sequencing.errors import CommandError, RobotError
+from uarm_ros.sequencing.errors import CommandError
+from uarm_ros.sequencing.limits import MAX_CHARS, MAX_QUEUED, excerpt
 from uarm_ros.sequencing.robot import Robot
 from uarm_ros.sequencing.tasks import Behaviour, Status, build_tree
 from uarm_ros.sequencing.validate import ArmSpec, compile_command
+
+KEEP_CLIENTS = 1000
+"""Client ids remembered for de-duplication (the oldest are forgotten first)."""
 
 
 @dataclass
@@ -61,6 +71,8 @@ class Executor:
         self._next_id = int(first_id)
         self._queue: deque[_Job] = deque()
         self._current: _Job | None = None
+        self._clients: OrderedDict[str, StatusEvent] = OrderedDict()   # id -> latest event
+        self._client_of: dict[int, str] = {}      # command id -> client id, until its end
 
     # ------------------------------------------------------------- state
     @property
@@ -85,22 +97,55 @@ class Executor:
     # ------------------------------------------------------------ events
     def _emit(self, job_id: int, text: str, state: State, message: str = "",
               task: str | None = None) -> None:
-        self._on_status(StatusEvent(job_id, text, state, message, task))
+        event = StatusEvent(job_id, echo(text, MAX_CHARS), state, message, task)
+        if task is None:
+            client = self._client_of.get(job_id)
+            if client is not None:
+                self._clients[client] = event
+                if event.terminal:
+                    del self._client_of[job_id]
+        self._on_status(event)
 
     # ------------------------------------------------------------ submit
     def submit(self, text: str) -> int:
-        """Take one command text; returns its id. Rejected, accepted, or (abort) done at once."""
+        """Take one command text; returns its id. Rejected, accepted, or (abort) done at once;
+        a duplicate (its client id seen before) gets the first one's latest event again and
+        its id. Never raises."""
+        client = client_id(text) if isinstance(text, str) else None
+        if client is not None:
+            seen = self._clients.get(client)
+            if seen is not None:
+                self._clients.move_to_end(client)
+                self._on_status(seen)
+                return seen.id
         job_id = self._next_id
         self._next_id += 1
+        if not isinstance(text, str):
+            self._emit(job_id, repr(text), State.REJECTED,
+                       f"line 1, column 1: a command is text, got {type(text).__name__}")
+            return job_id
+        if client is not None:
+            self._client_of[job_id] = client
+            self._clients[client] = StatusEvent(job_id, echo(text, MAX_CHARS), State.ACCEPTED)
+            while len(self._clients) > KEEP_CLIENTS:
+                self._clients.popitem(last=False)
         try:
             command = compile_command(text, self._arm)
         except CommandError as exc:
             self._emit(job_id, text, State.REJECTED, str(exc))
             return job_id
+        except Exception as exc:  # a validator bug must not lose the command's answer
+            self._emit(job_id, text, State.REJECTED, f"internal error while reading the "
+                       f"command: {type(exc).__name__}: {excerpt(str(exc), 200)}")
+            return job_id
         if isinstance(command, Abort):
             self._emit(job_id, text, State.ACCEPTED)
             self._emit(job_id, text, State.RUNNING)
-            self._abort(job_id, text, f"aborted by command {job_id} ({text.strip()})")
+            self._abort(job_id, text, f"aborted by command {job_id} ({excerpt(text.strip())})")
+            return job_id
+        if len(self._queue) >= MAX_QUEUED:
+            self._emit(job_id, text, State.REJECTED, f"the queue is full: {MAX_QUEUED} commands "
+                       "wait already (the limit); send it again later, or abort()")
             return job_id
         ahead = len(self._queue) + (self._current is not None)
         self._emit(job_id, text, State.ACCEPTED,
@@ -118,7 +163,10 @@ class Executor:
         job, self._current = self._current, None
         if job is not None:
             if job.tree is not None and job.tree.status is Status.RUNNING:
-                job.tree.stop(Status.INVALID, reason)
+                try:
+                    job.tree.stop(Status.INVALID, reason)
+                except Exception as exc:  # a robot bug: the hold below still runs
+                    reason += f" (stopping it raised {type(exc).__name__}: {exc})"
             self._emit(job.id, job.text, State.ABORTED, reason)
             stopped += 1
         while self._queue:
@@ -127,7 +175,7 @@ class Executor:
             stopped += 1
         try:
             self._robot.hold()
-        except RobotError as exc:
+        except Exception as exc:
             if job_id is not None and text is not None:
                 self._emit(job_id, text, State.FAILED, f"could not hold the arm: {exc}")
             return

@@ -13,12 +13,19 @@ counter numbers every goal and request, so that the controller's status ids neve
   their measured angles to the target (the joint's new angle, the others where they are).
 - ``start_cartesian``: a trajectory goal of the tip coordinate and a ``cartesian`` goal
   following it (set-point form), or a ``cartesian`` goal with its sinusoid.
-- ``start_plan``: plans in a worker thread (:func:`~uarm_ros.planning.plan_path` from the
-  measured configuration among the configured obstacles, then
-  :func:`~uarm_ros.planning.execution_steps`); a plan that cannot be made fails with the
-  planner's reason before anything moves. Then each execution step is a ``follow`` goal
-  (the step's motion) plus a quintic trajectory goal of its controlled joints, the next
-  one once the controller reports the step at rest; every step reports its segment.
+- ``start_plan``: has the planner plan (the node's: a worker process,
+  :mod:`uarm_ros.planning.worker`: :func:`~uarm_ros.planning.plan_path` from the measured
+  configuration among the configured obstacles, then
+  :func:`~uarm_ros.planning.execution_steps`), reporting its progress (at most once a
+  second); a plan that cannot be made fails with the planner's reason before anything
+  moves. Then each execution step is a ``follow`` goal (the step's motion) plus a quintic
+  trajectory goal of its controlled joints, the next one once the controller reports the
+  step at rest; every step reports its segment.
+- ``start_reset`` (simulation only): refused when no simulated plant listens on
+  ``/uarm/plant/reset`` (real hardware: the reason says so); else a controller ``hold``
+  (every brake engaged, zero torque: nothing pulls the arm back where it was), once the
+  controller has answered it a reset request to the plant, once the plant has answered
+  it the measured joint state within two counts of the target and at rest.
 - ``cancel``: a controller ``cancel`` of the motion's current goal; ``hold``: a controller
   ``hold`` (every brake engaged, zero torque).
 - ``lock``/``unlock``: a mode request with the motion of
@@ -28,27 +35,35 @@ counter numbers every goal and request, so that the controller's status ids neve
   from the controller's latched gains table (refused when it cannot be), sent whole.
 
 A motion whose controller goal gets no status within ``ack_timeout`` s of the node's clock
-fails ("is the controller running?").
+fails ("is the controller running?"). The node tells the robot when the controller's
+heartbeat stops (:meth:`GraphRobot.controller_lost`): every running motion fails with the
+reason, and motions, brakes and settings are refused until it returns
+(:meth:`GraphRobot.controller_back`). Motions are refused while an active joint is measured
+outside its power range (the arm's joint limits, where the hardware cuts the motor), and a
+motion failing there says how to recover (``reset(...)`` in simulation).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from uarm_msgs_py.controller_msgs import ControllerGoal, ControllerStatus, SinusoidSpec
 from uarm_msgs_py.mode import Mode
+from uarm_msgs_py.names import PLANT_RESET
+from uarm_msgs_py.plant_msgs import ResetRequest, ResetStatus
 from uarm_msgs_py.trajectory_goal import Goal
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.motions import GainsTable, brake_motion, move_motion
 from uarm_ros.model import Arm, JointRoles, JointRolesError, Motion
 from uarm_ros.planning import ExecutionStep, Plan
+from uarm_ros.planning.worker import PlanResult
 from uarm_ros.sequencing.commands import Cartesian, GainValue
 from uarm_ros.sequencing.errors import RobotError
 from uarm_ros.sequencing.robot import MotionState, MotionStatus
@@ -57,9 +72,32 @@ from uarm_ros.units import rad_to_deg
 Array = NDArray[np.float64]
 KEEP_ENDED = 100
 """Ended motions kept for motion_status (older ones are forgotten)."""
-PlanResult = tuple[Plan, tuple[ExecutionStep, ...]]
-Planner = Callable[[Array, Array], "Future[PlanResult]"]
-"""planner(q_start, q_goal) -> a Future of (plan, execution steps); raises PlanningError."""
+PROGRESS_EVERY_S = 1.0
+"""Wall time between two progress messages of a plan being made."""
+RESET_COUNTS = 2
+"""reset(...) ends when every joint reads within this many encoder counts of the target."""
+RESET_REST = math.radians(0.5)
+"""... and moves slower than this (rad/s) by the measured velocity."""
+RESET_SETTLE_S = 5.0
+"""... within this time of the plant's answer (else it fails)."""
+_COUNT = 2 * math.pi / 4096
+
+
+class PlanJob(Protocol):
+    """A plan being made (:class:`uarm_ros.planning.worker.PlanJob`): polled, never waited on."""
+
+    def done(self) -> bool: ...
+
+    def result(self) -> PlanResult: ...
+
+    def cancel(self) -> bool: ...
+
+    def progress(self) -> str | None: ...
+
+
+Planner = Callable[[Array, Array], PlanJob]
+"""planner(q_start, q_goal) -> the job making (plan, execution steps); its result raises the
+planner's error."""
 
 
 def _deg(q: Any) -> str:
@@ -81,33 +119,47 @@ class _Record:
     sent_at: float = 0.0
     acked: bool = False
     # plans
-    future: Future[PlanResult] | None = None
+    future: PlanJob | None = None
+    shown_at: float = -math.inf        # wall time of the last progress message
     plan: Plan | None = None
     steps: tuple[ExecutionStep, ...] = ()
     step: int = -1
     step_done: bool = False
-    goal_q: Array | None = None
+    goal_q: Array | None = None         # plans and resets: the configuration to reach
     replans: int = 0
     total_steps: int = 0
     result: ControllerStatus | None = None
     results: list[ControllerStatus] = field(default_factory=list)
+    # resets: "hold" (the controller's answer), "plant" (the plant's), "settle" (the state)
+    phase: str = ""
+    reset_id: int | None = None
+    wall_at: float = 0.0               # wall time the phase began
 
 
 class GraphRobot:
     """The Robot Protocol over the graph (module docstring).
 
-    ``send_goal``/``send_mode``/``send_trajectory`` publish one JSON text each;
-    ``joint_state()`` returns the latest measured q (rad) or None; ``clock()`` the node's
-    time (s); ``planner`` starts a plan (None: ``plan(...)`` is refused)."""
+    ``send_goal``/``send_mode``/``send_trajectory``/``send_reset`` publish one JSON text
+    each; ``joint_state()`` returns the latest measured q (rad) or None, ``velocity()`` the
+    measured qd; ``clock()`` the node's time (s), ``wall()`` a monotonic wall clock (the
+    answers awaited while a lockstep run is held); ``planner`` starts a plan (None:
+    ``plan(...)`` is refused); ``reset_listeners()`` counts the simulated plants listening
+    for resets (0: ``reset(...)`` is refused)."""
 
     def __init__(self, arm: Arm, roles: JointRoles, *, send_goal: Callable[[str], None],
                  send_mode: Callable[[str], None], send_trajectory: Callable[[str], None],
                  joint_state: Callable[[], Array | None], clock: Callable[[], float],
                  planner: Planner | None = None, ack_timeout: float = 1.0,
                  plan_tol: float = math.radians(0.5), plan_replans: int = 2,
-                 log: Callable[[str], None] | None = None) -> None:
+                 log: Callable[[str], None] | None = None,
+                 send_reset: Callable[[str], None] | None = None,
+                 reset_listeners: Callable[[], int] = lambda: 0,
+                 velocity: Callable[[], Array | None] = lambda: None,
+                 wall: Callable[[], float] = time.monotonic) -> None:
         self.arm, self.roles = arm, roles
         self._send_goal, self._send_mode, self._send_traj = send_goal, send_mode, send_trajectory
+        self._send_reset, self._reset_listeners = send_reset, reset_listeners
+        self._qd, self._wall = velocity, wall
         self._q, self._clock, self._planner = joint_state, clock, planner
         self.ack_timeout = float(ack_timeout)
         self.plan_tol, self.plan_replans = float(plan_tol), int(plan_replans)
@@ -120,6 +172,9 @@ class GraphRobot:
         self._motion_id = 0                        # the id that set self.motion
         self.gains: GainsTable | None = None
         self.requests_failed: list[ControllerStatus] = []
+        self.controller_down = ""                 # why the controller is taken for dead
+        lim = arm.joint_limits(default=(-math.inf, math.inf))
+        self._power = [(j, float(lim[j, 0]), float(lim[j, 1])) for j in roles.active]
 
     # ------------------------------------------------------------ ids, mirrors
     def _id(self) -> int:
@@ -159,6 +214,13 @@ class GraphRobot:
         if rec.state is not MotionState.RUNNING or rec.goal != st.id:
             return
         rec.acked = True
+        if rec.kind == "reset":
+            if st.state == "succeeded":
+                self._reset_to_plant(rec)
+            elif st.state == "failed":
+                self._end(rec, MotionState.FAILED, f"the controller did not hold the arm for "
+                          f"the reset: {st.message}")
+            return
         if rec.kind == "plan":
             if st.state == "running":
                 return                   # the step's own progress: the plan reports steps
@@ -175,18 +237,90 @@ class GraphRobot:
             self._end(rec, MotionState.FAILED, st.message)
 
     def _end(self, rec: _Record, state: MotionState, message: str) -> None:
+        if state is MotionState.FAILED and rec.kind != "reset":
+            note = self._power_note()
+            if note and note not in message:
+                message = f"{message}; {note}"
         rec.state, rec.message = state, message
         if rec.goal is not None:
             self._by_goal.pop(rec.goal, None)
 
+    def on_plant_status(self, st: ResetStatus) -> None:
+        """The plant's answer to a reset request (the node calls it for every one)."""
+        for rec in self.records.values():
+            if rec.kind == "reset" and rec.reset_id == st.id and rec.phase == "plant" \
+                    and rec.state is MotionState.RUNNING:
+                if st.state == "succeeded":
+                    rec.phase, rec.wall_at = "settle", self._wall()
+                    rec.news.append(st.message)
+                else:
+                    self._end(rec, MotionState.FAILED, f"the plant refused the reset: "
+                              f"{st.message}")
+                return
+
+    @property
+    def awaiting_plant(self) -> bool:
+        """A reset waits for the plant's answer (the node holds the lockstep meanwhile)."""
+        return any(r.state is MotionState.RUNNING and r.phase == "plant"
+                   for r in self.records.values())
+
+    # ------------------------------------------------------------ the controller's heartbeat
+    def controller_lost(self, reason: str) -> None:
+        """The controller is taken for dead: every motion that needs it fails with ``reason``,
+        and new motions, brakes and settings are refused with it until
+        :meth:`controller_back`."""
+        self.controller_down = reason
+        for rec in self.records.values():
+            if rec.state is MotionState.RUNNING and (rec.kind != "reset" or rec.phase == "hold"):
+                if rec.future is not None:
+                    rec.future.cancel()
+                    rec.future = None
+                self._end(rec, MotionState.FAILED, reason)
+
+    def controller_back(self) -> None:
+        """The controller's heartbeat came back."""
+        self.controller_down = ""
+
+    def _require_controller(self, what: str) -> None:
+        if self.controller_down:
+            raise RobotError(f"{what}: {self.controller_down}")
+
+    # ------------------------------------------------------------ power range
+    def _power_note(self, q: Array | None = None) -> str:
+        """What to say when an active joint is measured outside its power range ("": none)."""
+        if q is None:
+            q = self._q()
+            if q is None:
+                return ""
+        out = [(j, lo, hi) for j, lo, hi in self._power if not lo - 1e-9 <= q[j] <= hi + 1e-9]
+        if not out:
+            return ""
+        j, lo, hi = out[0]
+        example = [float(v) for v in q]
+        for k, lo_k, hi_k in out:
+            example[k] = 0.0 if lo_k <= 0.0 <= hi_k else 0.5 * (lo_k + hi_k)
+        ex = ", ".join(f"{round(math.degrees(v), 1):g}" for v in example)
+        return (f"joint {j + 1} at {math.degrees(float(q[j])):+.3f} deg is outside its power "
+                f"range [{math.degrees(lo):g}, {math.degrees(hi):g}] deg, where its motor is "
+                f"off: to recover, put the simulated arm back with reset(...) (e.g. "
+                f"reset({ex})), or on the real arm power it off and bring it back by hand")
+
+    def _require_power(self, q: Array | None, what: str) -> None:
+        note = self._power_note(q) if q is not None else ""
+        if note:
+            raise RobotError(f"{what}: {note}")
+
     def update(self) -> None:
-        """Once per sequencer cycle, before the executor's tick: plans and answer timeouts."""
+        """Once per sequencer cycle, before the executor's tick: plans, resets and answer
+        timeouts."""
         now = self._clock()
         for rec in list(self.records.values()):
             if rec.state is not MotionState.RUNNING:
                 continue
             if rec.kind == "plan":
                 self._advance_plan(rec)
+            elif rec.kind == "reset" and rec.phase in ("plant", "settle"):
+                self._advance_reset(rec)
             if (rec.state is MotionState.RUNNING and rec.goal is not None and not rec.acked
                     and now - rec.sent_at > self.ack_timeout):
                 self._end(rec, MotionState.FAILED, f"the controller did not answer goal "
@@ -221,6 +355,14 @@ class GraphRobot:
             raise RobotError(f"{what}: no joint state yet (is the encoder node running?)")
         return np.array(q, dtype=float)
 
+    def _motion_start(self, what: str, need_state: bool = True) -> Array | None:
+        """The checks before a motion: the controller alive, every active joint inside its
+        power range; the measured q (None when not needed and not known)."""
+        self._require_controller(what)
+        q = self._measured(what) if need_state else self._q()
+        self._require_power(q, what)
+        return None if q is None else np.array(q, dtype=float)
+
     def _follow(self, rec: _Record, motion: Motion, q: Array, target_c: Array,
                 duration: float, profile: str | None) -> None:
         """A follow goal for ``motion`` and the trajectory goal it follows."""
@@ -237,6 +379,7 @@ class GraphRobot:
 
     # ------------------------------------------------------------ the Protocol
     def start_ptp(self, target: Sequence[float], sequence: Sequence[int] | None) -> int:
+        self._motion_start("ptp", need_state=False)
         h, rec = self._new("ptp", f"ptp to {_deg(target)}")
         gid = self._id()
         self._motion_id = gid
@@ -251,7 +394,8 @@ class GraphRobot:
 
     def start_move(self, joint: int, target: float, duration: float,
                    profile: str | None) -> int:
-        q = self._measured("move")
+        q = self._motion_start("move")
+        assert q is not None
         try:
             motion = move_motion(self.roles, joint)
         except JointRolesError as exc:
@@ -267,6 +411,7 @@ class GraphRobot:
         if self.roles.n_a != 1:
             raise RobotError(f"cartesian: one tip coordinate needs one actuator; the arm has "
                              f"{self.roles.n_a}")
+        self._motion_start("cartesian", need_state=not command.sinusoid)
         h, rec = self._new("cartesian", f"cartesian {command.axis}")
         gid = self._id()
         self._motion_id = gid
@@ -292,13 +437,63 @@ class GraphRobot:
     def start_plan(self, target: Sequence[float]) -> int:
         if self._planner is None:
             raise RobotError("plan: this sequencer has no planner")
-        q = self._measured("plan")
+        q = self._motion_start("plan")
+        assert q is not None
         goal = np.array(target, dtype=float)
         h, rec = self._new("plan", f"plan to {_deg(goal)}")
         rec.goal_q = goal
         rec.news.append(f"planning from {_deg(q)} to {_deg(goal)}")
         rec.future = self._planner(q, goal)
         return h
+
+    def start_reset(self, target: Sequence[float]) -> int:
+        if self._send_reset is None or self._reset_listeners() == 0:
+            raise RobotError(f"reset: it is for the simulated arm only, and no simulated plant "
+                             f"listens on {PLANT_RESET}; the real arm cannot be moved by "
+                             "software: power it off and bring it back by hand")
+        h, rec = self._new("reset", f"reset to {_deg(target)}")
+        rec.goal_q = np.array(target, dtype=float)
+        self.motion = self.roles.motion(controlled=self.roles.active)
+        if self.controller_down:
+            rec.news.append(f"no hold first ({self.controller_down})")
+            self._reset_to_plant(rec)
+            return h
+        gid = self._id()
+        self._motion_id = gid
+        rec.phase = "hold"
+        self._goal(rec, ControllerGoal(gid, "hold"))
+        return h
+
+    def _reset_to_plant(self, rec: _Record) -> None:
+        assert self._send_reset is not None and rec.goal_q is not None
+        if rec.goal is not None:
+            self._by_goal.pop(rec.goal, None)
+            rec.goal = None
+        rid = self._id()
+        rec.phase, rec.reset_id, rec.wall_at = "plant", rid, self._wall()
+        self._send_reset(ResetRequest(rid, tuple(float(v) for v in rec.goal_q)).to_json())
+
+    def _advance_reset(self, rec: _Record) -> None:
+        assert rec.goal_q is not None
+        waited = self._wall() - rec.wall_at
+        if rec.phase == "plant":
+            if waited > self.ack_timeout:
+                self._end(rec, MotionState.FAILED, f"the plant did not answer reset request "
+                          f"{rec.reset_id} within {self.ack_timeout:g} s: is the plant node "
+                          "running?")
+            return
+        q, qd = self._q(), self._qd()
+        at = q is not None and bool(np.all(np.abs(np.asarray(q) - rec.goal_q)
+                                           <= RESET_COUNTS * _COUNT))
+        still = qd is None or bool(np.all(np.abs(np.asarray(qd)) < RESET_REST))
+        if at and still:
+            self._end(rec, MotionState.SUCCEEDED, f"the simulated arm is at {_deg(rec.goal_q)}, "
+                      "at rest, every brake engaged; the controller holds it")
+        elif waited > RESET_SETTLE_S:
+            seen = "no joint state" if q is None else f"read {_deg(q)}"
+            self._end(rec, MotionState.FAILED, f"the plant was reset, but the measured joint "
+                      f"state is not at {_deg(rec.goal_q)} and at rest after "
+                      f"{RESET_SETTLE_S:g} s ({seen}): is the encoder node running?")
 
     def motion_status(self, handle: Any) -> MotionStatus:
         rec = self.records[handle]
@@ -335,6 +530,7 @@ class GraphRobot:
         self._send_mode(Mode(mid, **kw).to_json())
 
     def _brakes(self, lock: Sequence[int] = (), unlock: Sequence[int] = ()) -> None:
+        self._require_controller("lock" if lock else "unlock")
         try:
             motion = brake_motion(self.roles, self.motion, lock, unlock)
         except JointRolesError as exc:
@@ -352,12 +548,14 @@ class GraphRobot:
         self._brakes(unlock=joints)
 
     def set_controller(self, kind: str) -> None:
+        self._require_controller("controller")
         self._mode(controller=kind)
 
     def set_trajectory(self, kind: str) -> None:
         self._mode(trajectory=kind)
 
     def set_gains(self, strategy: str, gains: dict[str, GainValue]) -> None:
+        self._require_controller("gains")
         if self.gains is None:
             raise RobotError("gains: the controller's gains are not known yet (its latched "
                              "/uarm/controller/gains has not arrived: is it running?)")
@@ -375,6 +573,10 @@ class GraphRobot:
     def _advance_plan(self, rec: _Record) -> None:
         if rec.future is not None:
             if not rec.future.done():
+                news, now = rec.future.progress(), self._wall()
+                if news and now - rec.shown_at >= PROGRESS_EVERY_S:
+                    rec.shown_at = now
+                    rec.news.append(f"planning: {news}")
                 return
             fut, rec.future = rec.future, None
             try:

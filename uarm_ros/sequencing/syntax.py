@@ -1,4 +1,4 @@
-"""The grammar of the command language (lark) and its syntax tree, before validation.
+"""The grammar of the command language and its syntax tree, before validation.
 
 Commands resemble C function calls (section 4.8.2)::
 
@@ -8,42 +8,33 @@ Commands resemble C function calls (section 4.8.2)::
     value    := call | list | number | NAME
     list     := "[" [value ("," value)*] "]"
     number   := [+-] digits [. digits] [e [+-] digits] [unit]   # 90, -45.5, 1.5rad, 500ms
+    NAME     := [A-Za-z_][A-Za-z0-9_]*        # ASCII letters, digits and _ only
 
-Whitespace and newlines are free; ``// ...`` and ``/* ... */`` are comments. A unit is
-written attached to its number (``90deg``, ``2s``); which units a value accepts is decided
-by validation (:mod:`uarm_ros.sequencing.validate`), not here.
+Whitespace and newlines are free; ``// ...`` and ``/* ... */`` are comments (which may hold
+any printable text). A unit is written attached to its number (``90deg``, ``2s``); which
+units a value accepts is decided by validation (:mod:`uarm_ros.sequencing.validate`), not
+here. Digits are ASCII: ``９０`` is refused where it stands.
+
+The parser is a hand-written recursive descent over one regular-expression tokenizer: its
+work is linear in the text and it enforces the limits of :mod:`.limits` as it reads (the
+text's length and characters first, then nesting depth and item counts), so a refused text
+costs no more than the prefix read up to the limit.
 """
 
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from functools import cache
-
-from lark import Lark, Token, Transformer, v_args
-from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
-from lark.tree import Meta
+from typing import NamedTuple
 
 from uarm_ros.sequencing.errors import CommandError
-
-GRAMMAR = r"""
-program: [call] (";" [call])*
-call: NAME "(" [arg ("," arg)*] ")"
-?arg: value
-    | NAME "=" value       -> kwarg
-?value: call
-      | "[" [value ("," value)*] "]"   -> list_value
-      | QUANTITY           -> number
-      | NAME               -> word
-NAME: /[A-Za-z_][A-Za-z0-9_]*/
-QUANTITY: /[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?([A-Za-z_][A-Za-z0-9_]*)?/
-COMMENT: /\/\/[^\n]*/ | /\/\*(.|\n)*?\*\//
-%ignore /\s+/
-%ignore COMMENT
-"""
-
-_NUMBER = re.compile(r"([+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)(.*)", re.S)
-
+from uarm_ros.sequencing.limits import (
+    MAX_DEPTH,
+    MAX_ITEMS,
+    check_text,
+    describe_character,
+    excerpt,
+)
 
 @dataclass(frozen=True)
 class Span:
@@ -102,129 +93,250 @@ class Program(Node):
     calls: tuple[Call, ...]
 
 
-def _span_of_meta(meta: Meta) -> Span:
-    return Span(meta.line, meta.column, meta.end_line, meta.end_column)
-
-
-def _span_of_token(tok: Token) -> Span:
-    return Span(tok.line or 0, tok.column or 0, tok.end_line or 0, tok.end_column or 0)
-
-
-class _Build(Transformer):
-    def __init__(self, text: str) -> None:
-        super().__init__()
-        self._text = text
-
-    def _slice(self, meta: Meta) -> str:
-        return self._text[meta.start_pos:meta.end_pos]
-
-    @v_args(meta=True)
-    def program(self, meta: Meta, items: list[Call | None]) -> Program:
-        calls = tuple(c for c in items if c is not None)
-        if meta.empty:
-            return Program(Span(1, 1, 1, 1), "", calls)
-        return Program(_span_of_meta(meta), self._slice(meta), calls)
-
-    @v_args(meta=True)
-    def call(self, meta: Meta, items: list[Token | Value | Arg | None]) -> Call:
-        name = items[0]
-        assert isinstance(name, Token)
-        args = []
-        for item in items[1:]:
-            if item is None:
-                continue
-            if isinstance(item, Arg):
-                args.append(item)
-            else:
-                assert not isinstance(item, Token)
-                args.append(Arg(item.span, item.text, None, item))
-        return Call(_span_of_meta(meta), self._slice(meta), str(name), _span_of_token(name),
-                    tuple(args))
-
-    @v_args(meta=True)
-    def kwarg(self, meta: Meta, items: list[Token | Value]) -> Arg:
-        name, value = items
-        assert isinstance(name, Token) and not isinstance(value, Token)
-        return Arg(_span_of_meta(meta), self._slice(meta), str(name), value)
-
-    @v_args(meta=True)
-    def list_value(self, meta: Meta, items: list[Value | None]) -> ListValue:
-        return ListValue(_span_of_meta(meta), self._slice(meta),
-                         tuple(v for v in items if v is not None))
-
-    def number(self, items: list[Token]) -> Number:
-        tok = items[0]
-        m = _NUMBER.fullmatch(str(tok))
-        assert m is not None
-        return Number(_span_of_token(tok), str(tok), float(m.group(1)), m.group(2))
-
-    def word(self, items: list[Token]) -> Word:
-        tok = items[0]
-        return Word(_span_of_token(tok), str(tok), str(tok))
-
-
-@cache
-def _parser() -> Lark:
-    return Lark(GRAMMAR, start="program", parser="lalr", propagate_positions=True,
-                maybe_placeholders=True)
-
+_TOKEN = re.compile(r"""
+    (?P<space>\s+)
+  | (?P<comment>//[^\n]*|/\*.*?\*/)
+  | (?P<QUANTITY>(?P<num>[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?)
+                 (?P<unit>[A-Za-z_][A-Za-z0-9_]*)?)
+  | (?P<NAME>[A-Za-z_][A-Za-z0-9_]*)
+  | (?P<punct>[()\[\],;=])
+  | (?P<other>.)
+""", re.S | re.X)
+_PUNCT = {"(": "LPAR", ")": "RPAR", ",": "COMMA", ";": "SEMICOLON", "=": "EQUAL",
+          "[": "LSQB", "]": "RSQB"}
+_END = "$END"
+_VALUE_START = ("LSQB", "NAME", "QUANTITY")
 
 _TERMINALS = {
     "NAME": "a name", "QUANTITY": "a number", "LPAR": "'('", "RPAR": "')'", "COMMA": "','",
-    "SEMICOLON": "';'", "EQUAL": "'='", "LSQB": "'['", "RSQB": "']'", "$END": "the end",
+    "SEMICOLON": "';'", "EQUAL": "'='", "LSQB": "'['", "RSQB": "']'", _END: "the end",
 }
 
 
-def _expected(names: set[str] | frozenset[str]) -> str:
+def _expected(names: tuple[str, ...]) -> str:
     words = sorted({_TERMINALS.get(n, n) for n in names})
     return " or ".join(words) if words else "nothing more"
 
 
-def _syntax_error(text: str, exc: UnexpectedInput) -> CommandError:
-    line, column = exc.line, exc.column
-    if isinstance(exc, UnexpectedCharacters):
-        char = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else ""
-        if text.startswith("/*", exc.pos_in_stream):
-            return CommandError("unterminated comment: '/*' has no closing '*/'", line, column)
-        return CommandError(f"unexpected character {char!r}; expected {_expected(exc.allowed)}",
-                            line, column)
-    if isinstance(exc, UnexpectedToken):
-        # (the lark-stubs that ros-rosidl-parser's lark-parser installs lack .token)
-        tok: Token = exc.token  # type: ignore[attr-defined]
-        allowed = exc.accepts or exc.expected
-        if tok.type == "$END":
-            return CommandError(f"unexpected end of the command; expected {_expected(allowed)}",
-                                *_end_position(text))
-        kind = {"NAME": "name ", "QUANTITY": "number "}.get(tok.type, "")
-        what = f"{kind}{str(tok)!r}"
+class _Token(NamedTuple):
+    """One token: its kind (a terminal name), text, offsets, 1-based line and column
+    (a token never spans lines), and for a number its value and unit."""
+
+    kind: str
+    text: str
+    start: int
+    end: int
+    line: int
+    column: int
+    number: float = 0.0
+    unit: str = ""
+
+    @property
+    def end_column(self) -> int:
+        return self.column + (self.end - self.start)
+
+    @property
+    def span(self) -> Span:
+        return Span(self.line, self.column, self.line, self.end_column)
+
+
+def _tokens(text: str) -> list[_Token]:
+    """The tokens of ``text`` and a final end token. A character no token starts with is a
+    token of kind ``OTHER``, which the parser accepts nowhere (its error names the
+    character and what the parser expected there)."""
+    out: list[_Token] = []
+    append = out.append
+    line, line_start = 1, 0
+    punct = _PUNCT
+    for m in _TOKEN.finditer(text):
+        kind = m.lastgroup
+        start, end = m.span()
+        if kind == "space" or kind == "comment":
+            newlines = text.count("\n", start, end)
+            if newlines:
+                line += newlines
+                line_start = text.rindex("\n", start, end) + 1
+        elif kind == "punct":
+            tok = m.group()
+            append(_Token(punct[tok], tok, start, end, line, start - line_start + 1))
+        elif kind == "QUANTITY":
+            append(_Token(kind, m.group(), start, end, line, start - line_start + 1,
+                          float(m.group("num")), m.group("unit") or ""))
+        else:
+            append(_Token("OTHER" if kind == "other" else "NAME", m.group(), start, end, line,
+                          start - line_start + 1))
+    end = len(text)
+    append(_Token(_END, "", end, end, line, end - line_start + 1))
+    return out
+
+
+class _Parser:
+    """Recursive descent over the tokens (the grammar of the module docstring)."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+        self.toks = _tokens(text)
+        self.i = 0
+        self.depth = 0
+
+    # ------------------------------------------------------------ helpers
+    def error(self, tok: _Token, expected: tuple[str, ...]) -> CommandError:
+        """The syntax error at ``tok`` where one of ``expected`` was allowed."""
+        text = self.text
+        if tok.kind == "OTHER":
+            if text.startswith("/*", tok.start):
+                return CommandError("unterminated comment: '/*' has no closing '*/'",
+                                    tok.line, tok.column)
+            char = tok.text
+            hint = ""
+            if not char.isascii():
+                what = "digit" if char.isdigit() else "character"
+                hint = (f" ({describe_character(char)}, a non-ASCII {what}: names and "
+                        "numbers are written in ASCII letters and digits)")
+            return CommandError(f"unexpected character {char!r}{hint}; expected "
+                                f"{_expected(expected)}", tok.line, tok.column)
+        if tok.kind == _END:
+            return CommandError(f"unexpected end of the command; expected "
+                                f"{_expected(expected)}", tok.line, tok.column)
+        kind = {"NAME": "name ", "QUANTITY": "number "}.get(tok.kind, "")
+        what = f"{kind}{excerpt(tok.text)!r}"
         hint = ""
-        before = text[:tok.start_pos].rstrip() if tok.start_pos is not None else ""
-        if tok.type == "NAME" and before[-1:].isdigit():
+        before = text[:tok.start].rstrip()
+        if tok.kind == "NAME" and before[-1:].isdigit():
             hint = " (write a unit attached to its number: 90deg, 1.5rad, 2s, 500ms)"
-        elif tok.type == "NAME" and before.endswith(")"):
+        elif tok.kind == "NAME" and before.endswith(")"):
             hint = " (separate commands with ';' or list them in seq(...) / par(...))"
-        return CommandError(f"unexpected {what}; expected {_expected(allowed)}{hint}",
-                            line, column)
-    if isinstance(exc, UnexpectedEOF):
-        names = {str(t) for t in exc.expected}
-        return CommandError(f"unexpected end of the command; expected {_expected(names)}",
-                            *_end_position(text))
-    return CommandError(str(exc), line, column)  # pragma: no cover - lark's other kinds
+        return CommandError(f"unexpected {what}; expected {_expected(expected)}{hint}",
+                            tok.line, tok.column)
 
+    def span(self, first: _Token, last: _Token) -> Span:
+        return Span(first.line, first.column, last.line, last.end_column)
 
-def _end_position(text: str) -> tuple[int, int]:
-    lines = text.split("\n")
-    return len(lines), len(lines[-1]) + 1
+    def slice(self, first: _Token, last: _Token) -> str:
+        return self.text[first.start:last.end]
+
+    def enter(self, tok: _Token) -> None:
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            raise CommandError(f"calls and lists are nested deeper than {MAX_DEPTH} levels, "
+                               "the limit", tok.line, tok.column)
+
+    def count(self, n: int, tok: _Token, what: str) -> None:
+        if n > MAX_ITEMS:
+            raise CommandError(f"more than {MAX_ITEMS} {what}, the limit", tok.line, tok.column)
+
+    # ------------------------------------------------------------ rules
+    def program(self) -> Program:
+        toks = self.toks
+        calls: list[Call] = []
+        while True:
+            tok = toks[self.i]
+            if tok.kind == "NAME":
+                calls.append(self.call())
+                self.count(len(calls), tok, "commands separated by ';'")
+                tok = toks[self.i]
+                if tok.kind == _END:
+                    break
+                if tok.kind != "SEMICOLON":
+                    raise self.error(tok, ("SEMICOLON", _END))
+            elif tok.kind == _END:
+                break
+            elif tok.kind != "SEMICOLON":
+                raise self.error(tok, ("NAME", "SEMICOLON", _END))
+            self.i += 1
+        if len(toks) == 1:
+            return Program(Span(1, 1, 1, 1), "", ())
+        first, last = toks[0], toks[-2]
+        return Program(self.span(first, last), self.slice(first, last), tuple(calls))
+
+    def call(self) -> Call:
+        toks = self.toks
+        name = toks[self.i]
+        lpar = toks[self.i + 1]
+        if lpar.kind != "LPAR":
+            raise self.error(lpar, ("LPAR",))
+        self.enter(lpar)
+        self.i += 2
+        args: list[Arg] = []
+        tok = toks[self.i]
+        if tok.kind != "RPAR":
+            expected: tuple[str, ...] = ("RPAR", *_VALUE_START)
+            while True:
+                args.append(self.arg(expected))
+                self.count(len(args), tok, "arguments in one call")
+                tok = toks[self.i]
+                if tok.kind == "RPAR":
+                    break
+                if tok.kind != "COMMA":
+                    raise self.error(tok, ("COMMA", "RPAR"))
+                self.i += 1
+                tok = toks[self.i]
+                expected = _VALUE_START
+        self.i += 1
+        self.depth -= 1
+        return Call(self.span(name, tok), self.slice(name, tok), name.text, name.span,
+                    tuple(args))
+
+    def arg(self, expected: tuple[str, ...]) -> Arg:
+        toks = self.toks
+        tok = toks[self.i]
+        if tok.kind == "NAME":
+            after = toks[self.i + 1]
+            if after.kind == "EQUAL":
+                self.i += 2
+                value = self.value(_VALUE_START)
+                last = toks[self.i - 1]
+                return Arg(self.span(tok, last), self.slice(tok, last), tok.text, value)
+            if after.kind not in ("LPAR", "COMMA", "RPAR"):
+                raise self.error(after, ("LPAR", "EQUAL", "COMMA", "RPAR"))
+        value = self.value(expected)
+        return Arg(value.span, value.text, None, value)
+
+    def value(self, expected: tuple[str, ...]) -> Value:
+        toks = self.toks
+        tok = toks[self.i]
+        kind = tok.kind
+        if kind == "QUANTITY":
+            self.i += 1
+            return Number(tok.span, tok.text, tok.number, tok.unit)
+        if kind == "NAME":
+            if toks[self.i + 1].kind == "LPAR":
+                return self.call()
+            self.i += 1
+            return Word(tok.span, tok.text, tok.text)
+        if kind == "LSQB":
+            return self.list_value()
+        raise self.error(tok, expected)
+
+    def list_value(self) -> ListValue:
+        toks = self.toks
+        first = toks[self.i]
+        self.enter(first)
+        self.i += 1
+        items: list[Value] = []
+        tok = toks[self.i]
+        if tok.kind != "RSQB":
+            expected: tuple[str, ...] = ("RSQB", *_VALUE_START)
+            while True:
+                items.append(self.value(expected))
+                self.count(len(items), tok, "items in one list")
+                tok = toks[self.i]
+                if tok.kind == "RSQB":
+                    break
+                if tok.kind != "COMMA":
+                    raise self.error(tok, ("COMMA", "RSQB"))
+                self.i += 1
+                tok = toks[self.i]
+                expected = _VALUE_START
+        self.i += 1
+        self.depth -= 1
+        return ListValue(self.span(first, tok), self.slice(first, tok), tuple(items))
 
 
 def parse(text: str) -> Program:
-    """Parse a command text into its syntax tree; :class:`CommandError` on a syntax error."""
+    """Parse a command text into its syntax tree; :class:`CommandError` on a syntax error or
+    a text beyond the limits of :mod:`.limits`."""
     if not isinstance(text, str):
         raise CommandError(f"a command is text, got {type(text).__name__}", 1, 1)
-    try:
-        tree = _parser().parse(text)
-    except UnexpectedInput as exc:
-        raise _syntax_error(text, exc) from None
-    program = _Build(text).transform(tree)
-    assert isinstance(program, Program)
-    return program
+    check_text(text)
+    return _Parser(text).program()

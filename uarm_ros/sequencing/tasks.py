@@ -36,6 +36,7 @@ from uarm_ros.sequencing.commands import (
     Par,
     Plan,
     Ptp,
+    Reset,
     Seq,
     SetController,
     SetGains,
@@ -274,6 +275,8 @@ def build_tree(command: Command, robot: Robot, clock: Callable[[], float],
             return MotionTask(cmd, robot, lambda: robot.start_cartesian(cmd), rep)
         if isinstance(cmd, Plan):
             return MotionTask(cmd, robot, lambda: robot.start_plan(cmd.target), rep)
+        if isinstance(cmd, Reset):
+            return MotionTask(cmd, robot, lambda: robot.start_reset(cmd.target), rep)
         if isinstance(cmd, Lock):
             return ActionTask(cmd, lambda: robot.lock(cmd.joints),
                               f"locked joint(s) {_joints(cmd.joints)}", rep)

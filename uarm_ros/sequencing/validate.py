@@ -19,12 +19,17 @@ The commands (angles in degrees unless a unit is written; joints 1-based)::
     cartesian(axis, target, duration[, profile])                  tip x or y to a set-point
     cartesian(axis, amplitude=, period=, duration=[, center=])    tip x or y on a sinusoid
     plan(q1, ..., qn)                       plan among obstacles and execute (chapter 5)
+    reset(q1, ..., qn)                      simulation only: the simulated arm put at q, at
+                                            rest, every brake engaged (after a power cut)
     abort()                                 stands alone: stops everything, holds the brakes
     seq(a(), b(), ...)   a(); b()           in order
     par(a(), b(), ...)                      together; branches must not drive the same joint
 
 Units: angles ``deg`` (default) or ``rad``; durations ``s`` (default) or ``ms``; lengths
 ``m`` (default), ``cm`` or ``mm``; joint numbers and gains take none.
+
+Limits (:mod:`uarm_ros.sequencing.limits`): every number as written within +-1e6, every
+duration within [1 ms, 3600 s]; the parser enforces the text's own limits.
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ from uarm_ros.sequencing.commands import (
     Par,
     Plan,
     Ptp,
+    Reset,
     Seq,
     SetController,
     SetGains,
@@ -55,6 +61,7 @@ from uarm_ros.sequencing.commands import (
     Wait,
 )
 from uarm_ros.sequencing.errors import CommandError
+from uarm_ros.sequencing.limits import MAX_DURATION_S, MAX_MAGNITUDE, MIN_DURATION_S, excerpt
 from uarm_ros.sequencing.syntax import Arg, Call, ListValue, Number, Program, Span, Value, Word, parse
 
 _ANGLE_UNITS = {"": math.pi / 180.0, "deg": math.pi / 180.0, "rad": 1.0}
@@ -108,28 +115,32 @@ def _end(call: Call) -> Span:
 # --------------------------------------------------------------- values
 def _describe(v: Value) -> str:
     if isinstance(v, Word):
-        return f"the name {v.name!r}"
+        return f"the name {excerpt(v.name)!r}"
     if isinstance(v, ListValue):
-        return f"the list {v.text}"
+        return f"the list {excerpt(v.text)}"
     if isinstance(v, Call):
-        return f"the command {v.name}(...)"
-    return f"{v.text!r}"
+        return f"the command {excerpt(v.name)}(...)"
+    return f"{excerpt(v.text)!r}"
 
 
-def _number(v: Value, what: str) -> Number:
+def _number(v: Value, what: str, magnitude: float = MAX_MAGNITUDE) -> Number:
     if not isinstance(v, Number):
         raise _err(f"{what}: expected a number, got {_describe(v)}", v.span)
     if not math.isfinite(v.value):
-        raise _err(f"{what}: {v.text} is not a finite number", v.span)
+        raise _err(f"{what}: {excerpt(v.text)} is not a finite number", v.span)
+    if abs(v.value) > magnitude:
+        raise _err(f"{what}: {excerpt(v.text)} is beyond the limit of numbers, "
+                   f"|x| <= {magnitude:g}", v.span)
     return v
 
 
-def _scaled(v: Value, what: str, units: dict[str, float], kind: str) -> float:
-    num = _number(v, what)
+def _scaled(v: Value, what: str, units: dict[str, float], kind: str,
+            magnitude: float = MAX_MAGNITUDE) -> float:
+    num = _number(v, what, magnitude)
     if num.unit not in units:
         allowed = ", ".join(f"{u} (the default)" if units[u] == units[""] and u else u
                             for u in units if u)
-        raise _err(f"{what}: unit {num.unit!r} is not {kind} unit; allowed: {allowed}", v.span)
+        raise _err(f"{what}: unit {excerpt(num.unit)!r} is not {kind} unit; allowed: {allowed}", v.span)
     return num.value * units[num.unit]
 
 
@@ -138,9 +149,12 @@ def _angle(v: Value, what: str) -> float:
 
 
 def _duration(v: Value, what: str) -> float:
-    t = _scaled(v, what, _TIME_UNITS, "a time")
+    t = _scaled(v, what, _TIME_UNITS, "a time", math.inf)
     if not t > 0:
-        raise _err(f"{what}: {v.text} must be a positive duration (s or ms)", v.span)
+        raise _err(f"{what}: {excerpt(v.text)} must be a positive duration (s or ms)", v.span)
+    if not MIN_DURATION_S <= t <= MAX_DURATION_S:
+        raise _err(f"{what}: {excerpt(v.text)} ({t:g} s) is outside the limits of durations, "
+                   f"[{MIN_DURATION_S * 1e3:g} ms, {MAX_DURATION_S:g} s]", v.span)
     return t
 
 
@@ -151,14 +165,14 @@ def _length(v: Value, what: str) -> float:
 def _plain(v: Value, what: str) -> float:
     num = _number(v, what)
     if num.unit:
-        raise _err(f"{what}: {num.text} takes no unit", v.span)
+        raise _err(f"{what}: {excerpt(num.text)} takes no unit", v.span)
     return num.value
 
 
 def _joint(v: Value, arm: ArmSpec, what: str) -> int:
     num = _number(v, what)
     if num.unit or num.value != int(num.value):
-        raise _err(f"{what}: {num.text} is not a joint number; joints are the integers "
+        raise _err(f"{what}: {excerpt(num.text)} is not a joint number; joints are the integers "
                    f"1..{arm.n}", v.span)
     j = int(num.value)
     if not 1 <= j <= arm.n:
@@ -173,7 +187,7 @@ def _word(v: Value, choices: Sequence[str], what: str) -> str:
         near = [c for c in choices if c.lower() == v.name.lower()] or \
             difflib.get_close_matches(v.name, choices, n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
-        raise _err(f"{what}: {v.name!r} is not allowed{hint}; allowed: {', '.join(choices)}",
+        raise _err(f"{what}: {excerpt(v.name)!r} is not allowed{hint}; allowed: {', '.join(choices)}",
                    v.span)
     return v.name
 
@@ -236,7 +250,7 @@ def _bind(call: Call, sig: Signature, usage: str) -> _Bound:
             near = difflib.get_close_matches(arg.name, names, n=1)
             hint = f" (did you mean {near[0]!r}?)" if near else ""
             allowed = ", ".join(names) if names else "none"
-            raise _err(f"{call.name}: unknown keyword {arg.name!r}{hint}; allowed: {allowed}",
+            raise _err(f"{call.name}: unknown keyword {excerpt(arg.name)!r}{hint}; allowed: {allowed}",
                        arg.span)
         if arg.name in values:
             raise _err(f"{call.name}: {arg.name} given twice", arg.span)
@@ -279,7 +293,7 @@ def _sequence(v: Value, arm: ArmSpec) -> tuple[int, ...]:
                    f"{_describe(v)}", v.span)
     order = [_joint(item, arm, "ptp: sequence") for item in v.items]
     if sorted(order) != list(range(arm.n)) or set(order[:roles.n_p]) != set(roles.passive):
-        raise _err(f"ptp: sequence={v.text}: expected {expected}", v.span)
+        raise _err(f"ptp: sequence={excerpt(v.text)}: expected {expected}", v.span)
     return tuple(order)
 
 
@@ -296,6 +310,12 @@ def _build_plan(call: Call, arm: ArmSpec) -> Command:
     usage = f"plan(q1, ..., q{arm.n})"
     b = _bind(call, Signature(variadic="q"), usage)
     return Plan(call.span, call.text, _angles(b, arm, usage, "angles"))
+
+
+def _build_reset(call: Call, arm: ArmSpec) -> Command:
+    usage = f"reset(q1, ..., q{arm.n})"
+    b = _bind(call, Signature(variadic="q"), usage)
+    return Reset(call.span, call.text, _angles(b, arm, usage, "angles"))
 
 
 def _profile(b: _Bound, name: str) -> str | None:
@@ -360,7 +380,7 @@ def _gain(v: Value, arm: ArmSpec, what: str) -> GainValue:
     def one(item: Value) -> float:
         x = _plain(item, what)
         if not x > 0:
-            raise _err(f"{what}: {item.text} must be > 0", item.span)
+            raise _err(f"{what}: {excerpt(item.text)} must be > 0", item.span)
         return x
 
     if isinstance(v, ListValue):
@@ -377,7 +397,7 @@ def _build_gains(call: Call, arm: ArmSpec) -> Command:
     sv = b.get("strategy")
     assert sv is not None
     if not isinstance(sv, Word) or not _STRATEGY_KEY.fullmatch(sv.name):
-        raise _err(f"gains: strategy: {sv.text!r}; allowed: A, P, AP, or P1, P2, ... for the "
+        raise _err(f"gains: strategy: {excerpt(sv.text)!r}; allowed: A, P, AP, or P1, P2, ... for the "
                    "P phases of a sequence", sv.span)
     strategy, roles = sv.name, arm.roles
     if strategy != "A" and roles.n_p == 0:
@@ -437,7 +457,7 @@ def _build_cartesian(call: Call, arm: ArmSpec) -> Command:
     assert av is not None
     amplitude = within(av, "cartesian: amplitude")
     if not amplitude > 0:
-        raise _err(f"cartesian: amplitude: {av.text} must be > 0", av.span)
+        raise _err(f"cartesian: amplitude: {excerpt(av.text)} must be > 0", av.span)
     pv = b.get("period")
     if pv is None:
         raise _err(f"cartesian: the sinusoid needs period=; usage: {usage}", _end(call))
@@ -482,7 +502,8 @@ def _build_par(call: Call, arm: ArmSpec) -> Command:
 BUILDERS: dict[str, Builder] = {
     "abort": _build_abort, "cartesian": _build_cartesian, "controller": _build_controller,
     "gains": _build_gains, "lock": _build_lock, "move": _build_move, "par": _build_par,
-    "plan": _build_plan, "ptp": _build_ptp, "seq": _build_seq, "trajectory": _build_trajectory,
+    "plan": _build_plan, "ptp": _build_ptp, "reset": _build_reset, "seq": _build_seq,
+    "trajectory": _build_trajectory,
     "unlock": _build_unlock, "wait": _build_wait,
 }
 """Every command name of the language and its validator."""
@@ -493,7 +514,7 @@ def _build(call: Call, arm: ArmSpec, nested: bool) -> Command:
     if builder is None:
         near = difflib.get_close_matches(call.name, list(BUILDERS), n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
-        raise _err(f"unknown command {call.name!r}{hint}; allowed: {', '.join(sorted(BUILDERS))}",
+        raise _err(f"unknown command {excerpt(call.name)!r}{hint}; allowed: {', '.join(sorted(BUILDERS))}",
                    call.name_span)
     if nested and call.name == "abort":
         raise _err("abort() stands alone: it stops what runs and what is queued, so it cannot "
@@ -530,7 +551,7 @@ def claims(cmd: Command, arm: ArmSpec) -> Claims:
         for child in cmd.children:
             out = out | claims(child, arm)
         return out
-    if isinstance(cmd, Ptp | Plan | Cartesian):
+    if isinstance(cmd, Ptp | Plan | Cartesian | Reset):
         return Claims(_j(range(arm.n)), _SETTINGS)
     if isinstance(cmd, Move):
         if cmd.joint in roles.active:
@@ -557,14 +578,14 @@ def check_parallel(children: Sequence[Command], arm: ArmSpec) -> None:
             a, b, ca, cb = children[i], children[j], cl[i], cl[j]
             both = sorted(ca.drives & cb.drives)
             if both:
-                raise _err(f"par: branches {i + 1} ({a.text}) and {j + 1} ({b.text}) both "
+                raise _err(f"par: branches {i + 1} ({excerpt(a.text)}) and {j + 1} ({excerpt(b.text)}) both "
                            f"drive {', '.join(both)}; run them in sequence (seq(...) or ';')",
                            b.span)
             for x, y, cx, cy, kx, ky in ((a, b, ca, cb, i, j), (b, a, cb, ca, j, i)):
                 held = sorted(cx.drives & cy.holds)
                 if held:
-                    raise _err(f"par: branch {kx + 1} ({x.text}) changes {', '.join(held)}, which "
-                               f"branch {ky + 1} ({y.text}) needs held while it runs; run them "
+                    raise _err(f"par: branch {kx + 1} ({excerpt(x.text)}) changes {', '.join(held)}, which "
+                               f"branch {ky + 1} ({excerpt(y.text)}) needs held while it runs; run them "
                                "in sequence (seq(...) or ';')", b.span)
 
 
