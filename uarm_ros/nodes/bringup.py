@@ -13,8 +13,11 @@
 - One process (default): every node on one executor (:class:`Graph`); the EventsExecutor
   unless ``--executor`` says otherwise.
 - ``--processes``: one child per node, ``python -m uarm_ros.bringup --only NAME`` with the
-  same options, each in its own process group; SIGINT/SIGTERM are forwarded to every
-  child, which stops cleanly; children that do not exit within 10 s are killed.
+  same options, each in its own process group; what a child would refuse at its start (its
+  parameters from the config, its arm file) is checked once before any starts (exit 2, one
+  line); SIGINT/SIGTERM stop every child (SIGTERM: one still starting up stops at once),
+  which stops cleanly; children that do not exit within 10 s are killed; a child exiting
+  ends the graph (exit 2 if it refused its configuration, else 1).
 - ``--lockstep``: the plant owns ``/clock`` and waits, before tick 0, for every other node
   started (its ``lockstep_expect``); :mod:`uarm_msgs_py.lockstep` is the protocol.
 - ``--record DIR``: record ``/uarm/*`` into a bag (in process, or as a child running
@@ -36,7 +39,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from uarm_ros.nodes.param_file import DEFAULT_CONFIG, ConfigError, load_parameter_file
+from uarm_ros.nodes.param_file import DEFAULT_CONFIG, ConfigError, load_parameter_file, node_overrides
 from uarm_ros.nodes.params import ParamError, spec_table_markdown
 from uarm_ros.nodes.registry import NODES, RegistryError
 from uarm_ros.nodes.run import EXECUTORS, StopSignals, build_node, make_executor, node_entry
@@ -256,6 +259,21 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def preflight(config: str, sections: Mapping[str, Mapping[str, Any]], names: Sequence[str],
+              classes: Mapping[str, str], arm: str | None) -> None:
+    """What each node would refuse at its start, checked here once: its parameters from the
+    config (types, ranges) and its arm file. ConfigError with the reason."""
+    from uarm_ros.nodes.common import load_arm
+
+    for name in names:
+        cls = node_entry(name, classes).load()
+        values = node_overrides(sections, name, cls.PARAMS, source=config,
+                                strict=name not in classes)
+        specs = {spec.name: spec for spec in cls.PARAMS}
+        if "arm" in specs:
+            load_arm(str(arm or values.get("arm", specs["arm"].default)))
+
+
 def parameter_table(names: Sequence[str] | None = None) -> str:
     """Every loadable node's parameters (Markdown; for the README)."""
     rows: list[tuple[str, Any]] = []
@@ -287,6 +305,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 loadable.append(n)
             else:
                 say(f"bringup: skipping {n}: its module is not available yet")
+        if args.processes and not args.only:
+            preflight(config, sections, loadable, classes, args.arm)
     except (ConfigError, RegistryError) as exc:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2
@@ -376,12 +396,14 @@ def _run_processes(args: argparse.Namespace, names: list[str]) -> int:
              f"({'lockstep' if args.lockstep else 'real time'}, one process each); Ctrl-C to stop")
         start = time.monotonic()
         failed = ""
+        refused = False
         while not stop:
             if args.duration is not None and time.monotonic() - start >= args.duration:
                 break
             dead = [(n, p.returncode) for n, p in children.items() if p.poll() is not None]
             if dead:
                 failed = ", ".join(f"{n} exited with {rc}" for n, rc in dead)
+                refused = any(rc == 2 for _, rc in dead)
                 _say(f"bringup: {failed}; stopping the others")
                 break
             time.sleep(0.1)   # the supervisor's poll period (no ROS here)
@@ -389,7 +411,7 @@ def _run_processes(args: argparse.Namespace, names: list[str]) -> int:
         why = stop.received[0] if stop.received else ("a child failed" if failed else "duration")
         _say(f"bringup: stopped ({why}): " + ", ".join(f"{n}={c}" for n, c in codes.items()))
         if failed:
-            return 1
+            return 2 if refused else 1
         return 0 if all(c == 0 for c in codes.values()) else 1
     finally:
         _stop_children(children)
@@ -399,8 +421,8 @@ def _run_processes(args: argparse.Namespace, names: list[str]) -> int:
 def _stop_children(children: Mapping[str, subprocess.Popen[bytes]]) -> dict[str, int]:
     for p in children.values():
         if p.poll() is None:
-            try:
-                os.killpg(p.pid, signal.SIGINT)
+            try:     # SIGTERM: a child still starting up stops at once, without a traceback
+                os.killpg(p.pid, signal.SIGTERM)
             except ProcessLookupError:
                 pass
     deadline = time.monotonic() + CHILD_STOP_TIMEOUT_S

@@ -24,9 +24,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from uarm_ros.nodes.params import ParamError, ParamSpec
+from uarm_ros.yaml_files import read_yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 """The project's root: the directory holding ``config/``."""
@@ -46,19 +46,15 @@ def resolve_path(value: str | Path) -> Path:
         return p
     if not p.is_absolute() and (ROOT / p).exists():
         return ROOT / p
-    raise ConfigError(f"{value}: no such file (looked in {Path.cwd()} and {ROOT})")
+    where = {str(Path.cwd()), str(ROOT)}
+    raise ConfigError(f"{value}: no such file (looked in {' and '.join(sorted(where))})")
 
 
 def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """The sections of a ROS 2 parameter file: ``{"/**": {...}, "plant": {...}, ...}``
     (node names without a leading slash)."""
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read the parameter file ({exc.strerror})") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML: {exc}") from exc
+    data = read_yaml(p, ConfigError, "parameter file")
     if data is None:
         return {}
     if not isinstance(data, dict):

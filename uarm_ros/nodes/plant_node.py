@@ -132,7 +132,7 @@ class PlantNode(UarmNode):
             cfg = cfg.replace(**changes)
             self.plant = Plant(self.arm, self.roles, cfg)
         except (PlantConfigError, PlantError) as exc:
-            raise ConfigError(f"plant: {exc}") from None
+            raise ConfigError(f"preset: {exc}") from None
         n = self.n = self.arm.n
         self.dt_ns = round(_NS / self.p.rate_hz)
         if abs(self.dt_ns * self.p.rate_hz - _NS) > 1e-6 * _NS:
