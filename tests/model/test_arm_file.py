@@ -68,3 +68,20 @@ def test_bad_arm_files_fail_naming_the_file_and_the_field(tmp_path, text, match)
 def test_missing_file_is_named(tmp_path):
     with pytest.raises(ArmConfigError, match="nope.yaml: cannot read"):
         Arm.from_yaml(tmp_path / "nope.yaml")
+
+
+def test_a_file_that_is_not_utf8_or_not_yaml_fails_in_one_line(tmp_path):
+    """Issue 13: a non-UTF-8 arm file gave a 37-line UnicodeDecodeError traceback."""
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes(GOOD.encode() + b"name: \xe9paule\n")       # latin-1 e-acute
+    with pytest.raises(ArmConfigError) as info:
+        Arm.from_yaml(path)
+    offset = len(GOOD) + len("name: ")
+    assert str(info.value) == (f"{path}: the arm file is not UTF-8 text (byte 0xe9 at offset "
+                               f"{offset}); save it as UTF-8")
+    path.write_text("links: [\n  {mass: 1\n")
+    with pytest.raises(ArmConfigError) as info:
+        Arm.from_yaml(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(f"{path}: not valid YAML at line 3, column 1: ")

@@ -324,3 +324,91 @@ def test_cartesian_and_plan_reach_the_robot():
     rig.ex.tick(0.1)
     assert rig.robot.calls[1][0] == "start_plan"
     assert rig.robot.calls[1][1] == pytest.approx(tuple(deg_to_rad([0, 10, 20])), rel=1e-15)
+
+
+# ---------------------------------------------------------------- every text answered, once
+def test_a_duplicate_client_id_runs_once_and_gets_the_first_ones_latest_event_again():
+    from uarm_msgs_py.status import tag_command
+
+    rig = Rig()
+    text = tag_command("wait(1)", "c1")
+    assert rig.ex.submit(text) == 1
+    assert rig.take() == [(1, "accepted", None, "")]
+    assert rig.ex.submit(text) == 1                    # republished: not queued again
+    assert rig.take() == [(1, "accepted", None, "")]
+    assert rig.ex.queued == (1,)
+    rig.ex.tick(0.0)
+    rig.ex.tick(1.0)
+    assert [e[1] for e in rig.take()] == ["running", "succeeded"]
+    assert rig.ex.submit(text) == 1
+    assert rig.take() == [(1, "succeeded", None, "waited 1.000 s")]
+    assert rig.ex.idle
+    # a rejected one answers with its rejection again; an abort() does not abort twice
+    bad = tag_command("ptp(1, 2)", "c2")
+    rig.ex.submit(bad)
+    first = rig.take()
+    rig.ex.submit(bad)
+    assert rig.take() == first and first[0][1] == "rejected"
+    stop = tag_command("abort()", "c3")
+    rig.ex.submit(stop)
+    assert [e[1] for e in rig.take()] == ["accepted", "running", "succeeded"]
+    later = rig.ex.submit("wait(5)")
+    rig.ex.submit(stop)
+    assert rig.take() == [(later, "accepted", None, ""),
+                          (3, "succeeded", None, "stopped 0 command(s); every brake engaged")]
+    assert rig.ex.queued == (later,)                   # the later command was not aborted
+    assert rig.robot.held == 1
+
+
+def test_other_client_ids_and_untagged_texts_are_separate_commands():
+    from uarm_msgs_py.status import tag_command
+
+    rig = Rig()
+    assert rig.ex.submit(tag_command("wait(1)", "a")) == 1
+    assert rig.ex.submit(tag_command("wait(1)", "b")) == 2
+    assert rig.ex.submit("wait(1)") == 3 and rig.ex.submit("wait(1)") == 4
+    assert rig.ex.queued == (1, 2, 3, 4)
+
+
+def test_nothing_a_text_holds_makes_submit_raise(monkeypatch):
+    import uarm_ros.sequencing.executor as executor_module
+
+    rig = Rig()
+    assert rig.ex.submit(3) == 1                      # type: ignore[arg-type]
+    assert rig.take() == [(1, "rejected", None,
+                           "line 1, column 1: a command is text, got int")]
+
+    def broken(text, arm):
+        raise RecursionError("maximum recursion depth exceeded")
+
+    monkeypatch.setattr(executor_module, "compile_command", broken)
+    rig.ex.submit("wait(1)")
+    ((_, state, _, message),) = rig.take()
+    assert state == "rejected"
+    assert message == ("internal error while reading the command: RecursionError: maximum "
+                       "recursion depth exceeded")
+
+
+def test_a_full_queue_refuses_one_more(monkeypatch):
+    import uarm_ros.sequencing.executor as executor_module
+
+    monkeypatch.setattr(executor_module, "MAX_QUEUED", 3)
+    rig = Rig()
+    for _ in range(4):
+        rig.ex.submit("wait(1)")
+    events = rig.take()
+    assert [e[1] for e in events] == ["accepted"] * 3 + ["rejected"]
+    assert events[-1][3].startswith("the queue is full: 3 commands wait already (the limit)")
+
+
+def test_a_text_over_the_length_limit_is_echoed_by_its_ends():
+    from uarm_msgs_py.status import ECHO_CHARS, is_tagged, tag_command
+
+    rig = Rig()
+    text = tag_command("lock(" + "2," * 100_000 + "2)", "big")
+    rig.ex.submit(text)
+    (event,) = rig.events
+    assert event.state.value == "rejected" and is_tagged(event, "big")
+    assert event.command == (f"{text[:ECHO_CHARS]} ...[{len(text)} characters]... "
+                             f"{text[-ECHO_CHARS:]}")
+    assert len(event.to_json()) < 600

@@ -263,3 +263,146 @@ def test_ids_never_collide():
     ids = [g.id for g in w.goals] + [m.id for m in w.modes] + [t.id for t in w.traj]
     assert len(ids) == len(set(ids)) == 5         # move: 2, lock: 1, ptp: 2
     assert json.loads(w.goals[0].to_json())["id"] == w.goals[0].id
+
+
+# ---------------------------------------------------------------- a dead controller
+def test_a_lost_controller_fails_the_running_motion_and_refuses_until_it_is_back(w3):
+    r = w3.robot
+    h = r.start_ptp([0.0] * 3, None)
+    w3.status(w3.goals[-1].id, "running", "phase 1", "ptp")
+    r.controller_lost("the controller stopped: no heartbeat for 3.2 s")
+    st = r.motion_status(h)
+    assert st.state is MotionState.FAILED
+    assert st.message == "the controller stopped: no heartbeat for 3.2 s"
+    for call in (lambda: r.start_ptp([0.0] * 3, None), lambda: r.start_move(0, 0.1, 1.0, None),
+                 lambda: r.lock([1]), lambda: r.set_controller("pid"),
+                 lambda: r.set_gains("A", {"gamma": 1.0})):
+        with pytest.raises(RobotError, match=r": the controller stopped: no heartbeat"):
+            call()
+    sent = len(w3.goals) + len(w3.modes)
+    r.hold()                                           # abort() still sends its hold
+    assert len(w3.goals) + len(w3.modes) == sent + 1
+    r.controller_back()
+    r.start_ptp([0.0] * 3, None)
+    assert w3.goals[-1].kind == "ptp"
+
+
+# ---------------------------------------------------------------- power range
+def test_motions_are_refused_outside_the_power_range_with_how_to_recover(w3):
+    """Issue 13, reproduction 9: joint 1 (the UARM's motor, +-120 deg) outside its range."""
+    w3.q = np.radians([-130.0, 20.0, -10.0])
+    expected = (r"joint 1 at -130.000 deg is outside its power range \[-120, 120\] deg, where "
+                r"its motor is off: to recover, put the simulated arm back with reset\(\.\.\.\) "
+                r"\(e.g. reset\(0, 20, -10\)\), or on the real arm power it off")
+    for call in (lambda: w3.robot.start_ptp([0.0] * 3, None),
+                 lambda: w3.robot.start_move(1, 0.1, 1.0, None),
+                 lambda: w3.robot.start_cartesian(Cartesian(Span(1, 1, 1, 2), "c", "x", 1.0,
+                                                            target=0.3))):
+        with pytest.raises(RobotError, match=expected):
+            call()
+    assert w3.goals == []
+    # a motion failing out there says so too
+    w3.q = np.zeros(3)
+    h = w3.robot.start_ptp([0.0] * 3, None)
+    w3.q = np.radians([121.0, 0.0, 0.0])
+    w3.status(w3.goals[-1].id, "failed", "joint 1 at +121.000 deg left its power range", "ptp")
+    msg = w3.robot.motion_status(h).message
+    assert msg.startswith("joint 1 at +121.000 deg left its power range; joint 1 at +121.000 "
+                          "deg is outside its power range") and "reset(0, 0, 0)" in msg
+
+
+# ---------------------------------------------------------------- reset (simulation only)
+class PlantWire(Wire):
+    def __init__(self, listeners: int = 1) -> None:
+        super().__init__(ARM3, "3APP")
+        self.resets: list = []
+        self.wall = 0.0
+        self.qd = np.zeros(3)
+        from uarm_msgs_py.plant_msgs import parse_reset_request
+
+        self.robot = GraphRobot(
+            ARM3, JointRoles.parse("3APP"), send_goal=lambda s: self.goals.append(
+                parse_controller_goal(s)), send_mode=lambda s: self.modes.append(parse_mode(s)),
+            send_trajectory=lambda s: self.traj.append(parse_goal(s)),
+            joint_state=lambda: self.q, clock=lambda: self.t, ack_timeout=1.0,
+            send_reset=lambda s: self.resets.append(parse_reset_request(s)),
+            reset_listeners=lambda: listeners, velocity=lambda: self.qd,
+            wall=lambda: self.wall)
+
+    def plant(self, rid: int, state: str, message: str = "") -> None:
+        from uarm_msgs_py.plant_msgs import ResetStatus
+
+        self.robot.on_plant_status(ResetStatus(rid, state, message))
+
+
+def test_reset_holds_the_arm_then_resets_the_plant_then_waits_for_the_measured_state():
+    w = PlantWire()
+    r = w.robot
+    w.q = np.radians([-130.0, 20.0, 0.0])
+    target = np.radians([0.0, 20.0, 0.0])
+    h = r.start_reset(target)
+    (hold,) = w.goals
+    assert hold.kind == "hold" and w.resets == []
+    assert not r.awaiting_plant
+    w.status(hold.id, "succeeded", "every brake engaged, torque zero", "hold")
+    (req,) = w.resets
+    assert req.q == pytest.approx(tuple(target)) and r.awaiting_plant
+    w.plant(req.id, "succeeded", "the simulated arm was put at [0, 20, 0] deg")
+    assert not r.awaiting_plant
+    r.update()
+    assert r.motion_status(h).state is MotionState.RUNNING     # still measured at -130
+    w.q = target + 1.5 * 2 * math.pi / 4096                     # within two counts
+    w.qd = np.array([0.5, 0.0, 0.0])                            # still moving (filter)
+    r.update()
+    assert r.motion_status(h).state is MotionState.RUNNING
+    w.qd = np.zeros(3)
+    r.update()
+    st = r.motion_status(h)
+    assert st.state is MotionState.SUCCEEDED
+    assert st.message == ("the simulated arm is at [0.00, 20.00, 0.00] deg, at rest, every brake "
+                          "engaged; the controller holds it")
+
+
+def test_reset_is_refused_without_a_simulated_plant_and_fails_with_the_plants_answer():
+    with pytest.raises(RobotError, match=r"reset: it is for the simulated arm only, and no "
+                                         r"simulated plant listens on /uarm/plant/reset; the "
+                                         r"real arm cannot be moved by software"):
+        PlantWire(listeners=0).robot.start_reset([0.0] * 3)
+    w = PlantWire()
+    h = w.robot.start_reset([0.0, 3.0, 0.0])
+    w.status(w.goals[-1].id, "succeeded", "", "hold")
+    w.plant(w.resets[-1].id, "failed", "joint 2 at 171.887 deg is beyond its mechanical limiters")
+    st = w.robot.motion_status(h)
+    assert st.state is MotionState.FAILED
+    assert st.message == ("the plant refused the reset: joint 2 at 171.887 deg is beyond its "
+                          "mechanical limiters")
+    h = w.robot.start_reset([0.0] * 3)                 # a plant that does not answer
+    w.status(w.goals[-1].id, "succeeded", "", "hold")
+    w.wall += 1.01
+    w.robot.update()
+    st = w.robot.motion_status(h)
+    assert st.state is MotionState.FAILED and "the plant did not answer reset request" in st.message
+
+
+def test_reset_with_the_controller_down_goes_straight_to_the_plant():
+    w = PlantWire()
+    w.robot.controller_lost("the controller stopped")
+    w.robot.start_reset([0.0] * 3)
+    assert w.goals == [] and len(w.resets) == 1
+
+
+# ---------------------------------------------------------------- plan progress
+def test_a_plan_being_made_reports_its_progress_at_most_once_a_second():
+    wall = [0.0]
+    job = Job(progress=["10% obstacle map", "50% obstacle map", "80% of free cells reached"])
+    w = Wire(ARM2, "2AP", planner=lambda q0, goal: job)
+    w.robot._wall = lambda: wall[0]
+    h = w.robot.start_plan(np.radians([0.0, 20.0]))
+    w.robot.update()
+    assert "planning: 10% obstacle map" in w.robot.motion_status(h).message
+    wall[0] = 0.5
+    w.robot.update()                                   # the 50 % one is within the second
+    assert w.robot.motion_status(h).message.endswith("planning: 10% obstacle map")
+    wall[0] = 1.6
+    w.robot.update()
+    assert w.robot.motion_status(h).message == "planning: 80% of free cells reached"

@@ -49,6 +49,8 @@ Array = NDArray[np.float64]
 PlanResult = tuple[Plan, tuple[ExecutionStep, ...]]
 NICE = 10
 """The worker's scheduling niceness: the graph's real-time nodes go first."""
+THREADS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+"""The worker computes on one core (the graph's nodes need the others)."""
 
 
 class PlanningLimitError(PlanningError):
@@ -218,12 +220,13 @@ class PlannerProcess:
     def _start(self) -> None:
         self._discard()
         ours, theirs = socket.socketpair()
+        env = dict(os.environ, **THREADS)
         with theirs:
             self._proc = subprocess.Popen(
                 [sys.executable, "-m", "uarm_ros.planning.worker", str(theirs.fileno()),
                  str(int(self.memory_mb * 2**20))],
                 pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL,
-                stdout=subprocess.DEVNULL)
+                stdout=subprocess.DEVNULL, env=env)
         self._conn = Connection(ours.detach())
 
     def poll(self) -> None:
@@ -262,7 +265,8 @@ class PlannerProcess:
                 return
         if self._jobs and self._proc is not None and self._proc.poll() is not None:
             self._fail_all(f"the planner process died (exit status {self._proc.returncode}) "
-                           "before it answered")
+                           "before it answered; a plan needing more than its memory bound of "
+                           f"{self.memory_mb:g} MB (plan_memory_mb) can end so")
 
     def _fail_all(self, reason: str) -> None:
         for job in self._jobs.values():
