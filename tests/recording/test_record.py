@@ -188,3 +188,55 @@ def test_drain_stops_when_nothing_more_comes():
     ex2 = Idle()
     drain(ex2, lambda: next(counter), budget=0.2)     # a flood: bounded by the budget
     assert ex2.calls > 1
+
+
+@pytest.mark.slow
+def test_a_recorder_killed_with_sigkill_after_30_s_leaves_a_bag_reindex_recovers(tmp_path):
+    """Issue 13, reproduction 6: a SIGKILLed recorder left an mcap without summary ("File
+    end magic is invalid") or an empty sqlite3 file. Now: 10 s splits (the default), a
+    counter published at 200 Hz for 30 s, SIGKILL; the bag reads at once (its complete
+    splits), and after ``bag reindex`` it holds exactly the first messages in order, all but
+    those of the split being written (at most its 10 s and the recorder's lag: 2200)."""
+    from uarm_ros.recording.reindex import reindex
+
+    bag = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "uarm_ros.record", str(bag),
+                             N.JOINT_STATES], cwd=ROOT, env=ros_env(),
+                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    err = _Lines(proc.stderr)
+    sent = 0
+    try:
+        with ros_context() as context:
+            node = Node("counter", context=context)
+            pub = node.create_publisher(JointState, N.JOINT_STATES, STATE_QOS)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            assert err.wait_for(f"recording {N.JOINT_STATES}", timeout=60), err.seen
+            assert spin_until(executor, lambda: pub.get_subscription_count() == 1, 30)
+
+            def tick() -> None:
+                nonlocal sent
+                pub.publish(joint_state_to_msg([float(sent)], [0.0], [0.0],
+                                               stamp_from_seconds(sent * 0.005)))
+                sent += 1
+
+            node.create_timer(0.005, tick)
+            start = time.monotonic()
+            spin_until(executor, lambda: time.monotonic() - start >= 30.0, timeout=40)
+            proc.kill()                                    # SIGKILL: nothing to clean up
+            assert proc.wait(timeout=20) == -signal.SIGKILL
+            executor.shutdown()
+            node.destroy_node()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    names = sorted(p.name for p in bag.iterdir())
+    assert names[:3] == ["killed_0.mcap", "killed_1.mcap", "killed_2.open"], names
+    before = [int(m.msg.position[0]) for m in read_messages(bag)]    # readable as it is
+    result = reindex(bag)
+    got = [int(m.msg.position[0]) for m in read_messages(bag)]
+    assert got == list(range(len(got))), "not the first messages in order"
+    assert len(got) >= len(before) and len(got) == result.messages
+    assert sent > 5000                                              # ~6000 at 200 Hz
+    assert sent - len(got) <= 2200, (sent, len(got), result.notes)

@@ -37,10 +37,14 @@ class StandInSequencer:
         self.robot = robot
         pub = self.node.create_publisher(String, N.SEQUENCER_STATUS, STATUS_QOS)
         self.executor = Executor(robot, ARM, lambda e: pub.publish(String(data=e.to_json())))
-        self.node.create_subscription(String, N.SEQUENCER_COMMAND,
-                                      lambda m: self.executor.submit(m.data), COMMAND_QOS)
+        self.received: list[str] = []
+        self.node.create_subscription(String, N.SEQUENCER_COMMAND, self._on_command, COMMAND_QOS)
         self.node.create_timer(0.02, self._tick)
         self.t = 0.0
+
+    def _on_command(self, msg) -> None:
+        self.received.append(msg.data)
+        self.executor.submit(msg.data)
 
     def _tick(self) -> None:
         self.t += 0.02
@@ -138,3 +142,63 @@ def test_bad_options_exit_2():
     out = subprocess.run([sys.executable, "-m", "uarm_ros.send", "wait(1)", "--timeout", "0"],
                          cwd=ROOT, env=ros_env(), capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "--timeout 0.0: must be > 0 seconds" in out.stderr
+
+
+def test_control_characters_are_refused_before_sending():
+    """Issue 13, reproduction 7: rclpy cuts a text at a NUL and the prefix runs, so ``send``
+    checks the text as the sequencer would, before anything is published (exit 2). A NUL
+    cannot be passed on a command line: the check is the module's, called as main(argv)."""
+    from uarm_ros.recording.send import main
+
+    assert main(["wait(0.2)\x00 garbage(((("]) == 2
+    assert main(["wait(1) \x1b[2J"]) == 2
+    assert main(["lock(" + "2," * 3000 + "2)"]) == 2
+
+
+def test_refusals_before_sending_print_one_line(capsys):
+    from uarm_ros.recording.send import main
+
+    assert main(["wait(0.2)\x00 garbage(((("]) == 2
+    err = capsys.readouterr().err
+    assert err == ("send: refused before sending: line 1, column 10: character U+0000 is not "
+                   "allowed: a command is plain text, and tab, line feed and carriage return "
+                   "are the only control characters it may hold\n")
+    assert main(["wait(1)" + " " * 4070]) == 2
+    assert "the limit is 4096 with the 28-character client id send appends" in \
+        capsys.readouterr().err
+
+
+def test_every_send_is_answered_and_recorded_with_a_recorder_attached(sequencer, tmp_path):
+    """Issue 13, reproduction 5: with a recorder attached, 20-40 % of ``send --timeout 5
+    "wait(0.01)"`` got no status (``send`` published once any reader matched) and the bag
+    missed commands (the recorder subscribed only after polling found a publisher). Ten
+    sends in a row, a recorder in the sequencer's process (as ``bringup --record``): each
+    answered (exit 0), each client id run once, and the bag holds every message the
+    sequencer received: the command topic subscribed at the recorder's start with its own
+    QoS (keep-all), and ``send`` waiting for every reader of the topic to match."""
+    from uarm_msgs_py.status import client_id
+    from uarm_ros.recording import BagWriter, read_messages
+    from uarm_ros.recording.recorder import TopicRecorder
+
+    writer = BagWriter(tmp_path / "bag")
+    rec_node = Node("recorder_beside_the_sequencer", context=sequencer.node.context)
+    sequencer.spinner.add_node(rec_node)
+    recorder = TopicRecorder(rec_node, writer, ["/uarm/sequencer/*"])
+    try:
+        for k in range(10):
+            out = run_send(sequencer, "wait(0.01)", "--timeout", "5")
+            assert out.returncode == 0, out.stdout + out.stderr
+            assert out.stdout.splitlines()[-1].startswith(f"[succeeded] command {k + 1}")
+        end = time.monotonic() + 10
+        while writer.counts[N.SEQUENCER_COMMAND] < len(sequencer.received):
+            assert time.monotonic() < end
+            sequencer.spinner.spin_once(timeout_sec=0.05)
+    finally:
+        recorder.close()
+        writer.close()
+        rec_node.destroy_node()
+    clients = [client_id(t) for t in sequencer.received]
+    assert len(set(clients)) == 10 and None not in clients
+    assert sequencer.executor.idle and sequencer.executor._next_id == 11   # ran once each
+    recorded = [m.msg.data for m in read_messages(tmp_path / "bag", [N.SEQUENCER_COMMAND])]
+    assert recorded == sequencer.received

@@ -7,9 +7,10 @@
    checks of the sequencer itself (:func:`uarm_ros.sequencing.limits.check_text`).
 2. ``send`` waits for the sequencer itself: a node that publishes
    ``/uarm/sequencer/status`` and subscribes ``/uarm/sequencer/command``, whose status
-   publisher this process has matched, and for every subscription of the command topic to
-   match its publisher (a recorder's too; after :data:`MATCH_GRACE_S` without them, e.g. a
-   stale endpoint of a killed process, it goes on).
+   publisher this process has matched; then for every subscription of the command topic
+   (a recorder's too) to match its publisher, the readers unchanged for
+   :data:`STABLE_S` (endpoints of other processes are discovered one by one); after
+   :data:`MATCH_GRACE_S` without that, e.g. a stale endpoint of a killed process, it goes on.
 3. It publishes the text tagged with a client id (``/* send:<id> */``, the command language
    ignores comments; :func:`uarm_msgs_py.status.tag_command`) and republishes the same text
    until the sequencer acknowledges it with a first status (a command published before a
@@ -46,8 +47,10 @@ EXIT = {State.SUCCEEDED: 0, State.FAILED: 1, State.REJECTED: 2, State.ABORTED: 3
 EXIT_TIMEOUT, EXIT_NO_SEQUENCER, EXIT_INTERRUPTED = 4, 5, 130
 DEFAULT_TIMEOUT_S = 300.0
 """How long ``send`` follows a command by default (``--timeout``)."""
-MATCH_GRACE_S = 1.0
+MATCH_GRACE_S = 2.0
 """After the sequencer matched, how long ``send`` waits for the other command readers."""
+STABLE_S = 0.5
+"""... which must all be matched and unchanged for this long."""
 RETRY_S = (0.25, 0.5, 1.0, 2.0)
 """Waits before each republication of an unacknowledged command (the last one repeats)."""
 
@@ -138,14 +141,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         # -- 1. the sequencer itself, and every reader of the command topic, matched
         deadline = time.monotonic() + args.connect_timeout
         seen_at: float | None = None
+        readers, stable_from = -1, 0.0
         while True:
             if stop:
                 return EXIT_INTERRUPTED
             now = time.monotonic()
             if sequencer_nodes(node) and sub.get_publisher_count():
                 seen_at = now if seen_at is None else seen_at
-                readers = len(node.get_subscriptions_info_by_topic(SEQUENCER_COMMAND))
-                if pub.get_subscription_count() >= readers or now - seen_at > MATCH_GRACE_S:
+                count = len(node.get_subscriptions_info_by_topic(SEQUENCER_COMMAND))
+                if count != readers or pub.get_subscription_count() < count:
+                    readers, stable_from = count, now
+                if now - stable_from >= STABLE_S or now - seen_at > MATCH_GRACE_S:
                     break
             elif now > deadline:
                 domain = os.environ.get("ROS_DOMAIN_ID") or "0, unset"
