@@ -19,13 +19,14 @@ from uarm_msgs_py.controller_msgs import ControllerStatus, parse_controller_stat
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state
 from uarm_msgs_py.names import CONTROLLER_STATUS, SEQUENCER_COMMAND, SEQUENCER_STATUS, TRUE_STATE
 from uarm_msgs_py.qos import COMMAND_QOS, STATE_LOG_QOS, STATUS_QOS
-from uarm_msgs_py.status import StatusEvent, parse_status
+from uarm_msgs_py.status import StatusEvent, is_tagged, parse_status, tag_command
 from uarm_ros.nodes.bringup import Graph
 from uarm_ros.nodes.param_file import DEFAULT_CONFIG
 
 COUNT = 2 * math.pi / 4096            # one encoder count, rad (section 4.8.1)
 TIMEOUT = 120.0                        # wall seconds any single wait may take
 _ids = itertools.count(1)
+_tags = itertools.count(1)          # client ids unique across the sessions of a test run
 
 
 def write_config(path: Path, *, arm: str | None = None, roles: str | None = None,
@@ -59,7 +60,6 @@ class Session:
         self.events: list[tuple[float, StatusEvent]] = []
         self.controller: list[ControllerStatus] = []
         self.true: list[JointStateArrays] = []
-        self._tag = itertools.count(1)
         n = g.plant.n
         self.node.create_subscription(String, SEQUENCER_STATUS, self._on_status, STATUS_QOS)
         self.node.create_subscription(String, CONTROLLER_STATUS, lambda m: self.controller.append(
@@ -82,17 +82,17 @@ class Session:
 
     # ------------------------------------------------------------ commands
     def send(self, text: str) -> int:
-        """Publish a command (tagged with a comment, as ``send`` does); its id."""
-        tagged = f"{text} /* test:{next(self._tag)} */"
-        self.pub.publish(String(data=tagged))
-        ok = self.graph.spin_until(lambda: self._first(tagged) is not None, timeout=TIMEOUT)
-        assert ok, f"no status for {text!r}"
-        first = self._first(tagged)
+        """Publish a command (tagged with a client id, as ``send`` does); its id."""
+        client = f"test{next(_tags)}"
+        self.pub.publish(String(data=tag_command(text, client)))
+        ok = self.graph.spin_until(lambda: self._first(client) is not None, timeout=TIMEOUT)
+        assert ok, f"no status for {text[:200]!r}"
+        first = self._first(client)
         assert first is not None
         return first.id
 
-    def _first(self, tagged: str) -> StatusEvent | None:
-        return next((e for _, e in self.events if e.command == tagged), None)
+    def _first(self, client: str) -> StatusEvent | None:
+        return next((e for _, e in self.events if is_tagged(e, client)), None)
 
     def of(self, cid: int) -> list[StatusEvent]:
         return [e for _, e in self.events if e.id == cid]

@@ -28,7 +28,9 @@ at a fixed cycle rate".
 - The controller's heartbeat: every node publishes ``/uarm/diagnostics`` once a second;
   when none has come from ``controller_node`` for ``controller_timeout_s`` (wall time),
   the running command fails with the reason, and commands that need the controller are
-  refused with it until its heartbeat returns (a restarted controller).
+  refused with it until its heartbeat returns (a restarted controller). In lockstep the run
+  stops with the controller (the plant waits for it): the check runs on the wall clock, and
+  commands arriving meanwhile are answered from it.
 - Lockstep: with ``hold_when_idle`` the node holds the run while it has nothing to do (no
   command queued or running, no plan being made); a command arriving releases it, so the
   command lands at the node's next tick whatever the wall-clock timing.
@@ -269,7 +271,14 @@ class SequencerNode(UarmNode):
 
     def _check_controller(self) -> None:
         seen = self._heartbeat
-        if seen is None or self.robot.controller_down or self._stopped:
+        if self._stopped or seen is None:
+            return
+        if self.robot.controller_down:
+            if self.lockstep and self.command_in.pending:
+                # the run waits for the dead controller: no cycle applies the commands, so
+                # they are answered here (refused while it is down; only in this fault)
+                self.command_in._apply()
+                self._step()
             return
         age = time.monotonic() - seen
         if age <= self.p.controller_timeout_s:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from collections.abc import Iterator
 from typing import NamedTuple
 
 from uarm_ros.sequencing.errors import CommandError
@@ -140,12 +141,10 @@ class _Token(NamedTuple):
         return Span(self.line, self.column, self.line, self.end_column)
 
 
-def _tokens(text: str) -> list[_Token]:
-    """The tokens of ``text`` and a final end token. A character no token starts with is a
-    token of kind ``OTHER``, which the parser accepts nowhere (its error names the
-    character and what the parser expected there)."""
-    out: list[_Token] = []
-    append = out.append
+def _tokens(text: str) -> Iterator[_Token]:
+    """The tokens of ``text`` as the parser asks for them, and a final end token. A
+    character no token starts with is a token of kind ``OTHER``, which the parser accepts
+    nowhere (its error names the character and what the parser expected there)."""
     line, line_start = 1, 0
     punct = _PUNCT
     for m in _TOKEN.finditer(text):
@@ -158,16 +157,33 @@ def _tokens(text: str) -> list[_Token]:
                 line_start = text.rindex("\n", start, end) + 1
         elif kind == "punct":
             tok = m.group()
-            append(_Token(punct[tok], tok, start, end, line, start - line_start + 1))
+            yield _Token(punct[tok], tok, start, end, line, start - line_start + 1)
         elif kind == "QUANTITY":
-            append(_Token(kind, m.group(), start, end, line, start - line_start + 1,
-                          float(m.group("num")), m.group("unit") or ""))
+            yield _Token(kind, m.group(), start, end, line, start - line_start + 1,
+                         float(m.group("num")), m.group("unit") or "")
         else:
-            append(_Token("OTHER" if kind == "other" else "NAME", m.group(), start, end, line,
-                          start - line_start + 1))
+            yield _Token("OTHER" if kind == "other" else "NAME", m.group(), start, end, line,
+                         start - line_start + 1)
     end = len(text)
-    append(_Token(_END, "", end, end, line, end - line_start + 1))
-    return out
+    yield _Token(_END, "", end, end, line, end - line_start + 1)
+
+
+class _Tokens:
+    """The tokens read so far, read on as the parser looks further: a text refused at a
+    limit costs no more than its prefix up to there."""
+
+    def __init__(self, text: str) -> None:
+        self._it = _tokens(text)
+        self._seen: list[_Token] = []
+
+    def __getitem__(self, i: int) -> _Token:
+        seen = self._seen
+        while len(seen) <= i:
+            seen.append(next(self._it))
+        return seen[i]
+
+    def __len__(self) -> int:
+        return len(self._seen)
 
 
 class _Parser:
@@ -175,7 +191,7 @@ class _Parser:
 
     def __init__(self, text: str) -> None:
         self.text = text
-        self.toks = _tokens(text)
+        self.toks = _Tokens(text)
         self.i = 0
         self.depth = 0
 
@@ -244,9 +260,9 @@ class _Parser:
             elif tok.kind != "SEMICOLON":
                 raise self.error(tok, ("NAME", "SEMICOLON", _END))
             self.i += 1
-        if len(toks) == 1:
+        if self.i == 0:
             return Program(Span(1, 1, 1, 1), "", ())
-        first, last = toks[0], toks[-2]
+        first, last = toks[0], toks[self.i - 1]
         return Program(self.span(first, last), self.slice(first, last), tuple(calls))
 
     def call(self) -> Call:
