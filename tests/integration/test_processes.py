@@ -7,6 +7,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+import time
 
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -79,3 +80,76 @@ def test_node_entry_points_run_in_real_time_and_exit_0_on_sigint():
         codes = [stop(p) for p in (encoder, plant)]
     assert len(seen) >= 50, codes
     assert [c for c, _ in codes] == [0, 0], codes
+
+
+def test_kill_9_of_the_controller_fails_the_running_command_and_a_restart_serves_again(tmp_path):
+    """Issue 13, reproduction 4, as it was found: one process per node in real time, the
+    controller killed with SIGKILL during a ptp. The command fails with the reason within
+    the heartbeat timeout (3 s) and a heartbeat period; a motion sent while it is down is
+    refused with the reason; the controller started again, a ptp succeeds."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import String
+
+    from tests.integration.session import write_config
+    from uarm_msgs_py.names import DIAGNOSTICS, SEQUENCER_COMMAND, SEQUENCER_STATUS
+    from uarm_msgs_py.qos import COMMAND_QOS, STATUS_QOS
+    from uarm_msgs_py.status import State, is_tagged, parse_status, tag_command
+
+    cfg = write_config(tmp_path / "graph.yaml")
+    names = ("plant", "encoder", "actuator", "trajectory", "controller", "sequencer")
+    procs = {n: start([f"uarm_ros.{n}", "--config", str(cfg)]) for n in names}
+    events: list = []
+    seq_says: dict[str, str] = {}
+
+    def on_diag(msg) -> None:
+        for st in msg.status:
+            if st.name == "sequencer":
+                seq_says.update({kv.key: kv.value for kv in st.values})
+
+    try:
+        with ros_context() as ctx:
+            node = Node("kill_9_user", context=ctx)
+            node.create_subscription(String, SEQUENCER_STATUS,
+                                     lambda m: events.append(parse_status(m.data)), STATUS_QOS)
+            node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, STATE_LOG_QOS)
+            pub = node.create_publisher(String, SEQUENCER_COMMAND, COMMAND_QOS)
+            ex = make_executor(ctx)
+            ex.add_node(node)
+
+            def end(c: str):
+                return next((e for e in events if is_tagged(e, c) and e.terminal), None)
+
+            def run(text: str, c: str, timeout: float = 180):
+                pub.publish(String(data=tag_command(text, c)))
+                assert spin_until(ex, lambda: end(c) is not None, timeout), \
+                    [e.to_json() for e in events if is_tagged(e, c)]
+                return end(c)
+
+            assert spin_until(ex, lambda: seq_says.get("controller") == "alive"
+                              and pub.get_subscription_count() > 0, timeout=120), seq_says
+            pub.publish(String(data=tag_command("ptp(60, 60, 60)", "long")))
+            assert spin_until(ex, lambda: any(is_tagged(e, "long") and e.task
+                                              for e in events), timeout=60)
+            procs["controller"].kill()                  # SIGKILL
+            killed_at = time.monotonic()
+            assert spin_until(ex, lambda: end("long") is not None, timeout=30)
+            lost_after = time.monotonic() - killed_at
+            first = end("long")
+            assert first.state is State.FAILED
+            assert first.message.startswith("the controller stopped: no heartbeat from node "
+                                            "'controller' on /uarm/diagnostics for ")
+            assert lost_after < 3.0 + 1.0 + 3.0, lost_after   # timeout, period, margin
+            refused = run("move(1, 10, 1)", "while_down")
+            assert refused.state is State.FAILED and "the controller stopped" in refused.message
+            assert run("wait(0.2)", "wait").state is State.SUCCEEDED   # needs no controller
+            assert spin_until(ex, lambda: seq_says.get("controller") == "down", timeout=30)
+            procs["controller"] = start(["uarm_ros.controller", "--config", str(cfg)])
+            assert spin_until(ex, lambda: seq_says.get("controller") == "alive", timeout=120)
+            again = run("ptp(0, 0, 0)", "again")
+            assert again.state is State.SUCCEEDED, again.message
+            ex.shutdown()
+            node.destroy_node()
+    finally:
+        codes = {n: stop(p) for n, p in procs.items()}
+    print(f"\nkill -9 of the controller: the running ptp failed {lost_after:.2f} s later")
+    assert all(rc == 0 for rc, _ in codes.values()), {n: c for n, (c, _) in codes.items()}
