@@ -22,7 +22,6 @@ import numpy as np
 from tests.integration.session import COUNT, Session, write_config
 from uarm_msgs_py.status import State
 
-
 LIMITS = [
     ("seq(" * 400 + "wait(0.05)" + ")" * 400, "nested deeper than 32 levels, the limit"),
     ("lock(" + "2," * 524288 + "2)", "characters; the limit is 4096 (it starts 'lock(2,2,"),

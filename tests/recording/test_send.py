@@ -21,9 +21,12 @@ from std_msgs.msg import String  # noqa: E402
 
 from uarm_msgs_py import names as N  # noqa: E402
 from uarm_msgs_py.qos import COMMAND_QOS, STATUS_QOS  # noqa: E402
-from uarm_msgs_py.status import parse_status  # noqa: E402
+from uarm_msgs_py.status import (  # noqa: E402
+    is_tagged,
+    parse_status,  # noqa: E402
+    tag_command,
+)
 from uarm_ros.model import Arm  # noqa: E402
-from uarm_msgs_py.status import is_tagged, tag_command  # noqa: E402
 from uarm_ros.recording.send import format_event  # noqa: E402
 from uarm_ros.sequencing import ArmSpec, Executor  # noqa: E402
 

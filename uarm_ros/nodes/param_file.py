@@ -24,7 +24,6 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-
 from uarm_ros.nodes.params import ParamError, ParamSpec
 from uarm_ros.yaml_files import read_yaml
 

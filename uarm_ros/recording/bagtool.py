@@ -73,10 +73,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.action == "reindex":
             from uarm_ros.recording.reindex import reindex
 
-            result = reindex(args.dir)
-            for note in result.notes:
+            rebuilt = reindex(args.dir)
+            for note in rebuilt.notes:
                 print(f"note: {note}", file=sys.stderr)
-            print(f"{result.path}: {len(result.files)} file(s), {result.messages} message(s)")
+            print(f"{rebuilt.path}: {len(rebuilt.files)} file(s), {rebuilt.messages} message(s)")
         else:
             from uarm_ros.model import Arm, ArmConfigError
             from uarm_ros.recording.plot import plot_bag

@@ -24,8 +24,8 @@ costs no more than the prefix read up to the limit.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import NamedTuple
 
 from uarm_ros.sequencing.errors import CommandError
@@ -36,6 +36,7 @@ from uarm_ros.sequencing.limits import (
     describe_character,
     excerpt,
 )
+
 
 @dataclass(frozen=True)
 class Span:
