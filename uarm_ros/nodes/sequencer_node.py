@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -218,45 +219,38 @@ class SequencerNode(UarmNode):
         return None if js is None else js.qd
 
     # ------------------------------------------------------------ events
-    def _contained(self, what: str, exc: Exception) -> None:
-        """A message whose handling failed: counted and reported (once per kind), dropped."""
-        self.refused_messages += 1
-        self.warn_once(f"handler:{what}:{type(exc).__name__}",
-                       f"{what}: message dropped: {type(exc).__name__}: {exc}")
+    def _contained(self, topic: str, handle: Callable[[], object]) -> None:
+        """Run one message's handling; a failure is counted and reported (once per kind)
+        and the message dropped: nothing a message holds raises out of a handler."""
+        try:
+            handle()
+        except Exception as exc:  # MessageError, or a message the robot cannot use
+            self.refused_messages += 1
+            self.warn_once(f"handler:{topic}:{type(exc).__name__}",
+                           f"{topic}: message dropped: {type(exc).__name__}: {exc}")
 
     def _on_command(self, msg: String) -> None:
-        try:
-            self.commands.submit(msg.data)      # answers every text; never raises
-        except Exception as exc:  # the executor's own guard failed: still go on
-            self._contained(SEQUENCER_COMMAND, exc)
+        # the executor answers every text and never raises; this guards its own guard
+        self._contained(SEQUENCER_COMMAND, lambda: self.commands.submit(msg.data))
 
     def _on_status(self, event: StatusEvent) -> None:
         self.status_out.publish(String(data=event.to_json()))
         self.events_out += 1
 
     def _on_controller(self, msg: String) -> None:
-        try:
-            self.robot.on_status(parse_controller_status(msg.data))
-        except Exception as exc:  # MessageError, or a status the robot cannot use
-            self._contained(CONTROLLER_STATUS, exc)
+        self._contained(CONTROLLER_STATUS,
+                        lambda: self.robot.on_status(parse_controller_status(msg.data)))
 
     def _on_mode(self, msg: String) -> None:
-        try:
-            self.robot.on_mode(parse_mode(msg.data))
-        except Exception as exc:
-            self._contained(MODE, exc)
+        self._contained(MODE, lambda: self.robot.on_mode(parse_mode(msg.data)))
 
     def _on_gains(self, msg: String) -> None:
-        try:
-            self.robot.on_gains(*parse_gains_table(msg.data))
-        except Exception as exc:
-            self._contained(CONTROLLER_GAINS, exc)
+        self._contained(CONTROLLER_GAINS,
+                        lambda: self.robot.on_gains(*parse_gains_table(msg.data)))
 
     def _on_plant(self, msg: String) -> None:
-        try:
-            self.robot.on_plant_status(parse_reset_status(msg.data))
-        except Exception as exc:
-            self._contained(PLANT_STATUS, exc)
+        self._contained(PLANT_STATUS,
+                        lambda: self.robot.on_plant_status(parse_reset_status(msg.data)))
         self.update_hold()
 
     # ------------------------------------------------------------ the controller's heartbeat

@@ -24,9 +24,9 @@ costs no more than the prefix read up to the limit.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 from uarm_ros.sequencing.errors import CommandError
 from uarm_ros.sequencing.limits import (
@@ -107,6 +107,7 @@ _TOKEN = re.compile(r"""
 _PUNCT = {"(": "LPAR", ")": "RPAR", ",": "COMMA", ";": "SEMICOLON", "=": "EQUAL",
           "[": "LSQB", "]": "RSQB"}
 _END = "$END"
+T = TypeVar("T")
 _VALUE_START = ("LSQB", "NAME", "QUANTITY")
 
 _TERMINALS = {
@@ -266,6 +267,30 @@ class _Parser:
         first, last = toks[0], toks[self.i - 1]
         return Program(self.span(first, last), self.slice(first, last), tuple(calls))
 
+    def items(self, close: str, item: Callable[[tuple[str, ...]], T], what: str
+              ) -> tuple[list[T], _Token]:
+        """The comma-separated items after an opening token (``self.i`` on the first), up
+        to the ``close`` token; the items and that token (``self.i`` after it)."""
+        toks = self.toks
+        items: list[T] = []
+        tok = toks[self.i]
+        if tok.kind != close:
+            expected: tuple[str, ...] = (close, *_VALUE_START)
+            while True:
+                items.append(item(expected))
+                self.count(len(items), tok, what)
+                tok = toks[self.i]
+                if tok.kind == close:
+                    break
+                if tok.kind != "COMMA":
+                    raise self.error(tok, ("COMMA", close))
+                self.i += 1
+                tok = toks[self.i]
+                expected = _VALUE_START
+        self.i += 1
+        self.depth -= 1
+        return items, tok
+
     def call(self) -> Call:
         toks = self.toks
         name = toks[self.i]
@@ -274,24 +299,8 @@ class _Parser:
             raise self.error(lpar, ("LPAR",))
         self.enter(lpar)
         self.i += 2
-        args: list[Arg] = []
-        tok = toks[self.i]
-        if tok.kind != "RPAR":
-            expected: tuple[str, ...] = ("RPAR", *_VALUE_START)
-            while True:
-                args.append(self.arg(expected))
-                self.count(len(args), tok, "arguments in one call")
-                tok = toks[self.i]
-                if tok.kind == "RPAR":
-                    break
-                if tok.kind != "COMMA":
-                    raise self.error(tok, ("COMMA", "RPAR"))
-                self.i += 1
-                tok = toks[self.i]
-                expected = _VALUE_START
-        self.i += 1
-        self.depth -= 1
-        return Call(self.span(name, tok), self.slice(name, tok), name.text, name.span,
+        args, rpar = self.items("RPAR", self.arg, "arguments in one call")
+        return Call(self.span(name, rpar), self.slice(name, rpar), name.text, name.span,
                     tuple(args))
 
     def arg(self, expected: tuple[str, ...]) -> Arg:
@@ -326,28 +335,11 @@ class _Parser:
         raise self.error(tok, expected)
 
     def list_value(self) -> ListValue:
-        toks = self.toks
-        first = toks[self.i]
+        first = self.toks[self.i]
         self.enter(first)
         self.i += 1
-        items: list[Value] = []
-        tok = toks[self.i]
-        if tok.kind != "RSQB":
-            expected: tuple[str, ...] = ("RSQB", *_VALUE_START)
-            while True:
-                items.append(self.value(expected))
-                self.count(len(items), tok, "items in one list")
-                tok = toks[self.i]
-                if tok.kind == "RSQB":
-                    break
-                if tok.kind != "COMMA":
-                    raise self.error(tok, ("COMMA", "RSQB"))
-                self.i += 1
-                tok = toks[self.i]
-                expected = _VALUE_START
-        self.i += 1
-        self.depth -= 1
-        return ListValue(self.span(first, tok), self.slice(first, tok), tuple(items))
+        items, rsqb = self.items("RSQB", self.value, "items in one list")
+        return ListValue(self.span(first, rsqb), self.slice(first, rsqb), tuple(items))
 
 
 def parse(text: str) -> Program:
