@@ -4,6 +4,8 @@
 
 - converters of uarm_msgs_py (hot path: every encoder, controller and actuator cycle);
 - compiling a command text (once per command) and an executor tick (every sequencer cycle);
+  the command limits: the longest text accepted, and refusals of texts beyond the limits
+  (issue 13: 23 s for 1 MB, a RecursionError for a nesting of 400);
 - writing raw messages to a bag (the recorder's cost per message, without rclpy).
 """
 
@@ -24,7 +26,14 @@ from uarm_msgs_py.convert import (
 )
 from uarm_ros.model import Arm
 from uarm_ros.recording import BagWriter
-from uarm_ros.sequencing import ArmSpec, Executor, MotionState, MotionStatus, compile_command
+from uarm_ros.sequencing import (
+    ArmSpec,
+    CommandError,
+    Executor,
+    MotionState,
+    MotionStatus,
+    compile_command,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -70,6 +79,19 @@ def main() -> None:
     print("sequencing:")
     cost = per_call_us(lambda: compile_command(text, arm), 2000)
     print(f"  compile_command ({len(text)} chars)        {cost:6.1f} us")
+    longest = "seq(" + ", ".join(["move(1, 30, 2s)"] * 240) + ")"
+    longest += " " * (4096 - len(longest))
+    for label, bad, n in (("the longest accepted (4096 chars)", longest, 50),
+                          ("refused: 1 MB", "lock(" + "2," * 524288 + "2)", 200),
+                          ("refused: nesting of 400", "seq(" * 400 + "wait(1)" + ")" * 400, 200),
+                          ("refused: 257 items", "lock(" + "2," * 2000 + "2)", 200),
+                          ("refused: a NUL at 4000", " " * 4000 + "\x00", 200)):
+        def run(bad=bad):
+            try:
+                compile_command(bad, arm)
+            except CommandError:
+                pass
+        print(f"  {label:36s} {per_call_us(run, n):8.1f} us")
     ex = Executor(Busy(), arm)
     ex.submit("ptp(90, 90, 90)")
     t = [0.0]
