@@ -127,3 +127,24 @@ def test_a_dead_controller_fails_the_running_command_and_is_taken_back(ctx, tmp_
         assert end.state is State.SUCCEEDED, end.message
         q = s.graph.plant.plant.state.q
         assert np.all(np.abs(q) <= COUNT)
+
+
+def test_a_controller_restarted_within_the_timeout_fails_the_running_command(ctx, tmp_path):
+    """Killed and started again at once (a supervisor restarting it): its heartbeat never
+    stops for the timeout, but its status publisher is a new one, and the goal it was
+    running is lost with it: the command fails saying so; the next one runs."""
+    with Session(ctx, write_config(tmp_path / "graph.yaml")) as s:
+        seq = s.graph["sequencer"]
+        assert s.graph.spin_until(lambda: bool(seq._controller_gids), timeout=60)
+        cid = s.send("ptp(60, 60, 60)")
+        assert s.graph.spin_until(lambda: s.t >= 0.5, timeout=60)
+        s.graph["controller"]._stopped = True          # as a SIGKILL leaves it
+        s.graph.remove("controller", stop=False)
+        s.graph.add("controller")
+        end = s.wait(cid, timeout=60)
+        assert end.state is State.FAILED
+        assert end.message == ("the controller restarted (a new publisher of "
+                               "/uarm/controller/status): the goal it was running is lost; "
+                               "send the command again")
+        cid, end = s.run("ptp(0, 0, 0)")
+        assert end.state is State.SUCCEEDED, end.message

@@ -28,7 +28,9 @@ at a fixed cycle rate".
 - The controller's heartbeat: every node publishes ``/uarm/diagnostics`` once a second;
   when none has come from ``controller_node`` for ``controller_timeout_s`` (wall time),
   the running command fails with the reason, and commands that need the controller are
-  refused with it until its heartbeat returns (a restarted controller). In lockstep the run
+  refused with it until its heartbeat returns (a restarted controller); a controller
+  restarted within the timeout is told by its new status publisher (a new DDS endpoint),
+  and the running command fails all the same (its goal is lost). In lockstep the run
   stops with the controller (the plant waits for it): the check runs on the wall clock, and
   commands arriving meanwhile are answered from it.
 - Lockstep: with ``hold_when_idle`` the node holds the run while it has nothing to do (no
@@ -142,6 +144,7 @@ class SequencerNode(UarmNode):
         self._planner: PlannerProcess | None = None
         self._plan_timer: Any = None
         self._heartbeat: float | None = None      # wall time of the controller's last one
+        self._controller_gids: set[bytes] = set()  # its status publishers seen
         self.refused_messages = 0
         self._held = False
         self._quiet = True
@@ -263,10 +266,28 @@ class SequencerNode(UarmNode):
             self.get_logger().info(f"the controller ({self.p.controller_node}) is back: "
                                    "commands are accepted again")
 
+    def _controller_restarted(self) -> bool:
+        """A new controller: a publisher of ``/uarm/controller/status`` (the controller's
+        alone) not seen before (a restart faster than the heartbeat timeout loses the goal
+        it ran). By endpoint, not node name: a node made again in the same process is not
+        always named in the graph at once."""
+        gids = {bytes(i.endpoint_gid)
+                for i in self.get_publishers_info_by_topic(CONTROLLER_STATUS)}
+        new = gids - self._controller_gids
+        self._controller_gids |= gids
+        return bool(new) and len(self._controller_gids) > len(new)
+
     def _check_controller(self) -> None:
         seen = self._heartbeat
         if self._stopped or seen is None:
             return
+        if self._controller_restarted():
+            reason = (f"the controller restarted (a new publisher of {CONTROLLER_STATUS}): the "
+                      "goal it was running is lost; send the command again")
+            self.get_logger().error(reason)
+            self.robot.controller_lost(reason)
+            self.robot.controller_back()
+            self._step()
         if self.robot.controller_down:
             if self.lockstep and self.command_in.pending:
                 # the run waits for the dead controller: no cycle applies the commands, so

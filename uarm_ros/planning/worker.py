@@ -3,8 +3,8 @@ it plans (``plan(...)`` of the sequencer), so that a plan of seconds and gigabyt
 holds the interpreter, the memory or the executor of the graph's process.
 
 :class:`PlannerProcess` keeps one worker process (started at the first job as
-``python -m uarm_ros.planning.worker``: a fresh interpreter, nothing inherited from the
-graph's threads or its main module), which runs :class:`PlanRequest` jobs one at a time at
+``python -m uarm_ros.planning.worker`` at nice 10 from its first instruction: a fresh
+interpreter, nothing inherited from the graph's threads or its main module), which runs :class:`PlanRequest` jobs one at a time at
 a lower scheduling priority (nice 10): :func:`~uarm_ros.planning.plan_path` then
 :func:`~uarm_ros.planning.execution_steps`. The worker exits when its caller closes the
 connection or dies.
@@ -51,6 +51,10 @@ NICE = 10
 """The worker's scheduling niceness: the graph's real-time nodes go first."""
 THREADS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 """The worker computes on one core (the graph's nodes need the others)."""
+_LAUNCH = ("import os, runpy\n"
+           "try:\n    os.nice(%d)\nexcept OSError:\n    pass\n"
+           "runpy.run_module('uarm_ros.planning.worker', run_name='__main__')" % NICE)
+"""The worker's command: lower its priority before its imports (seconds of CPU) begin."""
 
 
 class PlanningLimitError(PlanningError):
@@ -109,11 +113,8 @@ def _limit_memory(budget: int) -> None:
 
 
 def _serve(conn: Connection, budget: int) -> None:
-    """The worker: jobs from ``conn`` until it closes; messages back on it."""
-    try:
-        os.nice(NICE)
-    except OSError:  # pragma: no cover - not allowed here
-        pass
+    """The worker (started by :data:`_LAUNCH`, at nice 10): jobs from ``conn`` until it
+    closes; messages back on it."""
     _limit_memory(budget)
     parent = os.getppid()
     while True:
@@ -223,7 +224,7 @@ class PlannerProcess:
         env = dict(os.environ, **THREADS)
         with theirs:
             self._proc = subprocess.Popen(
-                [sys.executable, "-m", "uarm_ros.planning.worker", str(theirs.fileno()),
+                [sys.executable, "-c", _LAUNCH, str(theirs.fileno()),
                  str(int(self.memory_mb * 2**20))],
                 pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL, env=env)
@@ -304,4 +305,4 @@ def _planner_error(name: str, message: str) -> PlanningError:
 
 
 if __name__ == "__main__":
-    _serve(Connection(int(sys.argv[1])), int(sys.argv[2]))
+    _serve(Connection(int(sys.argv[-2])), int(sys.argv[-1]))
