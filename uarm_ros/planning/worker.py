@@ -4,10 +4,10 @@ holds the interpreter, the memory or the executor of the graph's process.
 
 :class:`PlannerProcess` keeps one worker process (started at the first job as
 ``python -m uarm_ros.planning.worker`` at nice 10 from its first instruction: a fresh
-interpreter, nothing inherited from the graph's threads or its main module), which runs :class:`PlanRequest` jobs one at a time at
-a lower scheduling priority (nice 10): :func:`~uarm_ros.planning.plan_path` then
-:func:`~uarm_ros.planning.execution_steps`. The worker exits when its caller closes the
-connection or dies.
+interpreter, nothing inherited from the graph's threads or its main module; one BLAS
+thread), which runs :class:`PlanRequest` jobs one at a time:
+:func:`~uarm_ros.planning.plan_path` then :func:`~uarm_ros.planning.execution_steps`. The
+worker exits when its caller closes the connection or dies.
 
 - Memory: the worker's address space is limited (``RLIMIT_AS``) to what it uses once its
   modules are imported plus ``memory_mb``; a plan that needs more fails with a
@@ -20,7 +20,7 @@ connection or dies.
 
 The job has the part of :class:`concurrent.futures.Future` a poller needs (``done``,
 ``result``, ``cancel``), polled from the caller's own thread: nothing blocks it. Pure
-Python (multiprocessing), no ROS.
+Python (a subprocess, multiprocessing's connection over a socket pair), no ROS.
 """
 
 from __future__ import annotations
@@ -52,8 +52,8 @@ NICE = 10
 THREADS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 """The worker computes on one core (the graph's nodes need the others)."""
 _LAUNCH = ("import os, runpy\n"
-           "try:\n    os.nice(%d)\nexcept OSError:\n    pass\n"
-           "runpy.run_module('uarm_ros.planning.worker', run_name='__main__')" % NICE)
+           f"try:\n    os.nice({NICE})\nexcept OSError:\n    pass\n"
+           "runpy.run_module('uarm_ros.planning.worker', run_name='__main__')")
 """The worker's command: lower its priority before its imports (seconds of CPU) begin."""
 
 
