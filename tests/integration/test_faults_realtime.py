@@ -45,9 +45,17 @@ class Watch:
         assert graph.spin_until(lambda: self.pub.get_subscription_count() > 0
                                 and len(self.arrivals) > 100, timeout=60)
 
-    def gap(self, since: float, until: float) -> float:
+    def gaps(self, since: float, until: float) -> list[float]:
+        """The intervals between joint states received in [since, until], sorted."""
         t = [a for a in self.arrivals if since <= a <= until]
-        return max(b - a for a, b in zip(t, t[1:], strict=False))
+        return sorted(b - a for a, b in zip(t, t[1:], strict=False))
+
+    def gap(self, since: float, until: float) -> float:
+        return self.gaps(since, until)[-1]
+
+    def p99(self, since: float, until: float) -> float:
+        g = self.gaps(since, until)
+        return g[int(0.99 * (len(g) - 1))]
 
     def send(self, text: str, client: str) -> None:
         self.pub.publish(String(data=tag_command(text, client)))
@@ -83,15 +91,18 @@ def test_a_megabyte_command_is_refused_without_stopping_the_joint_states(ctx, tm
 
 def test_planning_runs_in_the_worker_process_and_the_graph_goes_on(ctx, tmp_path):
     """plan(0, 30, 0), the 3-link UARM, 1 deg, no obstacles (the issue's case). Observed
-    here: about 10-40 s of planning depending on the load, its progress reported; the
-    graph's own peak RSS grew by some MB, the joint states' largest gap stayed that of the
-    idle graph. The plan is aborted once made: its execution is not the point."""
+    here: 6-21 s of planning depending on the load, its progress reported; the graph's own
+    peak RSS grew by 0-2 MB; the joint states' 99th-percentile interval 3-7 ms against 2-3
+    ms idle (the worker takes a core of two), their largest gap 8-48 ms alone and once 120
+    ms in a loaded full run, as large as the idle graph's own hiccups (76 ms seen). Asserted:
+    the p99 within 3 times the idle one or 10 ms (5 periods), no gap of a second. The plan is
+    aborted once made: its execution is not the point."""
     cfg = write_config(tmp_path / "g.yaml", sequencer={"plan_timeout_s": 600.0})
     with Graph(NODES, config=str(cfg), context=ctx) as g:
         w = Watch(g)
         t0 = time.monotonic()
         g.spin_for(3.0)
-        baseline = w.gap(t0, time.monotonic())
+        baseline, baseline_p99 = w.gap(t0, time.monotonic()), w.p99(t0, time.monotonic())
         rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss      # KiB
         t1 = time.monotonic()
         w.send("plan(0, 30, 0)", "plan")
@@ -102,7 +113,7 @@ def test_planning_runs_in_the_worker_process_and_the_graph_goes_on(ctx, tmp_path
 
         assert g.spin_until(made, timeout=900), [e.message for e in w.of("plan")]
         t2 = time.monotonic()
-        during = w.gap(t1, t2)
+        during, during_p99 = w.gap(t1, t2), w.p99(t1, t2)
         grown_mb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0) / 1024
         progress = [e.message for e in w.of("plan") if e.message.startswith("planning: ")]
         worker = g["sequencer"]._planner
@@ -111,8 +122,10 @@ def test_planning_runs_in_the_worker_process_and_the_graph_goes_on(ctx, tmp_path
         assert g.spin_until(lambda: w.end("plan") is not None, timeout=60)
         w.node.destroy_node()
     print(f"\nplanning: {t2 - t1:.1f} s in the worker process; progress messages "
-          f"{len(progress)}; the graph's peak RSS grew {grown_mb:.0f} MB; joint-state gaps: "
-          f"largest {1e3 * baseline:.1f} ms idle, {1e3 * during:.1f} ms while planning")
+          f"{len(progress)}; the graph's peak RSS grew {grown_mb:.0f} MB; joint-state "
+          f"intervals p99 / largest: {1e3 * baseline_p99:.1f} / {1e3 * baseline:.1f} ms idle, "
+          f"{1e3 * during_p99:.1f} / {1e3 * during:.1f} ms while planning")
     assert progress, "no progress in the status"
     assert grown_mb < 200
-    assert during < max(4 * baseline, 0.1), (baseline, during)
+    assert during_p99 < max(3 * baseline_p99, 0.010), (baseline_p99, during_p99)
+    assert during < 1.0, during
