@@ -238,5 +238,7 @@ def test_a_recorder_killed_with_sigkill_after_30_s_leaves_a_bag_reindex_recovers
     got = [int(m.msg.position[0]) for m in read_messages(bag)]
     assert got == list(range(len(got))), "not the first messages in order"
     assert len(got) >= len(before) and len(got) == result.messages
+    print(f"\nSIGKILL after 30 s: {sent} published, {len(before)} readable at once, "
+          f"{len(got)} after reindex; {result.notes}")
     assert sent > 5000                                              # ~6000 at 200 Hz
     assert sent - len(got) <= 2200, (sent, len(got), result.notes)
