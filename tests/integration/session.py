@@ -26,7 +26,7 @@ from uarm_msgs_py.names import (
     TRUE_STATE,
 )
 from uarm_msgs_py.qos import COMMAND_QOS, STATE_LOG_QOS, STATUS_QOS
-from uarm_msgs_py.status import StatusEvent, parse_status
+from uarm_msgs_py.status import StatusEvent, is_tagged, parse_status, tag_command
 from uarm_ros.nodes.bringup import Graph
 from uarm_ros.nodes.param_file import DEFAULT_CONFIG
 
@@ -94,17 +94,17 @@ class Session:
 
     # ------------------------------------------------------------ commands
     def send(self, text: str) -> int:
-        """Publish a command (tagged with a comment, as ``send`` does); its id."""
-        tagged = f"{text} /* test:{next(self._tag)} */"
-        self.pub.publish(String(data=tagged))
-        ok = self.graph.spin_until(lambda: self._first(tagged) is not None, timeout=TIMEOUT)
-        assert ok, f"no status for {text!r}"
-        first = self._first(tagged)
+        """Publish a command (tagged with a client id, as ``send`` does); its id."""
+        client = f"test{next(self._tag)}"
+        self.pub.publish(String(data=tag_command(text, client)))
+        ok = self.graph.spin_until(lambda: self._first(client) is not None, timeout=TIMEOUT)
+        assert ok, f"no status for {text[:200]!r}"
+        first = self._first(client)
         assert first is not None
         return first.id
 
-    def _first(self, tagged: str) -> StatusEvent | None:
-        return next((e for _, e in self.events if e.command == tagged), None)
+    def _first(self, client: str) -> StatusEvent | None:
+        return next((e for _, e in self.events if is_tagged(e, client)), None)
 
     def of(self, cid: int) -> list[StatusEvent]:
         return [e for _, e in self.events if e.id == cid]

@@ -62,14 +62,17 @@ def test_topic_recorder_discovers_topics_that_appear_later(tmp_path):
         recorder = TopicRecorder(rec_node, writer, ["/uarm/*"], discovery_period=0.05,
                                  on_event=lines.append)
         try:
-            assert recorder.topics == ()
+            commands = {t.name for t in N.TOPICS if t.qos == "command" and t.name.startswith(
+                "/uarm/")}
+            assert set(recorder.topics) == commands      # subscribed at once (keep-all)
             # the description is latched and published before anyone records it
             desc = pub_node.create_publisher(String, N.ROBOT_DESCRIPTION, LATCHED_QOS)
             desc.publish(String(data="<robot name='uarm3'/>"))
             js = pub_node.create_publisher(JointState, N.JOINT_STATES, STATE_QOS)
             other = pub_node.create_publisher(String, "/elsewhere", 10)
             assert spin_until(executor, lambda: set(recorder.topics) == {
-                N.ROBOT_DESCRIPTION, N.JOINT_STATES} and js.get_subscription_count() == 1)
+                N.ROBOT_DESCRIPTION, N.JOINT_STATES} | commands
+                and js.get_subscription_count() == 1)
             sent = states(300)
             for msg in sent:
                 js.publish(msg)
@@ -154,7 +157,9 @@ def test_record_cli_leaves_a_complete_bag_when_stopped(tmp_path, storage, sig):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert err.wait_for(f"stopped ({sig.name}): 400 messages on 2 topic(s)"), err.seen
+    # three topics: the two published, and /uarm/plant/reset (a command topic under
+    # /uarm/plant/*, subscribed at once; no message)
+    assert err.wait_for(f"stopped ({sig.name}): 400 messages on 3 topic(s)"), err.seen
     got = list(read_messages(bag))
     assert sorted({m.topic for m in got}) == [N.JOINT_STATES, N.TRUE_STATE]
     for topic in (N.JOINT_STATES, N.TRUE_STATE):
@@ -183,3 +188,57 @@ def test_drain_stops_when_nothing_more_comes():
     ex2 = Idle()
     drain(ex2, lambda: next(counter), budget=0.2)     # a flood: bounded by the budget
     assert ex2.calls > 1
+
+
+@pytest.mark.slow
+def test_a_recorder_killed_with_sigkill_after_30_s_leaves_a_bag_reindex_recovers(tmp_path):
+    """Issue 13, reproduction 6: a SIGKILLed recorder left an mcap without summary ("File
+    end magic is invalid") or an empty sqlite3 file. Now: 10 s splits (the default), a
+    counter published at 200 Hz for 30 s, SIGKILL; the bag reads at once (its complete
+    splits), and after ``bag reindex`` it holds exactly the first messages in order, all but
+    those of the split being written (at most its 10 s and the recorder's lag: 2200)."""
+    from uarm_ros.recording.reindex import reindex
+
+    bag = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "uarm_ros.record", str(bag),
+                             N.JOINT_STATES], cwd=ROOT, env=ros_env(),
+                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    err = _Lines(proc.stderr)
+    sent = 0
+    try:
+        with ros_context() as context:
+            node = Node("counter", context=context)
+            pub = node.create_publisher(JointState, N.JOINT_STATES, STATE_QOS)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            assert err.wait_for(f"recording {N.JOINT_STATES}", timeout=60), err.seen
+            assert spin_until(executor, lambda: pub.get_subscription_count() == 1, 30)
+
+            def tick() -> None:
+                nonlocal sent
+                pub.publish(joint_state_to_msg([float(sent)], [0.0], [0.0],
+                                               stamp_from_seconds(sent * 0.005)))
+                sent += 1
+
+            node.create_timer(0.005, tick)
+            start = time.monotonic()
+            spin_until(executor, lambda: time.monotonic() - start >= 30.0, timeout=40)
+            proc.kill()                                    # SIGKILL: nothing to clean up
+            assert proc.wait(timeout=20) == -signal.SIGKILL
+            executor.shutdown()
+            node.destroy_node()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    names = sorted(p.name for p in bag.iterdir())
+    assert names[:3] == ["killed_0.mcap", "killed_1.mcap", "killed_2.open"], names
+    before = [int(m.msg.position[0]) for m in read_messages(bag)]    # readable as it is
+    result = reindex(bag)
+    got = [int(m.msg.position[0]) for m in read_messages(bag)]
+    assert got == list(range(len(got))), "not the first messages in order"
+    assert len(got) >= len(before) and len(got) == result.messages
+    print(f"\nSIGKILL after 30 s: {sent} published, {len(before)} readable at once, "
+          f"{len(got)} after reindex; {result.notes}")
+    assert sent > 5000                                              # ~6000 at 200 Hz
+    assert sent - len(got) <= 2200, (sent, len(got), result.notes)
