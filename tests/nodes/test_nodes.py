@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -354,6 +355,28 @@ def test_trajectory_rejects_bad_goals_with_the_reason(traj, kw, reason):
     assert traj.statuses[-1].id == 9
     import re
     assert re.search(reason, traj.statuses[-1].message), traj.statuses[-1].message
+
+
+def test_trajectory_follows_a_spline_through_via_points_and_refuses_one_that_overshoots(traj):
+    traj.joints.receive(joints([0.0, 0.0, 0.0], 1.0))
+    d = math.radians
+    traj.goal_in.receive(goal(id=4, joints=[1], target=[d(45)], duration=4.0, profile="cubic",
+                              via=[[d(30)], [d(60)]], via_times=[1.0, 2.5]))
+    traj.run_cycle(1.0)
+    assert traj.statuses[-1].state == "running" and traj.statuses[-1].t_end == 5.0
+    for t, q in ((2.0, d(30)), (3.5, d(60)), (5.0, d(45))):
+        traj.run_cycle(t)
+        ref = msg_to_reference(traj.reference.last)
+        assert abs(ref.q[0] - q) <= 1e-9 and (t < 5.0 or ref.qd[0] == 0.0)
+    # 115 deg then back to 0 in 0.2 s: every via point inside +-120 deg, the spline not
+    traj.goal_in.receive(goal(id=5, joints=[1], target=[0.0], duration=1.0, profile="cubic",
+                              via=[[d(115)]], via_times=[0.8]))
+    traj.run_cycle(5.1)
+    st = traj.statuses[-1]
+    assert (st.state, st.id) == ("rejected", 5)
+    assert re.search(r"joint 1: the cubic spline through the via points swings to \[-?\d+\.\d+, "
+                     r"1[2-9]\d\.\d+\] deg, outside its limits \[-120.0, 120.0\] deg",
+                     st.message), st.message
 
 
 def test_trajectory_rejects_a_goal_before_any_joint_state(traj):

@@ -52,8 +52,11 @@ class FakeRobot:
         return self._start(("start_ptp", tuple(target), None if sequence is None
                             else tuple(sequence)))
 
-    def start_move(self, joint: int, target: float, duration: float,
-                   profile: str | None) -> int:
+    def start_move(self, joint: int, target: float, duration: float, profile: str | None,
+                   via: Sequence[float] = (), via_times: Sequence[float] = ()) -> int:
+        if via:
+            return self._start(("start_move", joint, target, duration, profile, tuple(via),
+                                tuple(via_times)))
         return self._start(("start_move", joint, target, duration, profile))
 
     def start_cartesian(self, command: Cartesian) -> int:

@@ -158,6 +158,24 @@ class CubicSplineTrajectory:
                          (3.0 * c0 * h + 2.0 * c1) * h + c2,
                          6.0 * c0 * h + 2.0 * c1)
 
+    def extremes(self) -> tuple[Array, Array]:
+        """The least and greatest value of every coordinate over [t_start, t_end]: a spline
+        overshoots its via points between them, and this is how far (the knots and the
+        zeros of each segment's derivative, exact to rounding)."""
+        lo = self.points.min(axis=0).copy()
+        hi = self.points.max(axis=0).copy()
+        dt = np.diff(self.times)
+        for i in range(dt.size):
+            for d in range(self.dim):
+                c0, c1, c2, c3 = self._c[:, i, d]
+                for h in np.roots([3.0 * c0, 2.0 * c1, c2]):   # q'(h) = 0
+                    if abs(h.imag) > 1e-12 or not 0.0 < h.real < dt[i]:
+                        continue
+                    x = h.real
+                    value = ((c0 * x + c1) * x + c2) * x + c3
+                    lo[d], hi[d] = min(lo[d], value), max(hi[d], value)
+        return lo, hi
+
 
 def quintic_profile(s: ArrayLike) -> tuple[Array, Array, Array]:
     """The rest-to-rest fifth-order profile p(s) = 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1] and

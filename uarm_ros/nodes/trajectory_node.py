@@ -200,13 +200,30 @@ class TrajectoryNode(UarmNode):
         else:
             times = [t0, *(t0 + v for v in goal.via_times), t1]
             points = np.array([start, *goal.via, target])
-            cls = LinearInterpolation if profile == "linear" else CubicSplineTrajectory
-            traj = cls(times, points)
+            if profile == "linear":
+                traj = LinearInterpolation(times, points)
+            else:
+                traj = spline = CubicSplineTrajectory(times, points)
+                if not goal.cartesian:
+                    self._check_overshoot(spline, goal)
         self._end_goal("replaced", f"replaced by goal {goal.id}")
         self.current, self.names, self.goal_id, self.t_end = traj, goal.names, goal.id, t1
         self._hold = None
         self._reply(GoalStatus(goal.id, "running", f"{profile} to {list(goal.target)} in "
                                f"{goal.duration} s", goal.names, t1))
+
+    def _check_overshoot(self, spline: CubicSplineTrajectory, goal: Goal) -> None:
+        """A spline through via points swings beyond them between the knots: refuse one
+        that would take a joint's reference outside its limits."""
+        lo, hi = spline.extremes()
+        for k, j in enumerate(goal.joints):
+            a, b = self.limits[j]
+            if lo[k] < a or hi[k] > b:
+                raise GoalRejected(
+                    f"joint {j + 1}: the cubic spline through the via points swings to "
+                    f"[{rad_to_deg(lo[k]):.3f}, {rad_to_deg(hi[k]):.3f}] deg, outside its "
+                    f"limits [{rad_to_deg(a):.1f}, {rad_to_deg(b):.1f}] deg; move the via "
+                    "points or times, or use profile linear")
 
     def diagnostics(self) -> dict[str, Any]:
         return {"profile": self.profile, "names": ",".join(self.names),

@@ -50,12 +50,18 @@ class Ptp(Command):
 @dataclass(frozen=True)
 class Move(Command):
     """``move(joint, angle, duration[, profile])``: one joint (0-based) to ``target`` rad along a
-    ``duration`` s reference; a passive joint is driven through the coupling (P or AP)."""
+    ``duration`` s reference; a passive joint is driven through the coupling (P or AP).
+
+    ``move(joint, [a1, ..., ak], [t1, ..., tk][, profile])``: through the via points ``via``
+    (rad) at ``via_times`` (s after the start) to ``target`` = ak at ``duration`` = tk, along
+    the cubic spline follower (section 4.8.2; zero velocity at both ends) or ``linear``."""
 
     joint: int
     target: float
     duration: float
     profile: str | None        # None: the trajectory object selected now
+    via: tuple[float, ...] = ()
+    via_times: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)

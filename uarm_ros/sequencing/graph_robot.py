@@ -371,8 +371,11 @@ class GraphRobot:
         return None if q is None else np.array(q, dtype=float)
 
     def _follow(self, rec: _Record, motion: Motion, q: Array, target_c: Array,
-                duration: float, profile: str | None) -> None:
-        """A follow goal for ``motion`` and the trajectory goal it follows."""
+                duration: float, profile: str | None,
+                via: tuple[tuple[float, ...], ...] = (), via_times: tuple[float, ...] = ()
+                ) -> None:
+        """A follow goal for ``motion`` and the trajectory goal it follows (through the
+        controlled coordinates' ``via`` points at ``via_times``, if any)."""
         c = list(motion.controlled)
         tid = self._id()
         gid = self._id()
@@ -382,7 +385,8 @@ class GraphRobot:
                               controlled=tuple(c), trajectory_goal=tid, duration=duration)
         self._goal(rec, goal)
         self._send_traj(Goal.for_joints(c, target_c, duration, profile, id=tid,
-                                        start=tuple(float(v) for v in q[c])).to_json())
+                                        start=tuple(float(v) for v in q[c]), via=via,
+                                        via_times=via_times).to_json())
 
     # ------------------------------------------------------------ the Protocol
     def start_ptp(self, target: Sequence[float], sequence: Sequence[int] | None) -> int:
@@ -399,8 +403,8 @@ class GraphRobot:
                                         id=self._id()).to_json())
         return h
 
-    def start_move(self, joint: int, target: float, duration: float,
-                   profile: str | None) -> int:
+    def start_move(self, joint: int, target: float, duration: float, profile: str | None,
+                   via: Sequence[float] = (), via_times: Sequence[float] = ()) -> int:
         q = self._motion_start("move")
         assert q is not None
         try:
@@ -410,8 +414,17 @@ class GraphRobot:
         h, rec = self._new("move", f"move joint {joint + 1}")
         c = list(motion.controlled)
         tgt = q[c].copy()
-        tgt[c.index(joint)] = float(target)
-        self._follow(rec, motion, q, tgt, float(duration), profile)
+        k = c.index(joint)
+        tgt[k] = float(target)
+        points = []
+        for angle in via:               # the other controlled joints stay where they are
+            point = q[c].copy()
+            point[k] = float(angle)
+            points.append(tuple(float(v) for v in point))
+        if via and profile is None:
+            profile = "cubic"
+        self._follow(rec, motion, q, tgt, float(duration), profile, tuple(points),
+                     tuple(float(t) for t in via_times))
         return h
 
     def start_cartesian(self, command: Cartesian) -> int:

@@ -10,6 +10,7 @@ A command is refused, with the limit named and where it was exceeded, when it ha
 - calls and lists nested deeper than :data:`MAX_DEPTH`, or more than :data:`MAX_ITEMS`
   arguments in one call, items in one list or commands separated by ``;`` (checked by the
   parser as it reads, so it stops at the first level or item too many);
+- more than :data:`MAX_VIA_POINTS` points in one ``move`` through via points;
 - a number beyond :data:`MAX_MAGNITUDE` as written, or a duration outside
   [:data:`MIN_DURATION_S`, :data:`MAX_DURATION_S`] (checked by validation).
 
@@ -37,6 +38,8 @@ MIN_DURATION_S = 1e-3
 """Shortest duration (one plant step at 1 kHz)."""
 MAX_DURATION_S = 3600.0
 """Longest duration (an hour)."""
+MAX_VIA_POINTS = 64
+"""Points of one ``move`` through via points (its target included)."""
 MAX_QUEUED = 10_000
 """Commands waiting in the sequencer's queue (one more is rejected: the queue is full)."""
 EXCERPT_CHARS = 40

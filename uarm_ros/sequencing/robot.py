@@ -49,10 +49,12 @@ class Robot(Protocol):
         order (passive first, grouped n_a at a time, then the active ones), None = optimal."""
         ...
 
-    def start_move(self, joint: int, target: float, duration: float,
-                   profile: str | None) -> MotionHandle:
+    def start_move(self, joint: int, target: float, duration: float, profile: str | None,
+                   via: Sequence[float] = (), via_times: Sequence[float] = ()) -> MotionHandle:
         """One joint to ``target`` along a ``duration`` reference of ``profile`` (None: the
-        trajectory object selected now); a passive joint is driven by the active ones."""
+        trajectory object selected now); a passive joint is driven by the active ones.
+        ``via``: the joint's angles at ``via_times`` (s after the start, increasing inside
+        (0, duration)) on the way, for the ``cubic`` or ``linear`` profile."""
         ...
 
     def start_cartesian(self, command: Cartesian) -> MotionHandle:

@@ -269,6 +269,10 @@ def build_tree(command: Command, robot: Robot, clock: Callable[[], float],
         if isinstance(cmd, Ptp):
             return MotionTask(cmd, robot, lambda: robot.start_ptp(cmd.target, cmd.sequence), rep)
         if isinstance(cmd, Move):
+            if cmd.via:
+                return MotionTask(cmd, robot, lambda: robot.start_move(
+                    cmd.joint, cmd.target, cmd.duration, cmd.profile, cmd.via, cmd.via_times),
+                    rep)
             return MotionTask(cmd, robot, lambda: robot.start_move(
                 cmd.joint, cmd.target, cmd.duration, cmd.profile), rep)
         if isinstance(cmd, Cartesian):

@@ -10,6 +10,10 @@ The commands (angles in degrees unless a unit is written; joints 1-based)::
                                             joint once, passive ones first in control order,
                                             then the active ones; default: the optimal one
     move(joint, angle, duration[, profile]) one joint to an angle along a reference
+    move(joint, [a1, ..., ak], [t1, ..., tk][, profile])
+                                            through via points a1..ak at t1 < ... < tk s
+                                            after the start (the last: the target): a cubic
+                                            spline, zero velocity at both ends (or linear)
     lock(j, ...)   unlock(j, ...)           brakes of passive joints
     wait(duration)
     controller(vsc | pid)
@@ -60,7 +64,13 @@ from uarm_ros.sequencing.commands import (
     Wait,
 )
 from uarm_ros.sequencing.errors import CommandError
-from uarm_ros.sequencing.limits import MAX_DURATION_S, MAX_MAGNITUDE, MIN_DURATION_S, excerpt
+from uarm_ros.sequencing.limits import (
+    MAX_DURATION_S,
+    MAX_MAGNITUDE,
+    MAX_VIA_POINTS,
+    MIN_DURATION_S,
+    excerpt,
+)
 from uarm_ros.sequencing.syntax import Arg, Call, ListValue, Number, Program, Span, Value, Word, parse
 
 _ANGLE_UNITS = {"": math.pi / 180.0, "deg": math.pi / 180.0, "rad": 1.0}
@@ -321,16 +331,62 @@ def _profile(b: _Bound, name: str) -> str | None:
     return None if v is None else _word(v, PROFILES, f"{name}: profile")
 
 
+_USAGE_MOVE = ("move(joint, angle, duration[, profile]) or, through via points, "
+               "move(joint, [a1, ..., ak], [t1, ..., tk][, profile])")
+
+
 def _build_move(call: Call, arm: ArmSpec) -> Command:
-    usage = "move(joint, angle, duration[, profile])"
+    usage = _USAGE_MOVE
     b = _bind(call, Signature(("joint", "angle", "duration", "profile"), 3), usage)
     joint = _joint(b.get("joint"), arm, "move: joint")  # type: ignore[arg-type]
-    angle_v = b.get("angle")
-    assert angle_v is not None
+    angle_v, duration_v = b.get("angle"), b.get("duration")
+    assert angle_v is not None and duration_v is not None
+    if isinstance(angle_v, ListValue) or isinstance(duration_v, ListValue):
+        return _build_move_via(call, b, joint, arm)
     q = _angle(angle_v, "move: angle")
     _check_limit(q, joint, arm, "move: angle", b.span("angle"))
-    duration = _duration(b.get("duration"), "move: duration")  # type: ignore[arg-type]
+    duration = _duration(duration_v, "move: duration")
     return Move(call.span, call.text, joint, q, duration, _profile(b, "move"))
+
+
+def _build_move_via(call: Call, b: _Bound, joint: int, arm: ArmSpec) -> Command:
+    """``move(joint, [a1, ..., ak], [t1, ..., tk][, profile])``: the joint through a1..ak at
+    the times t1 < ... < tk (s after the start); profile cubic (the default) or linear."""
+    usage = "move(joint, [a1, ..., ak], [t1, ..., tk][, profile])"
+    angles_v, times_v = b.get("angle"), b.get("duration")
+    assert angles_v is not None and times_v is not None
+    for v, what in ((angles_v, "angles"), (times_v, "times")):
+        if not isinstance(v, ListValue):
+            raise _err(f"move: through via points the {what} are a list, e.g. [30, 60, 45] "
+                       f"with [1s, 2.5s, 4s], got {_describe(v)}; usage: {usage}", v.span)
+    assert isinstance(angles_v, ListValue) and isinstance(times_v, ListValue)
+    if not angles_v.items:
+        raise _err(f"move: give at least one angle; usage: {usage}", angles_v.span)
+    if len(angles_v.items) > MAX_VIA_POINTS:
+        raise _err(f"move: {len(angles_v.items)} points; the limit of one move through via "
+                   f"points is {MAX_VIA_POINTS}", angles_v.items[MAX_VIA_POINTS].span)
+    if len(times_v.items) != len(angles_v.items):
+        raise _err(f"move: {len(angles_v.items)} angles and {len(times_v.items)} times; give "
+                   f"one time (s after the start) for every angle; usage: {usage}", times_v.span)
+    angles: list[float] = []
+    for k, item in enumerate(angles_v.items):
+        q = _angle(item, f"move: angle {k + 1}")
+        _check_limit(q, joint, arm, f"move: angle {k + 1}", item.span)
+        angles.append(q)
+    times: list[float] = []
+    for k, item in enumerate(times_v.items):
+        t = _duration(item, f"move: time {k + 1}")
+        if times and not t > times[-1]:
+            raise _err(f"move: time {k + 1}: {excerpt(item.text)} ({t:g} s) is not after time "
+                       f"{k} ({times[-1]:g} s); the times of the points must increase strictly",
+                       item.span)
+        times.append(t)
+    profile = _profile(b, "move")
+    if profile not in (None, "cubic", "linear"):
+        raise _err(f"move: profile {profile!r} goes straight to one target; through via points "
+                   "the profile is cubic (the default) or linear", b.span("profile"))
+    return Move(call.span, call.text, joint, angles[-1], times[-1], profile or "cubic",
+                tuple(angles[:-1]), tuple(times[:-1]))
 
 
 def _brake_joints(call: Call, arm: ArmSpec) -> tuple[int, ...]:
