@@ -81,6 +81,7 @@ sequencer:
     ack_timeout_s: 1.0
     controller_timeout_s: 3.0        # wall s without the controller's 1 Hz heartbeat: lost
     hold_when_idle: true             # lockstep: the run waits while nothing is to do
+    definitions: [config/commands/examples.def]  # composite commands; set again to reload
 
 # Not started by default (bringup --nodes ...,markers, or python -m uarm_ros.markers in a
 # process of its own): in one process its cycle takes the servo nodes' executor for about

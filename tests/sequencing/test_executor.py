@@ -378,7 +378,7 @@ def test_nothing_a_text_holds_makes_submit_raise(monkeypatch):
     assert rig.take() == [(1, "rejected", None,
                            "line 1, column 1: a command is text, got int")]
 
-    def broken(text, arm):
+    def broken(text, arm, definitions=None):
         raise RecursionError("maximum recursion depth exceeded")
 
     monkeypatch.setattr(executor_module, "compile_command", broken)

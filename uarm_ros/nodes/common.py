@@ -12,6 +12,7 @@ from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec
 from uarm_ros.planning import ObstacleConfigError, Obstacles, load_obstacles
+from uarm_ros.sequencing.definitions import DefinitionError, Definitions
 
 ARM_FILE = "config/arms/uarm3.yaml"
 ROLES = "3APP"
@@ -67,6 +68,26 @@ def obstacles_problem(path: str) -> str | None:
     """Why an ``obstacles`` value cannot be loaded (a set request's refusal), or None."""
     try:
         load_obstacles_file(path)
+    except ConfigError as exc:
+        return str(exc)
+    return None
+
+
+def load_definitions_files(paths: Sequence[str]) -> Definitions:
+    """The command definitions of a ``definitions`` parameter ('' entries: none), checked
+    together; ConfigError naming the file, line and column of the first problem."""
+    try:
+        return Definitions.load([resolve_path(p) for p in paths if p])
+    except DefinitionError as exc:
+        raise ConfigError(f"definitions: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"definitions: {exc}") from None
+
+
+def definitions_problem(paths: Sequence[str]) -> str | None:
+    """Why a ``definitions`` value cannot be loaded (a set request's refusal), or None."""
+    try:
+        load_definitions_files(paths)
     except ConfigError as exc:
         return str(exc)
     return None

@@ -74,7 +74,9 @@ from uarm_msgs_py.status import StatusEvent
 from uarm_ros.nodes.base import EventInput, Tick, UarmNode
 from uarm_ros.nodes.common import (
     arm_spec,
+    definitions_problem,
     load_arm,
+    load_definitions_files,
     load_obstacles_file,
     load_roles,
     obstacles_problem,
@@ -139,6 +141,9 @@ class SequencerNode(UarmNode):
                   "need the controller are refused, when its heartbeat (1 Hz) has not come "
                   "for this long (wall time)", "s", check=positive),
         ParamSpec("hold_when_idle", True, "lockstep: hold the run while there is nothing to do"),
+        ParamSpec("definitions", ("config/commands/examples.def",), "files of composite "
+                  "commands (define name(params) = command), checked together and expanded "
+                  "before validation; setting it reloads them ('' = none)", kind="str[]"),
     )
 
     def setup(self) -> None:
@@ -146,6 +151,7 @@ class SequencerNode(UarmNode):
         self.roles = load_roles(self.p.roles, self.arm)
         self.n = self.arm.n
         self.obstacles = load_obstacles_file(self.p.obstacles)
+        definitions = load_definitions_files(self.p.definitions)
         self._planner: PlannerProcess | None = None
         self._plan_timer: Any = None
         self._heartbeat: float | None = None      # wall time of the controller's last one
@@ -173,7 +179,7 @@ class SequencerNode(UarmNode):
             send_reset=lambda text: self.reset_out.publish(String(data=text)),
             reset_listeners=self.reset_out.matched, velocity=self._qd)
         self.commands = Executor(self.robot, ArmSpec.from_arm(self.arm, self.roles),
-                                 self._on_status)
+                                 self._on_status, definitions=definitions)
         self.controller_in = self.event_input(CONTROLLER_STATUS, String, self._on_controller)
         self.command_in = _CommandInput(self, SEQUENCER_COMMAND, String, self._on_command, None)
         self.events.append(self.command_in)
@@ -189,11 +195,14 @@ class SequencerNode(UarmNode):
         self.get_logger().warning(line)
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
-        return obstacles_problem(values["obstacles"])
+        return obstacles_problem(values["obstacles"]) or definitions_problem(
+            values["definitions"])
 
     def on_parameters(self, changed: dict[str, Any]) -> None:
         if "obstacles" in changed:
             self.obstacles = load_obstacles_file(self.p.obstacles)
+        if "definitions" in changed:          # the whole set at once, between two commands
+            self.commands.definitions = load_definitions_files(self.p.definitions)
         self.robot.ack_timeout = self.p.ack_timeout_s
         self.robot.plan_tol = math.radians(self.p.plan_goal_tol_deg)
         self.robot.plan_replans = self.p.plan_replans

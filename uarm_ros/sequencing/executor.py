@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 from uarm_msgs_py.status import State, StatusEvent, client_id, echo
 from uarm_ros.sequencing.commands import Abort, Command
+from uarm_ros.sequencing.definitions import Definitions
 from uarm_ros.sequencing.errors import CommandError
 from uarm_ros.sequencing.limits import MAX_CHARS, MAX_QUEUED, excerpt
 from uarm_ros.sequencing.robot import Robot
@@ -63,9 +64,13 @@ class Executor:
 
     def __init__(self, robot: Robot, arm: ArmSpec,
                  on_status: Callable[[StatusEvent], None] | None = None, *,
-                 now: float = 0.0, first_id: int = 1) -> None:
+                 now: float = 0.0, first_id: int = 1,
+                 definitions: Definitions | None = None) -> None:
         self._robot = robot
         self._arm = arm
+        self.definitions = definitions
+        """The user's command definitions, expanded before validation (None: none); a
+        reload replaces the whole set between two commands."""
         self._on_status = on_status or (lambda event: None)
         self._now = float(now)
         self._next_id = int(first_id)
@@ -130,7 +135,7 @@ class Executor:
             while len(self._clients) > KEEP_CLIENTS:
                 self._clients.popitem(last=False)
         try:
-            command = compile_command(text, self._arm)
+            command = compile_command(text, self._arm, self.definitions)
         except CommandError as exc:
             self._emit(job_id, text, State.REJECTED, str(exc))
             return job_id

@@ -40,6 +40,9 @@ MAX_DURATION_S = 3600.0
 """Longest duration (an hour)."""
 MAX_VIA_POINTS = 64
 """Points of one ``move`` through via points (its target included)."""
+MAX_DEFINITION_FILE_CHARS = 65_536
+"""Characters in one file of command definitions (each definition's body is a command and
+keeps :data:`MAX_CHARS`, and a command expanded from definitions keeps every limit above)."""
 MAX_QUEUED = 10_000
 """Commands waiting in the sequencer's queue (one more is rejected: the queue is full)."""
 EXCERPT_CHARS = 40
@@ -73,11 +76,12 @@ def describe_character(char: str) -> str:
     return f"U+{ord(char):04X}" + (f" ({name})" if name else "")
 
 
-def check_text(text: str) -> None:
-    """The checks of a whole text before it is parsed: its length, then its characters.
-    :class:`CommandError` naming the limit (and the position of a forbidden character)."""
-    if len(text) > MAX_CHARS:
-        raise CommandError(f"the command has {len(text)} characters; the limit is {MAX_CHARS} "
+def check_text(text: str, limit: int = MAX_CHARS, what: str = "the command") -> None:
+    """The checks of a whole text before it is parsed: its length (at most ``limit``), then
+    its characters. :class:`CommandError` naming the limit (and the position of a
+    forbidden character)."""
+    if len(text) > limit:
+        raise CommandError(f"{what} has {len(text)} characters; the limit is {limit} "
                            f"(it starts {excerpt(text)!r})", 1, 1)
     bad = _FORBIDDEN.search(text)
     if bad is not None:

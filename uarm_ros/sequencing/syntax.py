@@ -30,6 +30,8 @@ from typing import NamedTuple, TypeVar
 
 from uarm_ros.sequencing.errors import CommandError
 from uarm_ros.sequencing.limits import (
+    MAX_CHARS,
+    MAX_DEFINITION_FILE_CHARS,
     MAX_DEPTH,
     MAX_ITEMS,
     check_text,
@@ -41,12 +43,15 @@ from uarm_ros.sequencing.limits import (
 @dataclass(frozen=True)
 class Span:
     """Where a piece of text sits: 1-based line and column of its first character, and of the
-    character after its last one (``end_column`` is exclusive)."""
+    character after its last one (``end_column`` is exclusive). A node that came from a
+    command definition (:mod:`.definitions`) sits at the call the user wrote, and
+    ``origin`` says where in the definitions file it was written."""
 
     line: int
     column: int
     end_line: int
     end_column: int
+    origin: str = ""
 
     def __str__(self) -> str:
         return f"{self.line}:{self.column}"
@@ -93,6 +98,20 @@ Value = Number | Word | ListValue | Call
 @dataclass(frozen=True)
 class Program(Node):
     calls: tuple[Call, ...]
+
+
+def unparse(node: Value | Arg) -> str:
+    """A value or argument written out as the parser reads it (one space after commas;
+    numbers as they were written): how an expanded definition shows in statuses."""
+    if isinstance(node, Number):
+        return node.text
+    if isinstance(node, Word):
+        return node.name
+    if isinstance(node, ListValue):
+        return "[" + ", ".join(unparse(v) for v in node.items) + "]"
+    if isinstance(node, Arg):
+        return unparse(node.value) if node.name is None else f"{node.name}={unparse(node.value)}"
+    return f"{node.name}(" + ", ".join(unparse(a) for a in node.args) + ")"
 
 
 _TOKEN = re.compile(r"""
@@ -340,6 +359,88 @@ class _Parser:
         self.i += 1
         items, rsqb = self.items("RSQB", self.value, "items in one list")
         return ListValue(self.span(first, rsqb), self.slice(first, rsqb), tuple(items))
+
+
+@dataclass(frozen=True)
+class Definition(Node):
+    """``define NAME(p1, ..., pk) = call``: a command of the user's (:mod:`.definitions`)."""
+
+    name: str
+    name_span: Span
+    params: tuple[str, ...]
+    param_spans: tuple[Span, ...]
+    body: Call
+
+
+class _DefinitionParser(_Parser):
+    """A file of definitions: ``(define NAME "(" [NAME ("," NAME)*] ")" "=" call [";"])*``."""
+
+    def definitions(self) -> list[Definition]:
+        toks = self.toks
+        out: list[Definition] = []
+        while True:
+            tok = toks[self.i]
+            if tok.kind == _END:
+                return out
+            if tok.kind == "SEMICOLON":
+                self.i += 1
+                continue
+            if tok.kind != "NAME" or tok.text != "define":
+                if tok.kind == "NAME":
+                    raise CommandError(f"expected 'define NAME(parameters) = command', got "
+                                       f"{excerpt(tok.text)!r}", tok.line, tok.column)
+                raise self.error(tok, ("NAME",))
+            out.append(self.definition())
+            self.count(len(out), tok, "definitions in one file")
+
+    def definition(self) -> Definition:
+        toks = self.toks
+        first = toks[self.i]
+        name = toks[self.i + 1]
+        if name.kind != "NAME":
+            raise self.error(name, ("NAME",))
+        lpar = toks[self.i + 2]
+        if lpar.kind != "LPAR":
+            raise self.error(lpar, ("LPAR",))
+        self.i += 3
+        params: list[_Token] = []
+        tok = toks[self.i]
+        if tok.kind != "RPAR":
+            while True:
+                tok = toks[self.i]
+                if tok.kind != "NAME":
+                    raise self.error(tok, ("NAME",) if params else ("NAME", "RPAR"))
+                params.append(tok)
+                self.count(len(params), tok, "parameters of one definition")
+                self.i += 1
+                tok = toks[self.i]
+                if tok.kind == "RPAR":
+                    break
+                if tok.kind != "COMMA":
+                    raise self.error(tok, ("COMMA", "RPAR"))
+                self.i += 1
+        self.i += 1
+        equal = toks[self.i]
+        if equal.kind != "EQUAL":
+            raise self.error(equal, ("EQUAL",))
+        self.i += 1
+        head = toks[self.i]
+        if head.kind != "NAME":
+            raise self.error(head, ("NAME",))
+        body = self.call()
+        last = toks[self.i - 1]
+        if last.end - head.start > MAX_CHARS:
+            raise CommandError(f"the body of {name.text} has {last.end - head.start} characters; "
+                               f"a command's limit is {MAX_CHARS}", head.line, head.column)
+        return Definition(self.span(first, last), self.slice(first, last), name.text, name.span,
+                          tuple(p.text for p in params), tuple(p.span for p in params), body)
+
+
+def parse_definitions(text: str) -> list[Definition]:
+    """Parse a file of command definitions (grammar of :class:`Definition`, comments and
+    whitespace as in commands); :class:`CommandError` with the line and column in the file."""
+    check_text(text, MAX_DEFINITION_FILE_CHARS, "the definitions file")
+    return _DefinitionParser(text).definitions()
 
 
 def parse(text: str) -> Program:

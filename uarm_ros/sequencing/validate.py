@@ -42,6 +42,7 @@ import difflib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from uarm_msgs_py.mode import CONTROLLERS, GAIN_NAMES, PROFILES, STRATEGY_KEY
 from uarm_ros.model import Arm, JointRoles, JointRolesError
@@ -72,6 +73,9 @@ from uarm_ros.sequencing.limits import (
     excerpt,
 )
 from uarm_ros.sequencing.syntax import Arg, Call, ListValue, Number, Program, Span, Value, Word, parse
+
+if TYPE_CHECKING:
+    from uarm_ros.sequencing.definitions import Definitions
 
 _ANGLE_UNITS = {"": math.pi / 180.0, "deg": math.pi / 180.0, "rad": 1.0}
 _TIME_UNITS = {"": 1.0, "s": 1.0, "ms": 1e-3}
@@ -111,13 +115,19 @@ def _deg(x: float) -> str:
 
 
 def _err(message: str, span: Span) -> CommandError:
+    """The error at ``span``; for a part of a command that came from a definition, the
+    message says where the definition wrote it (the position is the user's call)."""
+    if span.origin:
+        message = f"{message} (in {span.origin})"
     return CommandError(message, span.line, span.column)
 
 
 def _end(call: Call) -> Span:
     """The span of a call's closing parenthesis (where a missing argument would go)."""
-    return Span(call.span.end_line, max(call.span.end_column - 1, 1), call.span.end_line,
-                call.span.end_column)
+    s = call.span
+    if s.origin:
+        return s
+    return Span(s.end_line, max(s.end_column - 1, 1), s.end_line, s.end_column)
 
 
 # --------------------------------------------------------------- values
@@ -658,7 +668,11 @@ def validate(program: Program, arm: ArmSpec) -> Command:
     return Seq(program.span, program.text, tuple(_build(c, arm, nested=True) for c in calls))
 
 
-def compile_command(text: str, arm: ArmSpec) -> Command:
-    """Parse and validate a command text for ``arm``; :class:`CommandError` on any problem."""
-    return validate(parse(text), arm)
+def compile_command(text: str, arm: ArmSpec, definitions: Definitions | None = None) -> Command:
+    """Parse a command text, expand the user's ``definitions`` (:mod:`.definitions`) and
+    validate the result for ``arm``; :class:`CommandError` on any problem."""
+    program = parse(text)
+    if definitions is not None:
+        program = definitions.expand(program)
+    return validate(program, arm)
 
