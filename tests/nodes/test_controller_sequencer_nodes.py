@@ -204,6 +204,34 @@ def test_sequencer_parameters_are_validated(make):
     assert r.successful and len(node.obstacles) == 2
 
 
+def test_the_sequencer_loads_its_definitions_and_reloads_them_when_set(make, tmp_path):
+    bad = tmp_path / "bad.def"
+    bad.write_text("define a() = seq(wait(1), b())\ndefine b() = a()\n")
+    with pytest.raises(ConfigError, match=r"definitions: .*bad.def, line 2, column 14: "
+                                          r"recursive definition: a calls b"):
+        make(SequencerNode, definitions=[str(bad)])
+    s = sequencer(make)
+    assert set(s.commands.definitions.names) >= {"pick", "swing", "twice"}   # examples.def
+    mine = tmp_path / "mine.def"
+    mine.write_text("// one of mine\ndefine nap(t) = seq(wait(t), wait(t))\n")
+    [r] = s.set_parameters([Parameter("definitions", value=[str(bad)])])
+    assert not r.successful and "recursive definition" in r.reason
+    assert "pick" in s.commands.definitions                     # the set in force stays
+    [r] = s.set_parameters([Parameter("definitions", value=[str(mine)])])
+    assert r.successful and s.commands.definitions.names == ("nap",)
+    s.command_in.receive(String(data="nap(250ms)"))
+    s.command_in.receive(String(data="pick(30)"))
+    s.run_cycle(0.0)
+    events = [parse_status(m.data) for m in s.status_out.pub.msgs]
+    assert [(e.id, e.state.value) for e in events][:3] == [(1, "accepted"), (2, "rejected"),
+                                                           (1, "running")]
+    assert events[1].message.startswith("line 1, column 1: unknown command 'pick'")
+    s.run_cycle(0.26)
+    s.run_cycle(0.52)
+    end = parse_status(s.status_out.pub.msgs[-1].data)
+    assert (end.id, end.state.value, end.message) == (1, "succeeded", "2 task(s) done")
+
+
 def test_a_command_becomes_goals_and_statuses(make):
     s = sequencer(make)
     s.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
