@@ -10,6 +10,9 @@ at a fixed cycle rate".
   column, accepted, running, progress (``running`` with ``task``), succeeded, failed with
   the reason, aborted. Every command gets its answer: nothing a message holds raises out
   of the handlers.
+- ``definitions``: files of composite commands (:mod:`uarm_ros.sequencing.definitions`),
+  checked together at start and whenever the parameter is set (a refused set leaves the
+  definitions in force), expanded into the language's commands before validation.
 - Ticks the executor every cycle (``rate_hz``, 50 Hz) at the node's clock.
 - The robot the executor drives is :class:`~uarm_ros.sequencing.graph_robot.GraphRobot`: goals
   to the controller (``/uarm/controller/goal``) and the trajectory node

@@ -10,6 +10,8 @@ either sequentially or in parallel". Pure Python: no ROS. The sequencer node imp
 - :mod:`.syntax`: the grammar (a recursive-descent parser) and the syntax tree.
 - :mod:`.validate`: the commands, their arguments, units and checks against the arm
   (:class:`ArmSpec`); :func:`compile_command`; the parallel-conflict rule (:func:`claims`).
+- :mod:`.definitions`: the user's composite commands (``define pick(x) = seq(...)``),
+  expanded into the language's own commands before validation.
 - :mod:`.commands`: validated commands (SI units, radians, 0-based joints).
 - :mod:`.tasks`: py_trees-style behaviours, sequence and parallel composites.
 - :mod:`.robot`: the :class:`Robot` Protocol the executor drives.
