@@ -23,7 +23,8 @@ the registry's controller node), 3-link UARM, servo nodes at 1 kHz:
 - real time, one process per node (``bringup --processes``, the shipped trigger: input):
   rates from each node's /uarm/diagnostics, the plant's latency, the CPU of every process;
 - lockstep: the real-time factor (simulated / wall seconds) in one process (bus and dds)
-  and with one process per node, and the ticks per second against the anchor's loops.
+  and with one process per node, and the ticks per second against the anchor's loops; and
+  the simulated seconds per CPU second of the graph, which a loaded machine changes least.
 Prints the load average first. Figures depend on the machine and its load (2 shared cores
 here): the ratios are the part that survives a noisy machine.
 """
@@ -384,6 +385,13 @@ def lockstep_one_process(sim: float, bus: bool) -> tuple[float, float]:
 
 
 # ---------------------------------------------------------------- report
+def per_cpu(rtf: float, cpu_percent: float) -> str:
+    """Simulated seconds per CPU second the graph used: what a run costs, the figure that
+    holds on a loaded machine (the real-time factor is this times the share of a core the
+    graph got)."""
+    return f"{rtf / (cpu_percent / 100):.2f} simulated s per CPU s"
+
+
 def show(title: str, r: dict[str, Any], base: dict[str, Any] | None) -> None:
     lat = r["latency"]
     ratio = ""
@@ -449,14 +457,15 @@ def main() -> None:
                 rtf, cpu = lockstep_one_process(a.sim, bus)
                 print(f"lockstep, one process, {'bus' if bus else 'dds'}: real-time factor "
                       f"{rtf:.2f} (CPU {cpu:.0f}%) = {1000 * rtf / loops:.2f} x the anchor's "
-                      "loops per second")
+                      f"loops per second; {per_cpu(rtf, cpu)}")
             if not a.quick:
                 per = anchor_processes(a.window)
                 print(f"lockstep anchor, one process per stage: {per:.0f} loops/s")
                 r = processes(True, a.warmup, a.window, Path(tmp))
                 print(f"lockstep, one process per node: real-time factor {r['rtf']:.2f} (CPU "
                       f"{r['cpu']:.0f}% over {len(r['cpu_each'])} processes) = "
-                      f"{1000 * r['rtf'] / per:.2f} x the anchor's loops per second")
+                      f"{1000 * r['rtf'] / per:.2f} x the anchor's loops per second; "
+                      f"{per_cpu(r['rtf'], r['cpu'])}")
     print(f"\nload average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
