@@ -137,8 +137,6 @@ class Definitions:
         for text, source in files:
             try:
                 parsed = parse_definitions(text)
-            except DefinitionError:
-                raise
             except CommandError as exc:
                 raise DefinitionError(exc.message, source, exc.line, exc.column) from None
             for d in parsed:
