@@ -116,7 +116,7 @@ def test_an_error_in_a_body_names_where_the_definition_wrote_it():
      r"p is defined twice: first at f.def, line 1, column 8"),
     ("define p(x, x) = wait(x)", 1, 13, r"parameter x is named twice"),
     ("define p(x) = wat(x)", 1, 15, r"p: unknown command 'wat' \(did you mean 'wait'\?\)"),
-    ("define p(x) = seq(wait(x)", 1, 26, r"unexpected end"),
+    ("define p(x) = seq(wait(x)", 1, 26, r"unexpected end of the file; expected '\)' or ','"),
     ("define p(x) = seq(wait(x)) define", 1, 34, r"expected a name"),
     ("p(x) = wait(x)", 1, 1, r"expected 'define NAME\(parameters\) = command', got 'p'"),
     ("define p(x) = x(1)", 1, 15, r"parameter x is a value, not a command"),

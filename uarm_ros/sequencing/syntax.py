@@ -375,6 +375,13 @@ class Definition(Node):
 class _DefinitionParser(_Parser):
     """A file of definitions: ``(define NAME "(" [NAME ("," NAME)*] ")" "=" call [";"])*``."""
 
+    def error(self, tok: _Token, expected: tuple[str, ...]) -> CommandError:
+        err = super().error(tok, expected)
+        if tok.kind != _END:
+            return err
+        return CommandError(err.message.replace("end of the command", "end of the file"),
+                            err.line, err.column)
+
     def definitions(self) -> list[Definition]:
         toks = self.toks
         out: list[Definition] = []
