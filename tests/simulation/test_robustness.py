@@ -16,6 +16,7 @@ from uarm_ros.model import Arm, JointRoles
 from uarm_ros.plant import EventKind, PlantConfig
 from uarm_ros.simulation import simulate_ptp
 from uarm_ros.simulation.guarded import plant_friction
+from uarm_ros.simulation.robustness import Variation, example, parse_laws, run_study
 
 UARM2 = Arm.from_yaml("config/arms/uarm2.yaml")
 UARM3 = Arm.from_yaml("config/arms/uarm3.yaml")
@@ -24,21 +25,69 @@ D = np.deg2rad
 
 def test_monte_carlo_over_du_every_run_converges():
     """Example 4.1 (P-A, [0,0] -> [90,90] deg, Table 4.4 gains) with 24 estimates whose four
-    factors du = (m, l, lc, I) are drawn independently and uniformly in [0.5, 2] (seed 1996):
-    every run reaches every set-point and ends, 0.3 s later, with every error within the
-    0.02 deg criterion. Observed: worst reach time 3.31 s (3.29 s exact), worst error
-    0.0198 deg. Bounds asserted: done, |e| <= 0.02 deg, reach times < 4 s (the text's delta
-    runs: 3.10-3.22 s)."""
-    rng = np.random.default_rng(1996)
-    g = load_gains("config/gains/table4_4.yaml")
-    worst_t, worst_e = 0.0, 0.0
-    for du in rng.uniform(0.5, 2.0, size=(24, 4)):
-        r = simulate_ptp(UARM2, "2AP", [0.0, 0.0], D([90.0, 90.0]), g, du=du, record=False,
-                         max_time=10.0)
-        assert r.done, f"du = {du.tolist()}: {r.status.value} {r.error}"
-        worst_t = max(worst_t, max(r.reach_time.values()))
-        worst_e = max(worst_e, max(abs(math.degrees(e)) for e in r.steady_state_error.values()))
-    assert worst_e <= 0.02 and worst_t < 4.0
+    factors du = (m, l, lc, I) are drawn independently and uniformly in [0.5, 2] (seed 1996;
+    the rows of ``default_rng(1996).uniform(0.5, 2, (24, 4))``): every run reaches every
+    set-point and ends, 0.3 s later, with every error within the 0.02 deg criterion.
+    Observed: worst reach time 3.31 s (3.29 s exact), worst error 0.0198 deg. Bounds
+    asserted: done, |e| <= 0.02 deg, reach times < 4 s (the text's delta runs: 3.10-3.22 s)."""
+    ex = example("4.1")
+    study = run_study(ex, parse_laws("vsc", ex), Variation.parse("all=0.5:2"), 24, 1996, jobs=1)
+    assert np.array_equal(study.du, np.random.default_rng(1996).uniform(0.5, 2.0, size=(24, 4)))
+    s = study.summaries["vsc"]
+    bad = [(x.du, x.message) for x in study.samples["vsc"] if not x.converged]
+    assert s.converged == 24, bad
+    assert s.error_worst <= 0.02 and s.reach_worst is not None and s.reach_worst < 4.0
+
+
+def test_section_4_5_pid_is_not_robust_and_the_vsc_is():
+    """Section 4.5's claim on Example 4.1, the same 24 rows of du in [0.5, 2]^4 (seed 1996)
+    for the VSC (Table 4.4) and the PID of (4.9) (kp 100, kd 20, ki 0: critically damped on
+    the exact model): the VSC converges in 24 of 24 runs (worst reach 3.31 s, worst final
+    error 0.0198 deg), the PID in 19 of 24 (79 %); its 5 other runs settle outside their band
+    (joint 1 crosses its band moving and is 0.025-1.004 deg off when judged 0.3 s later).
+    Why: with joint 2 locked the A loop is e'' + k (kd e' + kp e) = 0 with k = M^11/M11, the
+    estimate's inertia over the true one (at q = [90, 90] deg), so its damping ratio is
+    sqrt(k): every failed PID run has k < 1 (0.58-0.86, overshoot), every converged one
+    k > 1 (>= 1.05). The VSC's sliding mode does not depend on k (4.40)."""
+    ex = example("4.1")
+    study = run_study(ex, parse_laws("vsc,pid", ex), Variation.parse("all=0.5:2"), 24, 1996,
+                      jobs=1)
+    vsc, pid = study.summaries["vsc"], study.summaries["pid"]
+    assert (vsc.converged, vsc.runs) == (24, 24)
+    assert (pid.converged, pid.runs) == (19, 24) and pid.fraction == pytest.approx(0.7917, abs=1e-4)
+    assert pid.statuses == {"settled_outside": 5, "succeeded": 19}
+    assert pid.error_worst == pytest.approx(1.0035, abs=1e-3) and vsc.error_worst <= 0.02
+    assert vsc.reach_worst == pytest.approx(3.31, abs=0.005)
+    q = D([90.0, 90.0])
+    m11 = UARM2.inertia(q)[0, 0]
+    for x in study.samples["pid"]:
+        k = UARM2.scaled(x.du).inertia(q)[0, 0] / m11
+        assert x.converged == (k > 1.0), (x.index, k, x.message)
+        assert x.converged or "settled outside its band" in x.message
+
+
+def test_results_do_not_depend_on_jobs():
+    """The same seed gives the same runs, to the bit, in one process or in two workers
+    (the first 5 rows of the study above for both laws, among them the two PID runs 1 and 4
+    that settle outside their band)."""
+    ex = example("4.1")
+    laws = parse_laws("vsc,pid", ex)
+    one = run_study(ex, laws, Variation.parse("all=0.5:2"), 5, 1996, jobs=1)
+    two = run_study(ex, laws, Variation.parse("all=0.5:2"), 5, 1996, jobs=2)
+    assert one.samples == two.samples
+    assert [x.index for x in two.samples["pid"] if not x.converged] == [1, 4]
+    assert [x.index for x in two.samples["pid"]] == list(range(5))
+    assert one.to_json_dict() == two.to_json_dict()
+
+
+def test_only_the_named_factors_vary():
+    """m=0.5:2,I=1:1.5 draws columns 1 and 4 (in (B.1)'s order m, l, lc, I) from one
+    generator, row by row; l and lc stay exactly 1."""
+    du = Variation.parse("I=1:1.5,m=0.5:2").draw(6, 3)
+    ref = np.random.default_rng(3).uniform([0.5, 1.0], [2.0, 1.5], size=(6, 2))
+    assert np.array_equal(du[:, [0, 3]], ref)
+    assert np.all(du[:, 1:3] == 1.0)
+    assert np.all((du[:, 0] >= 0.5) & (du[:, 0] < 2.0) & (du[:, 3] >= 1.0) & (du[:, 3] < 1.5))
 
 
 def test_brake_slip_on_the_uarm_plant_is_reported():

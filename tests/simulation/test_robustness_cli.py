@@ -1,0 +1,76 @@
+"""``python -m uarm_ros.robustness``: its output (table, JSON, plot) on a few seeded runs, and
+its refusals (exit 2, one line on stderr)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from uarm_ros.simulation.robustness_cli import EXIT_OK, EXIT_USAGE, main
+
+
+def test_json_table_and_plot(capsys, tmp_path):
+    """3 rows of du (seed 1996, all four factors in [0.5, 2]) for both laws: the JSON has the
+    summaries and every run; VSC 3/3, PID 2/3 (row 1 settles outside its band, as in
+    tests/simulation/test_robustness.py); the plot is a PNG."""
+    png = tmp_path / "mc.png"
+    argv = ["--example", "4.1", "--samples", "3", "--jobs", "1"]
+    assert main([*argv, "--json", "--plot", str(png)]) == EXIT_OK
+    out = json.loads(capsys.readouterr().out)
+    assert out["samples"] == 3 and out["seed"] == 1996 and out["vary"] == "m=0.5:2,l=0.5:2,lc=0.5:2,I=0.5:2"
+    assert out["laws"]["vsc"]["converged"] == 3 and out["laws"]["pid"]["converged"] == 2
+    assert out["laws"]["vsc"]["final_error_worst_deg"] <= 0.02
+    assert 3.0 < out["laws"]["vsc"]["reach_time_worst_s"] < 3.4
+    assert [(r["law"], r["index"]) for r in out["runs"] if not r["converged"]] == [("pid", 1)]
+    assert len(out["runs"]) == 6 and all(len(r["du"]) == 4 for r in out["runs"])
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    assert main([*argv, "--laws", "vsc"]) == EXIT_OK
+    text = capsys.readouterr().out
+    assert "3/3 (100%)" in text and "pid" not in text
+
+
+def test_a_custom_example_and_a_gains_file_per_law(capsys, tmp_path):
+    """--arm/--active/--from/--to as simulate takes them, and pid=FILE: a stiffer PID
+    (kp 400, kd 40) on uarm2 [0,0] -> [0,60] deg, only m varied."""
+    pid = tmp_path / "pid.yaml"
+    pid.write_text("gains:\n  P: {kp: 400, kd: 40, ki: 0}\n  A: {kp: 400, kd: 40, ki: 0}\n")
+    assert main(["--arm", "config/arms/uarm2.yaml", "--active", "1", "--from", "0,0",
+                 "--to", "0,60", "--laws", f"pid={pid}", "--vary", "m=0.8:1.25",
+                 "--samples", "2", "--jobs", "1", "--json"]) == EXIT_OK
+    out = json.loads(capsys.readouterr().out)
+    assert list(out["laws"]) == ["pid"] and out["laws"]["pid"]["runs"] == 2
+    assert all(r["du"][1:] == [1.0, 1.0, 1.0] and 0.8 <= r["du"][0] < 1.25 for r in out["runs"])
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--laws", "vsc,lqr"], "unknown control law 'lqr'; known: vsc, pid"),
+    (["--vary", "m=2:0.5"], "m=2:0.5; a range LOW:HIGH of factors with 0 < LOW <= HIGH"),
+    (["--vary", "m=0:1"], "m=0:1; a range"),
+    (["--vary", "m=a:b"], "LOW and HIGH must be numbers"),
+    (["--vary", "mass=0.5:2"], "unknown parameter 'mass'; allowed: m, l, lc, I"),
+    (["--vary", "m"], "expected NAME=LOW:HIGH"),
+    (["--laws", "pid=config/gains/table4_4.yaml"], "entries of another law"),
+    (["--example", "4.9"], "example: '4.9'; known: 4.1"),
+    (["--samples", "0"], "--samples 0: expected an integer >= 1"),
+    (["--jobs", "0"], "--jobs 0: expected an integer >= 1"),
+    (["--from", "0,0"], "--from: only with --arm"),
+    (["--arm", "config/arms/uarm2.yaml", "--active", "1"], "--arm needs --from, --to"),
+])
+def test_bad_arguments_exit_2_with_one_line(capsys, argv, message):
+    assert main(argv) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert err.startswith("robustness: ") and message in err
+    assert err.count("\n") == 1
+
+
+def test_the_module_runs_with_a_progress_bar():
+    """The entry point, as a user runs it: the table on stdout, the bar ("k/N runs") on stderr."""
+    p = subprocess.run([sys.executable, "-m", "uarm_ros.robustness", "--samples", "1",
+                        "--jobs", "1", "--laws", "vsc", "--progress"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "vsc        1/1 (100%)" in p.stdout
+    assert "1/1 runs" in p.stderr
