@@ -359,6 +359,8 @@ def plot_study(study: Study, out: str | Path) -> Path:
     out = Path(out)
     laws = list(study.samples)
     fig, (ax_t, ax_e) = plt.subplots(1, 2, figsize=(12, 4.5))
+    every = [x.last_reach for ss in study.samples.values() for x in ss if x.last_reach is not None]
+    bins = np.linspace(min(every), max(every), 31) if every and max(every) > min(every) else 10
     for k, law in enumerate(laws):
         ss = study.samples[law]
         s = LawSummary.of(law, ss)
@@ -368,7 +370,7 @@ def plot_study(study: Study, out: str | Path) -> Path:
         conv = [x.converged for x in ss]
         jitter = k + np.linspace(-0.25, 0.25, len(ss)) if len(ss) > 1 else np.array([k])
         if reach:
-            ax_t.hist(reach, bins=20, alpha=0.6, label=label)
+            ax_t.hist(reach, bins=bins, alpha=0.6, label=label)
         ax_e.scatter(jitter, errors, s=12, c=["tab:green" if c else "tab:red" for c in conv])
     ax_t.set_xlabel("time the last joint reached its set-point (s)")
     ax_t.set_ylabel("runs")
