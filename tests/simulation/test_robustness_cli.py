@@ -27,9 +27,14 @@ def test_json_table_and_plot(capsys, tmp_path):
     assert [(r["law"], r["index"]) for r in out["runs"] if not r["converged"]] == [("pid", 1)]
     assert len(out["runs"]) == 6 and all(len(r["du"]) == 4 for r in out["runs"])
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
-    assert main([*argv, "--laws", "vsc"]) == EXIT_OK
-    text = capsys.readouterr().out
-    assert "3/3 (100%)" in text and "pid" not in text
+    assert main(argv) == EXIT_OK
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "Example 4.1: 3 samples of du (m=0.5:2,l=0.5:2,lc=0.5:2,I=0.5:2), seed 1996"
+    assert lines[2].split()[:3] == ["vsc", "3/3", "(100%)"]
+    assert lines[3].split()[:3] == ["pid", "2/3", "(67%)"]
+    assert lines[4].strip() == "not converged: 1 settled_outside"
+    assert lines[5].strip().startswith("e.g. row 1, du = [0.663, 1.352, 0.552, 0.812]: settled "
+                                       "outside its band")
 
 
 def test_a_custom_example_and_a_gains_file_per_law(capsys, tmp_path):

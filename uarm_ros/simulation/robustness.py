@@ -291,10 +291,13 @@ class Study:
         return out
 
     def table(self) -> str:
+        """The summaries, one line per law, and for the runs that did not converge the
+        first message of each verdict."""
         head = (f"{'law':6s} {'converged':>14s} {'reach worst':>12s} {'reach median':>13s} "
                 f"{'error worst':>12s} {'error median':>13s}")
-        lines = [f"{self.example}: {self.du.shape[0]} samples of du ({self.variation.describe()}),"
-                 f" seed {self.seed}", head]
+        n = self.du.shape[0]
+        lines = [f"{self.example}: {n} sample{'' if n == 1 else 's'} of du "
+                 f"({self.variation.describe()}), seed {self.seed}", head]
 
         def t(v: float | None) -> str:
             return "-" if v is None else f"{v:.3f} s"
@@ -302,11 +305,15 @@ class Study:
         for law, s in self.summaries.items():
             conv = f"{s.converged}/{s.runs} ({s.fraction:.0%})"
             lines.append(f"{law:6s} {conv:>14s} {t(s.reach_worst):>12s} {t(s.reach_median):>13s} "
-                         f"{s.error_worst:>8.4f} deg {s.error_median:>9.4f} deg")
+                         f"{s.error_worst:>8.4g} deg {s.error_median:>9.4g} deg")
             others = {k: v for k, v in s.statuses.items() if k != GoalState.SUCCEEDED.value}
             if others:
                 lines.append("       not converged: " + ", ".join(f"{v} {k}" for k, v in
                                                                  others.items()))
+                for status in others:
+                    first = next(x for x in self.samples[law] if x.status == status)
+                    lines.append(f"         e.g. row {first.index}, du = "
+                                 f"{[round(d, 3) for d in first.du]}: {first.message}")
         return "\n".join(lines)
 
 
