@@ -156,3 +156,30 @@ def test_example_4_3_on_the_uarm_plant_with_encoders():
         guarded_ptp(UARM3, JointRoles.parse("3APP"), np.zeros(3), D([90.0] * 3), g,
                     criterion=half_count, plan=False,
                     friction=plant_friction(UARM3, JointRoles.parse("3APP"), cfg))
+
+
+def test_a_run_that_raises_is_counted_with_its_reason(monkeypatch):
+    """A run whose simulation raises (here: a ControlError put in for row 1) is a run that
+    did not converge, with status "error" and the exception as its message; the other rows
+    are summarised as before and the errored one is left out of the error statistics."""
+    import uarm_ros.simulation.robustness as rb
+    from uarm_ros.control.errors import ControlError
+
+    real = rb.simulate_ptp
+
+    def flaky(*args, **kw):
+        if kw["du"][0] == study_du[1][0]:
+            raise ControlError("M_ua is singular")
+        return real(*args, **kw)
+
+    ex = example("4.1")
+    var = Variation.parse("all=0.9:1.1")
+    study_du = var.draw(2, 5)
+    monkeypatch.setattr(rb, "simulate_ptp", flaky)
+    study = run_study(ex, parse_laws("vsc", ex), var, 2, 5, jobs=1)
+    s = study.summaries["vsc"]
+    assert (s.runs, s.converged, s.statuses) == (2, 1, {"error": 1, "succeeded": 1})
+    bad = study.samples["vsc"][1]
+    assert bad.message == "ControlError: M_ua is singular" and bad.last_reach is None
+    assert s.error_worst == s.error_median == study.samples["vsc"][0].max_error_deg <= 0.02
+    assert "e.g. row 1, du = " in study.table() and "ControlError: M_ua is singular" in study.table()

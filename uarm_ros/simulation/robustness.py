@@ -32,11 +32,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uarm_msgs_py.mode import GAIN_NAMES
-from uarm_ros.control.errors import GainsError
+from uarm_ros.control.errors import ControlError, GainsError
 from uarm_ros.control.gains import DEFAULT_PID, GAIN_KINDS, GainSet, gains_from_dict, kind_of, load_gains
 from uarm_ros.control.goals import GoalState
-from uarm_ros.model import Arm, JointRoles
-from uarm_ros.simulation.run import simulate_ptp
+from uarm_ros.model import Arm, ArmConfigError, JointRoles
+from uarm_ros.plant import PlantError
+from uarm_ros.simulation.run import SimulationError, simulate_ptp
 
 Array = NDArray[np.float64]
 
@@ -198,11 +199,12 @@ class Sample:
     def last_reach(self) -> float | None:
         """When the last joint reached its set-point (None: not every joint reached)."""
         n = len(self.error_deg)
-        return max(self.reach_time.values()) if len(self.reach_time) == n else None
+        return max(self.reach_time.values()) if n and len(self.reach_time) == n else None
 
     @property
     def max_error_deg(self) -> float:
-        return max(abs(e) for e in self.error_deg.values())
+        """max |q^d - q| over the joints (nan for a run that raised)."""
+        return max((abs(e) for e in self.error_deg.values()), default=math.nan)
 
     def to_json_dict(self) -> dict[str, Any]:
         return {"law": self.law, "index": self.index, "du": list(self.du), "status": self.status,
@@ -221,10 +223,19 @@ class _Task:
     du: tuple[float, float, float, float]
 
 
+ERROR = "error"
+"""The status of a run that raised (a model, controller or plant error): not converged, its
+message is the exception's."""
+
+
 def _run(task: _Task) -> Sample:
     ex = task.ex
-    r = simulate_ptp(ex.arm, ex.roles, ex.q0, ex.q_goal, task.gains, sequence=ex.sequence,
-                     du=task.du, plant=ex.plant, max_time=ex.max_time, record=False)
+    try:
+        r = simulate_ptp(ex.arm, ex.roles, ex.q0, ex.q_goal, task.gains, sequence=ex.sequence,
+                         du=task.du, plant=ex.plant, max_time=ex.max_time, record=False)
+    except (ControlError, SimulationError, PlantError, ArmConfigError, np.linalg.LinAlgError) as exc:
+        return Sample(task.law, task.index, task.du, ERROR, {}, {},
+                      f"{type(exc).__name__}: {exc}", 0.0)
     return Sample(task.law, task.index, task.du, r.status.value, dict(r.reach_time),
                   {j: math.degrees(e) for j, e in r.steady_state_error.items()}, r.message,
                   r.wall_time)
@@ -233,15 +244,15 @@ def _run(task: _Task) -> Sample:
 @dataclass(frozen=True)
 class LawSummary:
     """Per law: runs, converged fraction, reach times (s, of the runs that reached every
-    set-point) and final errors (deg, max over joints, of every run)."""
+    set-point) and final errors (deg, max over joints, of every run that did not raise)."""
 
     law: str
     runs: int
     converged: int
     reach_worst: float | None
     reach_median: float | None
-    error_worst: float
-    error_median: float
+    error_worst: float | None
+    error_median: float | None
     statuses: dict[str, int]
 
     @property
@@ -251,14 +262,15 @@ class LawSummary:
     @classmethod
     def of(cls, law: str, samples: Sequence[Sample]) -> LawSummary:
         reach = [s.last_reach for s in samples if s.last_reach is not None]
-        errors = [s.max_error_deg for s in samples]
+        errors = [s.max_error_deg for s in samples if s.error_deg]
         statuses: dict[str, int] = {}
         for s in samples:
             statuses[s.status] = statuses.get(s.status, 0) + 1
         return cls(law, len(samples), sum(s.converged for s in samples),
                    max(reach) if reach else None,
                    float(np.median(reach)) if reach else None,
-                   max(errors), float(np.median(errors)), dict(sorted(statuses.items())))
+                   max(errors) if errors else None,
+                   float(np.median(errors)) if errors else None, dict(sorted(statuses.items())))
 
     def to_json_dict(self) -> dict[str, Any]:
         return {"runs": self.runs, "converged": self.converged, "fraction": self.fraction,
@@ -302,10 +314,13 @@ class Study:
         def t(v: float | None) -> str:
             return "-" if v is None else f"{v:.3f} s"
 
+        def e(v: float | None) -> str:
+            return "-" if v is None else f"{v:.4g} deg"
+
         for law, s in self.summaries.items():
             conv = f"{s.converged}/{s.runs} ({s.fraction:.0%})"
             lines.append(f"{law:6s} {conv:>14s} {t(s.reach_worst):>12s} {t(s.reach_median):>13s} "
-                         f"{s.error_worst:>8.4g} deg {s.error_median:>9.4g} deg")
+                         f"{e(s.error_worst):>12s} {e(s.error_median):>13s}")
             others = {k: v for k, v in s.statuses.items() if k != GoalState.SUCCEEDED.value}
             if others:
                 lines.append("       not converged: " + ", ".join(f"{v} {k}" for k, v in
