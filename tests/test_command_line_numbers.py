@@ -17,6 +17,7 @@ from uarm_ros.command_line import CommandLineParser
 from uarm_ros.planning import cli as plan
 from uarm_ros.recording import bagtool, send
 from uarm_ros.simulation import cli as simulate
+from uarm_ros.simulation import robustness_cli as robustness
 
 UARM2 = "config/arms/uarm2.yaml"
 TABLE3_1 = "config/arms/table3_1.yaml"
@@ -50,6 +51,17 @@ def test_simulate_from_and_to_with_negative_angles_mirror_the_positive_run(capsy
         assert neg["steady_state_error_deg"][j] == pytest.approx(
             -pos["steady_state_error_deg"][j], abs=1e-9)
         assert abs(neg["steady_state_error_deg"][j]) <= 0.02      # the lock criterion
+
+
+def test_robustness_from_and_to_with_negative_angles_mirror_the_positive_study(capsys):
+    """The study's custom example takes --from/--to as simulate does: [-90,0] -> [-90,-90]
+    on 2 rows of du (m in [0.5, 2]) gives the reach times of [0,0] -> [0,90]."""
+    base = ["--arm", UARM2, "--active", "1", "--laws", "vsc", "--vary", "m=0.5:2",
+            "--samples", "2", "--jobs", "1", "--json"]
+    neg = run_json(robustness.main, [*base, "--from", "-90,0", "--to", "-90,-90"], capsys)
+    pos = run_json(robustness.main, [*base, "--from=0,0", "--to=0,90"], capsys)
+    assert neg["laws"]["vsc"]["converged"] == pos["laws"]["vsc"]["converged"] == 2
+    assert [r["reach_time_s"] for r in neg["runs"]] == [r["reach_time_s"] for r in pos["runs"]]
 
 
 def test_plan_from_and_to_with_negative_angles_mirror_the_positive_plan(capsys):
