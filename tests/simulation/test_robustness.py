@@ -48,10 +48,14 @@ def test_section_4_5_pid_is_not_robust_and_the_vsc_is():
     Why: with joint 2 locked the A loop is e'' + k (kd e' + kp e) = 0 with k = M^11/M11, the
     estimate's inertia over the true one (at q = [90, 90] deg), so its damping ratio is
     sqrt(k): every failed PID run has k < 1 (0.58-0.86, overshoot), every converged one
-    k > 1 (>= 1.05). The VSC's sliding mode does not depend on k (4.40)."""
+    k > 1 (>= 1.05). The VSC's sliding mode does not depend on k (4.40). The PID is not
+    unstable here (no gravity, k > 0): judged 3 s after reaching, all 24 of its runs
+    converge; what it loses is the text's performance (reach, then at rest within 0.02 deg
+    0.3 s later)."""
     ex = example("4.1")
-    study = run_study(ex, parse_laws("vsc,pid", ex), Variation.parse("all=0.5:2"), 24, 1996,
-                      jobs=1)
+    laws = parse_laws("vsc,pid", ex)
+    laws_pid = laws["pid"]
+    study = run_study(ex, laws, Variation.parse("all=0.5:2"), 24, 1996, jobs=1)
     vsc, pid = study.summaries["vsc"], study.summaries["pid"]
     assert (vsc.converged, vsc.runs) == (24, 24)
     assert (pid.converged, pid.runs) == (19, 24) and pid.fraction == pytest.approx(0.7917, abs=1e-4)
@@ -64,6 +68,13 @@ def test_section_4_5_pid_is_not_robust_and_the_vsc_is():
         k = UARM2.scaled(x.du).inertia(q)[0, 0] / m11
         assert x.converged == (k > 1.0), (x.index, k, x.message)
         assert x.converged or "settled outside its band" in x.message
+    # Not unstable: judged 3 s after reaching instead of 0.3 s, every one of them converges.
+    failed = [x for x in study.samples["pid"] if not x.converged]
+    assert [x.index for x in failed] == [1, 4, 8, 11, 21]
+    for x in failed:
+        r = simulate_ptp(UARM2, ex.roles, ex.q0, ex.q_goal, laws_pid, du=x.du, settle=3.0,
+                         max_time=20.0, record=False)
+        assert r.done and max(abs(math.degrees(e)) for e in r.steady_state_error.values()) <= 0.02
 
 
 def test_results_do_not_depend_on_jobs():

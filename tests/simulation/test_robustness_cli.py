@@ -15,7 +15,8 @@ from uarm_ros.simulation.robustness_cli import EXIT_OK, EXIT_USAGE, main
 def test_json_table_and_plot(capsys, tmp_path):
     """3 rows of du (seed 1996, all four factors in [0.5, 2]) for both laws: the JSON has the
     summaries and every run; VSC 3/3, PID 2/3 (row 1 settles outside its band, as in
-    tests/simulation/test_robustness.py); the plot is a PNG."""
+    tests/simulation/test_robustness.py), 3/3 when judged 3 s after reaching (--settle 3);
+    the plot is a PNG."""
     png = tmp_path / "mc.png"
     argv = ["--example", "4.1", "--samples", "3", "--jobs", "1"]
     assert main([*argv, "--json", "--plot", str(png)]) == EXIT_OK
@@ -35,6 +36,9 @@ def test_json_table_and_plot(capsys, tmp_path):
     assert lines[4].strip() == "not converged: 1 settled_outside"
     assert lines[5].strip().startswith("e.g. row 1, du = [0.663, 1.352, 0.552, 0.812]: settled "
                                        "outside its band")
+    assert main([*argv, "--laws", "pid", "--settle", "3", "--json"]) == EXIT_OK
+    slow = json.loads(capsys.readouterr().out)["laws"]["pid"]       # judged 3 s after reaching
+    assert slow["converged"] == 3 and slow["final_error_worst_deg"] <= 0.02
 
 
 def test_a_custom_example_and_a_gains_file_per_law(capsys, tmp_path):
@@ -61,6 +65,7 @@ def test_a_custom_example_and_a_gains_file_per_law(capsys, tmp_path):
     (["--example", "4.9"], "example: '4.9'; known: 4.1"),
     (["--samples", "0"], "--samples 0: expected an integer >= 1"),
     (["--jobs", "0"], "--jobs 0: expected an integer >= 1"),
+    (["--settle", "-1"], "--settle -1.0: expected a finite number >= 0"),
     (["--from", "0,0"], "--from: only with --arm"),
     (["--arm", "config/arms/uarm2.yaml", "--active", "1"], "--arm needs --from, --to"),
 ])

@@ -119,6 +119,7 @@ class Example:
     sequence: str = "auto"
     max_time: float = 10.0
     plant: str = "ideal"
+    settle: float | None = None      # s; None: the rest criterion's 0.3 s (Appendix B)
 
 
 def example(name: str) -> Example:
@@ -232,7 +233,8 @@ def _run(task: _Task) -> Sample:
     ex = task.ex
     try:
         r = simulate_ptp(ex.arm, ex.roles, ex.q0, ex.q_goal, task.gains, sequence=ex.sequence,
-                         du=task.du, plant=ex.plant, max_time=ex.max_time, record=False)
+                         du=task.du, plant=ex.plant, max_time=ex.max_time, settle=ex.settle,
+                         record=False)
     except (ControlError, SimulationError, PlantError, ArmConfigError, np.linalg.LinAlgError) as exc:
         return Sample(task.law, task.index, task.du, ERROR, {}, {},
                       f"{type(exc).__name__}: {exc}", 0.0)

@@ -3,7 +3,7 @@ over du (B.1) for a set of control laws on one example (:mod:`.robustness`).
 
     python -m uarm_ros.robustness [--example 4.1 | --arm FILE --active 1 --from DEG,... --to DEG,...
         [--gains FILE] [--sequence auto|2,1]] [--laws vsc,pid[=FILE]] [--vary m=0.5:2,I=0.5:2]
-        [--samples N] [--seed S] [--jobs J] [--max-time S] [--plant ideal|uarm]
+        [--samples N] [--seed S] [--jobs J] [--max-time S] [--settle S] [--plant ideal|uarm]
         [--json] [--plot FILE.png] [--progress]
 
 Prints per law the fraction of runs that converged, the worst and median times the last joint
@@ -76,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-time", type=float, metavar="S",
                    help="a run fails when not judged by then (s; default 10 for --example, 60 "
                         "otherwise)")
+    p.add_argument("--settle", type=float, metavar="S",
+                   help="a run is judged this long after every joint reached (s, default 0.3, "
+                        "Appendix B)")
     p.add_argument("--plant", choices=("ideal", "uarm"), default="ideal",
                    help="the plant preset (default ideal: the text's simulator)")
     p.add_argument("--json", action="store_true", help="print the summaries and every run as JSON")
@@ -124,6 +127,10 @@ def _example(args: argparse.Namespace) -> Example:
         if not (math.isfinite(args.max_time) and args.max_time > 0):
             raise RobustnessError(f"--max-time {args.max_time}: expected a finite number > 0")
         changes["max_time"] = float(args.max_time)
+    if args.settle is not None:
+        if not (math.isfinite(args.settle) and args.settle >= 0):
+            raise RobustnessError(f"--settle {args.settle}: expected a finite number >= 0")
+        changes["settle"] = float(args.settle)
     if args.plant != ex.plant:
         changes["plant"] = args.plant
     if changes:
