@@ -66,7 +66,9 @@ def test_a_custom_example_and_a_gains_file_per_law(capsys, tmp_path):
     (["--samples", "0"], "--samples 0: expected an integer >= 1"),
     (["--jobs", "0"], "--jobs 0: expected an integer >= 1"),
     (["--settle", "-1"], "--settle -1.0: expected a finite number >= 0"),
-    (["--from", "0,0"], "--from: only with --arm"),
+    (["--active", "1"], "--active: only with --arm"),
+    (["--from", "0,0,0"], "--from: expected 2 values in degrees"),
+    (["--gravity", "nan"], "--gravity nan: expected a finite number"),
     (["--arm", "config/arms/uarm2.yaml", "--active", "1"], "--arm needs --from, --to"),
 ])
 def test_bad_arguments_exit_2_with_one_line(capsys, argv, message):

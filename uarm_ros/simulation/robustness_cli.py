@@ -2,7 +2,7 @@
 over du (B.1) for a set of control laws on one example (:mod:`.robustness`).
 
     python -m uarm_ros.robustness [--example 4.1 | --arm FILE --active 1 --from DEG,... --to DEG,...
-        [--gains FILE] [--sequence auto|2,1]] [--laws vsc,pid[=FILE]] [--vary m=0.5:2,I=0.5:2]
+        [--gains FILE] [--sequence auto|2,1]] [--gravity G] [--laws vsc,pid[=FILE]] [--vary m=0.5:2,I=0.5:2]
         [--samples N] [--seed S] [--jobs J] [--max-time S] [--settle S] [--plant ideal|uarm]
         [--json] [--plot FILE.png] [--progress]
 
@@ -60,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--to", dest="goal", metavar="DEG,...", help="with --arm: q^d (deg)")
     p.add_argument("--gains", metavar="FILE", help="with --arm: the VSC gains file (default: "
                                                    "Table 4.4 for every strategy)")
+    p.add_argument("--gravity", type=float, metavar="G",
+                   help="gravitational acceleration along -y (m/s^2), overriding the arm's "
+                        "(also with --example: 9.8 puts Example 4.1 on a vertical plane)")
     p.add_argument("--sequence", default="auto", help="with --arm: 'auto' or the joints in "
                                                       "control order, e.g. '2,3,1'")
     p.add_argument("--laws", default="vsc,pid", metavar="NAME[=FILE],...",
@@ -90,12 +93,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _example(args: argparse.Namespace) -> Example:
-    custom = [f for f, v in (("--active", args.active), ("--from", args.start),
-                             ("--to", args.goal), ("--gains", args.gains)) if v is not None]
+    """The example: ``--arm`` with ``--active --from --to`` (and ``--gains``), or a named
+    ``--example`` whose start, set-point, gains and sequence ``--from``, ``--to``,
+    ``--gains``, ``--sequence`` may replace."""
     if args.arm is None:
-        if custom:
-            raise RobustnessError(f"{', '.join(custom)}: only with --arm (or use --example)")
+        if args.active is not None:
+            raise RobustnessError("--active: only with --arm (an example has its own roles)")
         ex = example(args.example or "4.1")
+        arm, roles = ex.arm, ex.roles
+        label = ex.name
     else:
         if args.example is not None:
             raise RobustnessError("--example and --arm: give one of them")
@@ -103,26 +109,46 @@ def _example(args: argparse.Namespace) -> Example:
                                   ("--to", args.goal)) if v is None]
         if missing:
             raise RobustnessError(f"--arm needs {', '.join(missing)}")
-        try:
+        label = f"{args.arm} {args.active}"
+    try:
+        if args.arm is not None:
             arm = Arm.from_yaml(args.arm)
             roles = JointRoles.parse(args.active, n=arm.n)
-            q0 = parse_degrees(args.start, arm.n, "--from")
-            q_goal = parse_degrees(args.goal, arm.n, "--to")
-            gains = load_gains(args.gains) if args.gains else gains_from_dict(DEFAULT_GAINS,
-                                                                                "default")
-            if args.sequence != "auto":
-                parse_sequence(roles, args.sequence)
-        except (ArmConfigError, JointRolesError, GainsError, SequenceError) as exc:
-            raise RobustnessError(str(exc)) from None
-        except (OSError, ValueError) as exc:
-            raise RobustnessError(f"{exc}") from None
-        if roles.n_p == 0:
-            raise RobustnessError(f"--active {args.active!r}: every joint is active; an "
-                                  "underactuated arm needs at least one passive joint")
-        ex = Example(f"{args.arm} {args.active} {args.start} -> {args.goal} deg", arm, roles,
-                     tuple(q0.tolist()), tuple(q_goal.tolist()), gains, args.sequence,
-                     max_time=60.0)
+        q0 = parse_degrees(args.start, arm.n, "--from") if args.start is not None else None
+        q_goal = parse_degrees(args.goal, arm.n, "--to") if args.goal is not None else None
+        gains = load_gains(args.gains) if args.gains else None
+        if args.sequence != "auto":
+            parse_sequence(roles, args.sequence)
+    except (ArmConfigError, JointRolesError, GainsError, SequenceError) as exc:
+        raise RobustnessError(str(exc)) from None
+    except (OSError, ValueError) as exc:
+        raise RobustnessError(f"{exc}") from None
+    if roles.n_p == 0:
+        raise RobustnessError(f"--active {args.active!r}: every joint is active; an "
+                              "underactuated arm needs at least one passive joint")
+    if args.arm is not None:
+        assert q0 is not None and q_goal is not None
+        ex = Example(f"{label} {args.start} -> {args.goal} deg", arm, roles,
+                     tuple(q0.tolist()), tuple(q_goal.tolist()),
+                     gains if gains is not None else gains_from_dict(DEFAULT_GAINS, "default"),
+                     args.sequence, max_time=60.0)
+    else:
+        from dataclasses import replace
+
+        given = [f"{w} {v}" for w, v in (("from", args.start), ("to", args.goal),
+                                         ("gains", args.gains)) if v is not None]
+        if args.sequence != "auto":
+            given.append(f"sequence {args.sequence}")
+        ex = replace(ex, name=label + (f" ({', '.join(given)})" if given else ""),
+                     q0=tuple(q0.tolist()) if q0 is not None else ex.q0,
+                     q_goal=tuple(q_goal.tolist()) if q_goal is not None else ex.q_goal,
+                     gains=gains if gains is not None else ex.gains, sequence=args.sequence)
     changes: dict[str, Any] = {}
+    if args.gravity is not None:
+        if not math.isfinite(args.gravity):
+            raise RobustnessError(f"--gravity {args.gravity}: expected a finite number (m/s^2)")
+        changes["arm"] = ex.arm.replace(gravity=float(args.gravity))
+        changes["name"] = f"{ex.name}, gravity {args.gravity:g} m/s^2"
     if args.max_time is not None:
         if not (math.isfinite(args.max_time) and args.max_time > 0):
             raise RobustnessError(f"--max-time {args.max_time}: expected a finite number > 0")
