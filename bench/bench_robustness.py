@@ -35,11 +35,12 @@ def main() -> None:
     rates = {}
     studies = {}
     for jobs in sorted({1, args.jobs}):
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), time.process_time()
         studies[jobs] = run_study(ex, laws, var, args.samples, 1996, jobs=jobs)
-        wall = time.perf_counter() - t
+        wall, cpu = time.perf_counter() - t, time.process_time() - cpu
         rates[jobs] = runs / wall
-        print(f"--jobs {jobs}: {wall:6.2f} s wall, {rates[jobs]:5.2f} runs/s")
+        own = f", {runs / cpu:5.2f} runs per CPU second (what a free core gives)" if jobs == 1 else ""
+        print(f"--jobs {jobs}: {wall:6.2f} s wall, {rates[jobs]:5.2f} runs/s{own}")
     if args.jobs != 1:
         same = studies[1].samples == studies[args.jobs].samples
         print(f"ratio --jobs {args.jobs} / --jobs 1: {rates[args.jobs] / rates[1]:.2f} "

@@ -141,7 +141,9 @@ LAW_NAMES = tuple(GAIN_KINDS)
 def law_gains(name: str, ex: Example, path: str | None = None) -> GainSet:
     """The gains the law ``name`` runs with: from ``path`` (a gains file whose every entry is of
     that law), else the example's own gains for ``vsc`` and :data:`DEFAULT_PID` for ``pid``
-    (every strategy). The one lookup from a name to a law; RobustnessError for unknown names."""
+    (every strategy). The one lookup from a name to a law; RobustnessError for unknown names.
+    The plug-in registry of issue 11 item 1 (entry points) is meant to replace the name check
+    and the defaults here, and nothing else."""
     if name not in GAIN_KINDS:
         raise RobustnessError(f"laws: unknown control law {name!r}; known: {', '.join(LAW_NAMES)}")
     if path is not None:
