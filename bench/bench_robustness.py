@@ -39,7 +39,7 @@ def main() -> None:
         studies[jobs] = run_study(ex, laws, var, args.samples, 1996, jobs=jobs)
         wall, cpu = time.perf_counter() - t, time.process_time() - cpu
         rates[jobs] = runs / wall
-        own = f", {runs / cpu:5.2f} runs per CPU second (what a free core gives)" if jobs == 1 else ""
+        own = f", {runs / cpu:5.2f} runs per CPU second" if jobs == 1 else ""
         print(f"--jobs {jobs}: {wall:6.2f} s wall, {rates[jobs]:5.2f} runs/s{own}")
     if args.jobs != 1:
         same = studies[1].samples == studies[args.jobs].samples
