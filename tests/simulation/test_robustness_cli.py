@@ -86,3 +86,43 @@ def test_the_module_runs_with_a_progress_bar():
     assert p.returncode == 0, p.stderr
     assert "vsc        1/1 (100%)" in p.stdout
     assert "1/1 runs" in p.stderr
+
+
+def test_ctrl_c_stops_the_workers_with_one_line():
+    """SIGINT once the first runs are done (waited for on the progress bar, not a fixed
+    sleep): exit 130, one line saying how many runs were done, no worker's traceback."""
+    import signal
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "uarm_ros.robustness", "--samples", "200",
+                          "--jobs", "2", "--laws", "vsc", "--progress"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stderr is not None
+    seen = ""
+    deadline = time.monotonic() + 240
+    while "runs" not in seen and time.monotonic() < deadline:
+        ch = p.stderr.read(1)
+        if not ch:
+            break
+        seen += ch
+    assert "runs" in seen, seen
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    err = (seen + err).replace("\r", "\n")
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and out == ""
+    last = [line for line in err.splitlines() if line.strip()][-1]
+    assert last.startswith("robustness: interrupted after ") and last.endswith(
+        " of 200 runs; nothing printed")
+
+
+def test_a_one_value_range_is_table_4_5s_delta_column(capsys):
+    """--vary all=2:2 with one sample is Table 4.5's delta = 2 run (as
+    tests/simulation/test_tables.py has it: joint 2 at 1.293 s, joint 1 at 3.124 s; the text
+    1.32 and 3.14 s)."""
+    assert main(["--vary", "all=2:2", "--samples", "1", "--laws", "vsc", "--jobs", "1",
+                 "--json"]) == EXIT_OK
+    run = json.loads(capsys.readouterr().out)["runs"][0]
+    assert run["du"] == [2.0, 2.0, 2.0, 2.0] and run["converged"]
+    assert run["reach_time_s"]["1"] == pytest.approx(3.124, abs=1e-3)
+    assert run["reach_time_s"]["2"] == pytest.approx(1.293, abs=1e-3)

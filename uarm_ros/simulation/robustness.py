@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -336,6 +337,12 @@ class Study:
         return "\n".join(lines)
 
 
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent, which cancels what is queued (no traceback per
+    worker)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def default_jobs() -> int:
     return os.cpu_count() or 1
 
@@ -364,11 +371,16 @@ def run_study(ex: Example, laws: Mapping[str, GainSet], variation: Variation, sa
     else:
         methods = multiprocessing.get_all_start_methods()
         ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_ignore_sigint)
+        try:
             for k, sample in enumerate(pool.map(_run, tasks, chunksize=1)):
                 results.append(sample)
                 if progress is not None:
                     progress(k + 1, total)
+        except BaseException:           # Ctrl-C included: drop the queued runs, then stop
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown()
     by_law: dict[str, tuple[Sample, ...]] = {
         law: tuple(s for s in results if s.law == law) for law in laws}
     return Study(ex.name, variation, seed, du, by_law)

@@ -9,7 +9,8 @@ over du (B.1) for a set of control laws on one example (:mod:`.robustness`).
 Prints per law the fraction of runs that converged, the worst and median times the last joint
 reached its set-point and the worst and median final errors (a table, or ``--json``: the
 summaries and every run). Exit status 0 when it ran (whatever converged), 2 for bad
-arguments (an unknown law or parameter, a bad range, a bad file), with one line on stderr.
+arguments (an unknown law or parameter, a bad range, a bad file), with one line on stderr,
+130 when interrupted (Ctrl-C: the queued runs are dropped, one line on stderr).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from uarm_ros.simulation.robustness import (
 )
 from uarm_ros.units import parse_degrees
 
-EXIT_OK, EXIT_USAGE = 0, 2
+EXIT_OK, EXIT_USAGE, EXIT_INTERRUPTED = 0, 2, 130
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -186,8 +187,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         if bar is not None:
             bar.show(done / total, f"{done}/{total} runs")
 
-    study = run_study(ex, laws, variation, args.samples, args.seed, jobs=args.jobs,
-                      progress=progress)
+    done = [0]
+
+    def counted(k: int, total: int) -> None:
+        done[0] = k
+        progress(k, total)
+
+    try:
+        study = run_study(ex, laws, variation, args.samples, args.seed, jobs=args.jobs,
+                          progress=counted)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        print(f"robustness: interrupted after {done[0]} of {args.samples * len(laws)} runs; "
+              "nothing printed", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if bar is not None:
         bar.close()
     if args.json:
