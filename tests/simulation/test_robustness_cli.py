@@ -22,6 +22,7 @@ def test_json_table_and_plot(capsys, tmp_path):
     assert main([*argv, "--json", "--plot", str(png)]) == EXIT_OK
     out = json.loads(capsys.readouterr().out)
     assert out["samples"] == 3 and out["seed"] == 1996 and out["vary"] == "m=0.5:2,l=0.5:2,lc=0.5:2,I=0.5:2"
+    assert out["band_deg"] == pytest.approx(0.02, abs=1e-12) and out["settle_s"] == 0.3
     assert out["laws"]["vsc"]["converged"] == 3 and out["laws"]["pid"]["converged"] == 2
     assert out["laws"]["vsc"]["final_error_worst_deg"] <= 0.02
     assert 3.0 < out["laws"]["vsc"]["reach_time_worst_s"] < 3.4
@@ -30,7 +31,8 @@ def test_json_table_and_plot(capsys, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     assert main(argv) == EXIT_OK
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0] == "Example 4.1: 3 samples of du (m=0.5:2,l=0.5:2,lc=0.5:2,I=0.5:2), seed 1996"
+    assert lines[0] == ("Example 4.1: 3 samples of du (m=0.5:2,l=0.5:2,lc=0.5:2,I=0.5:2), seed 1996; "
+                        "converged: within +-0.02 deg and at rest 0.3 s after reaching")
     assert lines[2].split()[:3] == ["vsc", "3/3", "(100%)"]
     assert lines[3].split()[:3] == ["pid", "2/3", "(67%)"]
     assert lines[4].strip() == "not converged: 1 settled_outside"

@@ -38,7 +38,7 @@ from uarm_ros.control.gains import DEFAULT_PID, GAIN_KINDS, GainSet, gains_from_
 from uarm_ros.control.goals import GoalState
 from uarm_ros.model import Arm, ArmConfigError, JointRoles
 from uarm_ros.plant import PlantError
-from uarm_ros.simulation.run import SimulationError, simulate_ptp
+from uarm_ros.simulation.run import SimulationError, criterion_for, plant_config, simulate_ptp
 
 Array = NDArray[np.float64]
 
@@ -293,6 +293,8 @@ class Study:
     seed: int
     du: Array
     samples: dict[str, tuple[Sample, ...]]
+    band_deg: float = math.nan       # the band a run is judged in (deg), the plant's default
+    settle: float = math.nan         # s after every joint reached
 
     @property
     def summaries(self) -> dict[str, LawSummary]:
@@ -301,7 +303,8 @@ class Study:
     def to_json_dict(self, runs: bool = True) -> dict[str, Any]:
         out: dict[str, Any] = {
             "example": self.example, "vary": self.variation.describe(), "seed": self.seed,
-            "samples": int(self.du.shape[0]),
+            "samples": int(self.du.shape[0]), "band_deg": self.band_deg,
+            "settle_s": self.settle,
             "laws": {law: s.to_json_dict() for law, s in self.summaries.items()}}
         if runs:
             out["runs"] = [s.to_json_dict() for ss in self.samples.values() for s in ss]
@@ -314,7 +317,8 @@ class Study:
                 f"{'error worst':>12s} {'error median':>13s}")
         n = self.du.shape[0]
         lines = [f"{self.example}: {n} sample{'' if n == 1 else 's'} of du "
-                 f"({self.variation.describe()}), seed {self.seed}", head]
+                 f"({self.variation.describe()}), seed {self.seed}; converged: within "
+                 f"+-{self.band_deg:.4g} deg and at rest {self.settle:g} s after reaching", head]
 
         def t(v: float | None) -> str:
             return "-" if v is None else f"{v:.3f} s"
@@ -383,7 +387,9 @@ def run_study(ex: Example, laws: Mapping[str, GainSet], variation: Variation, sa
         pool.shutdown()
     by_law: dict[str, tuple[Sample, ...]] = {
         law: tuple(s for s in results if s.law == law) for law in laws}
-    return Study(ex.name, variation, seed, du, by_law)
+    crit = criterion_for(plant_config(ex.plant, 1e-3), "true")
+    settle = crit.settle if ex.settle is None else ex.settle
+    return Study(ex.name, variation, seed, du, by_law, math.degrees(crit.band), settle)
 
 
 def plot_study(study: Study, out: str | Path) -> Path:
@@ -416,7 +422,8 @@ def plot_study(study: Study, out: str | Path) -> Path:
     ax_e.set_yscale("log")
     ax_e.set_xticks(range(len(laws)), laws)
     ax_e.set_ylabel("final error, max over joints (deg)")
-    ax_e.set_title("green: converged, red: not")
+    ax_e.axhline(study.band_deg, color="k", linestyle="--", linewidth=0.8)
+    ax_e.set_title(f"green: converged, red: not; dashed: the +-{study.band_deg:.4g} deg band")
     fig.suptitle(f"{study.example}: {study.du.shape[0]} samples of du "
                  f"({study.variation.describe()}), seed {study.seed}")
     fig.tight_layout()
