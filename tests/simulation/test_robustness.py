@@ -194,3 +194,27 @@ def test_a_run_that_raises_is_counted_with_its_reason(monkeypatch):
     assert bad.message == "ControlError: M_ua is singular" and bad.last_reach is None
     assert s.error_worst == s.error_median == study.samples["vsc"][0].max_error_deg <= 0.02
     assert "e.g. row 1, du = " in study.table() and "ControlError: M_ua is singular" in study.table()
+
+
+def test_on_the_vertical_plane_neither_law_meets_the_criterion():
+    """Example 4.1 on the vertical plane (gravity 9.8 m/s^2, from [-90, 0] deg, Table 4.6
+    gains), 8 rows of du in [0.5, 2]^4 (seed 1996): du mis-estimates gravity, and the VSC
+    converges in 1 of 8 (median final error 0.080 deg), the PID in none (median 3.24 deg;
+    four rows stop 0.5-3.9 deg short: no integral action). The README's figures."""
+    from dataclasses import replace
+
+    base = example("4.1")
+    ex = replace(base, arm=base.arm.replace(gravity=9.8), q0=tuple(D([-90.0, 0.0]).tolist()),
+                 gains=load_gains("config/gains/table4_6.yaml"))
+    study = run_study(ex, parse_laws("vsc,pid", ex), Variation.parse("all=0.5:2"), 8, 1996,
+                      jobs=1)
+    vsc, pid = study.summaries["vsc"], study.summaries["pid"]
+    assert (vsc.converged, pid.converged) == (1, 0)
+    assert vsc.error_median == pytest.approx(0.080, abs=5e-4)
+    assert pid.error_median == pytest.approx(3.24, abs=5e-3)
+    short = sorted(x.error_deg[1] for x in study.samples["pid"]
+                   if x.status == "failed" and abs(x.error_deg[2]) < 0.2)
+    assert len(short) == 4 and 0.5 < short[0] and short[-1] < 3.9
+    vsc_short = sorted(x.error_deg[1] for x in study.samples["vsc"]
+                       if x.status == "failed" and abs(x.error_deg[2]) < 0.2)
+    assert len(vsc_short) == 3 and 0.02 < vsc_short[0] and vsc_short[-1] < 0.048
