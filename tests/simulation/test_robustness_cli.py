@@ -115,7 +115,7 @@ def test_ctrl_c_stops_the_workers_with_one_line():
     assert "Traceback" not in err and out == ""
     last = [line for line in err.splitlines() if line.strip()][-1]
     assert last.startswith("robustness: interrupted after ") and last.endswith(
-        " of 200 runs; nothing printed")
+        " of 200 runs; nothing printed"), err
 
 
 def test_a_one_value_range_is_table_4_5s_delta_column(capsys):

@@ -112,10 +112,11 @@ class ProgressBar:
         self._last = now
         full = int(min(max(fraction, 0.0), 1.0) * self.width)
         line = f"[{'#' * full}{'.' * (self.width - full)}] {text}, {wall:5.1f} s wall"
+        self.shown = True            # first: a Ctrl-C in the write leaves a line to erase
+        self._len = max(self._len, len(line))
         self.stream.write("\r" + line.ljust(self._len))
         self.stream.flush()
         self._len = len(line)
-        self.shown = True
 
     def close(self) -> None:
         if self.shown:
