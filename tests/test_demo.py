@@ -16,7 +16,7 @@ from uarm_ros import demo
 
 @pytest.mark.slow
 def test_the_demo_runs_example_4_3_through_the_graph(tmp_path, capfd):
-    """Observed: about 9 s of wall time; times to set-point 8.382, 4.356, 2.162 s (the
+    """Observed: about 9 s of wall time on a quiet machine, 43-45 s at load 8; times to set-point 8.382, 4.356, 2.162 s (the
     shipped 500 Hz servo rate); true final errors 0.035-0.038 deg."""
     os.environ.update(ros_env({}))
     assert demo.main(["--bags", str(tmp_path / "bags")]) == 0
