@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.control.errors import ControlError, NotInvertibleError
-from uarm_ros.control.laws import ControlLaw, TorqueLimiter
+from uarm_ros.control.laws import ControlLaw, TorqueStage
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION, small_inverse
 from uarm_ros.control.trajectories import Reference
 from uarm_ros.model import Arm, JointRoles, JointRolesError
@@ -153,7 +153,7 @@ class CartesianController:
     """
 
     def __init__(self, arm: Arm, motion: CartesianMotion, law: ControlLaw,
-                 limiter: TorqueLimiter | None = None, *,
+                 limiter: TorqueStage | None = None, *,
                  max_condition: float = DEFAULT_MAX_CONDITION,
                  kinematics: Arm | None = None) -> None:
         kin = arm if kinematics is None else kinematics
@@ -240,7 +240,7 @@ class CartesianController:
         applied = tau_a
         limited: tuple[int, ...] = ()
         if self.limiter is not None:
-            applied, limited = self.limiter.limit(tau_a, self._active_joints)
+            applied, limited = self.limiter.limit(tau_a, self._active_joints, t)
         tau = np.zeros(self.n)
         tau[self._a] = applied
         return CartesianOutput(tau, tau_a, u, self.law.surface, x, xd, cond, limited)

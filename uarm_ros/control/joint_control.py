@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.analysis.controllability import require_controllable
 from uarm_ros.control.errors import ControlError
-from uarm_ros.control.laws import ControlLaw, TorqueLimiter
+from uarm_ros.control.laws import ControlLaw, TorqueStage
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION, StrategyPlan, check_arm_fits
 from uarm_ros.control.trajectories import Reference
 from uarm_ros.model import Arm, Motion, Strategy
@@ -65,7 +65,7 @@ class JointController:
     """
 
     def __init__(self, arm: Arm, motion: Motion, law: ControlLaw,
-                 limiter: TorqueLimiter | None = None, *,
+                 limiter: TorqueStage | None = None, *,
                  max_condition: float = DEFAULT_MAX_CONDITION,
                  precheck: Precheck | None = require_controllable, q: ArrayLike | None = None) -> None:
         self.arm = arm
@@ -142,7 +142,7 @@ class JointController:
         applied = tau_a
         limited: tuple[int, ...] = ()
         if self.limiter is not None:
-            applied, limited = self.limiter.limit(tau_a, self._active_joints)
+            applied, limited = self.limiter.limit(tau_a, self._active_joints, t)
         tau = np.zeros(self.n)
         tau[self._active_idx] = applied
         return ControlOutput(tau, tau_a, u, st.law.surface, ol.rho_tau, ol.condition, limited,
@@ -150,7 +150,7 @@ class JointController:
 
 
 def install(ctl: JointController | None, arm: Arm, motion: Motion, law: ControlLaw,
-            limiter: TorqueLimiter | None, *, q: ArrayLike, max_condition: float,
+            limiter: TorqueStage | None, *, q: ArrayLike, max_condition: float,
             precheck: Precheck | None) -> JointController:
     """``motion`` with ``law`` checked at ``q`` and made the next compute's: on ``ctl``
     (:meth:`JointController.switch`), or on a new controller of ``arm`` when there is none.

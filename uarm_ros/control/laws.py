@@ -22,10 +22,14 @@ PID's integrator) is its own: one object per controller, ``reset()`` at every sw
   the integral by the rectangle rule over the times passed to ``update``.
 - :class:`TorqueLimiter`: |tau_a,i| <= limit_i, applied after (4.7) whatever the law;
   it reports every cycle it limits (and can raise instead of limiting).
+
+What follows the law is a :class:`TorqueStage` (the limiter, or the controller's chain of
+:class:`ChainElement` objects, :class:`uarm_ros.control.library.Chain`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal, Protocol, runtime_checkable
 
@@ -46,6 +50,31 @@ class ControlLaw(Protocol):
     surface: Array | None   # the last sliding variable s (4.39), None for laws without one
 
     def update(self, t: float, q_c: Array, qd_c: Array, ref: Reference) -> Array: ...
+
+    def reset(self) -> None: ...
+
+
+@runtime_checkable
+class ChainElement(Protocol):
+    """A limiter or filter after the law: ``update(t, tau_a) -> tau_a`` (n_a torques, N m;
+    return a new array, never modify the one given), ``reset()`` (at every switch)."""
+
+    def update(self, t: float, tau_a: Array) -> Array: ...
+
+    def reset(self) -> None: ...
+
+
+class TorqueStage(Protocol):
+    """What a joint or Cartesian controller applies after (4.7): ``limit(tau_a, joints, t)
+    -> (tau_a, the 1-based joints limited)``; ``check(n_a)`` raises unless it fits n_a
+    active joints; ``count`` the cycles it limited."""
+
+    count: int
+
+    def check(self, n_a: int) -> None: ...
+
+    def limit(self, tau_a: Array, joints: Sequence[int], t: float = ...
+              ) -> tuple[Array, tuple[int, ...]]: ...
 
     def reset(self) -> None: ...
 
@@ -175,8 +204,10 @@ class TorqueLimiter:
         self.count += 1
         return np.clip(tau_a, -self.limits, self.limits), over
 
-    def limit(self, tau_a: Array, joints: Sequence[int]) -> tuple[Array, tuple[int, ...]]:
-        """(limited tau_a, the 1-based ``joints`` it limited): :meth:`apply` for controllers."""
+    def limit(self, tau_a: Array, joints: Sequence[int], t: float = math.nan
+              ) -> tuple[Array, tuple[int, ...]]:
+        """(limited tau_a, the 1-based ``joints`` it limited): :meth:`apply` for controllers
+        (``t`` unused: a limiter has no state in time)."""
         applied, mask = self.apply(tau_a, joints)
         if mask is None:
             return applied, ()

@@ -45,7 +45,7 @@ from uarm_ros.control.goals.events import (
 )
 from uarm_ros.control.goals.slips import DEFAULT_SLIP_THRESHOLD, SlipMonitor
 from uarm_ros.control.joint_control import ControlOutput, JointController, Precheck, install
-from uarm_ros.control.laws import ControlLaw, TorqueLimiter
+from uarm_ros.control.laws import ControlLaw, TorqueStage
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
 from uarm_ros.control.trajectories import Reference
 from uarm_ros.model import Arm, JointRoles, JointRolesError, Motion, Strategy
@@ -85,7 +85,7 @@ class GoalContext:
 
     def __init__(self, arm: Arm, roles: JointRoles, gains: GainSet, *,
                  criterion: RestCriterion | None = None,
-                 limiter: TorqueLimiter | None = None,
+                 limiter: TorqueStage | None = None,
                  precheck: Precheck | None = None,
                  max_condition: float = DEFAULT_MAX_CONDITION,
                  slip_threshold: float = DEFAULT_SLIP_THRESHOLD) -> None:

@@ -72,7 +72,7 @@ from uarm_ros.control.goals.criterion import RestCriterion
 from uarm_ros.control.goals.events import EventKind, GoalEvent
 from uarm_ros.control.goals.rest_motion import rest_motion
 from uarm_ros.control.joint_control import ControlOutput, JointController, Precheck, install
-from uarm_ros.control.laws import ControlLaw, TorqueLimiter
+from uarm_ros.control.laws import ControlLaw, TorqueStage
 from uarm_ros.control.optimal_sequence import (
     ControlSequence,
     optimal_sequence,
@@ -151,7 +151,7 @@ class PointToPoint:
                  sequence: str | Sequence[int] | ControlSequence = "auto",
                  q0: ArrayLike | None = None,
                  criterion: RestCriterion | None = None,
-                 limiter: TorqueLimiter | None | Literal["gains"] = "gains",
+                 limiter: TorqueStage | None | Literal["gains"] = "gains",
                  ap_active: Sequence[int] | None = None,
                  max_condition: float = DEFAULT_MAX_CONDITION,
                  precheck: Precheck | None = require_controllable,
