@@ -50,9 +50,9 @@ controller:
     trigger: input                   # one cycle per joint state
     gains: config/gains/table4_11.yaml   # Example 4.3's VSC gains (P1, P2, A)
     pid_gains: ""                    # "" = kp 100, kd 20, ki 0 for A, P, AP (our choice)
-    controller: vsc                  # vsc | pid at start
+    chain: [vsc, "torque_limiter(limit=15.0)"]  # the law (vsc | pid | a plug-in), then the
+                                     # elements after it; torque_limiter's limit in N m
     du: [1.0]                        # estimated model arm.scaled(du) (B.1)
-    torque_limit: [15.0]             # N m, the controller's torque limiter
     counts_per_rev: 4096             # the encoders' (final errors in counts)
     lock_tol_deg: 0.0439453125       # half an encoder count (360/4096/2)
     rest_tol_deg: 0.087890625        # goals are judged within one count of their targets

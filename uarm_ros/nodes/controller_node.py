@@ -6,11 +6,13 @@ and mode messages do is :class:`~uarm_ros.control.goals.messages.MessageDriver`'
 Every cycle (``rate_hz``) the runner gets the measured joint state and its age (its
 arrival on the node's clock in real time, its stamp in lockstep, against the cycle's time)
 and runs the current goal on the estimated model ``arm.scaled(du)`` (B.1): feedback
-linearisation of its motion (Table 4.1), the VSC (4.38)-(4.41) or PID (4.9), the torque
-limiter. The node publishes the actuation (torques, brakes), the torque coupling index
-rho_tau (3.37), the goal statuses (``running``, then one verdict: succeeded,
-settled_outside, failed, rejected, with the reach times and the final errors, measured, in
-counts, and true from ``/uarm/plant/true_state`` when the simulated plant publishes it),
+linearisation of its motion (Table 4.1), then the ``chain`` of control objects of the
+library (:mod:`uarm_ros.control.library`): the law (the VSC (4.38)-(4.41), the PID (4.9) or
+a plug-in), then its elements (the torque limiter, plug-in filters), switched at run time
+by a mode request (``controller(...)``). The node publishes the actuation (torques,
+brakes), the torque coupling index rho_tau (3.37), the goal statuses (``running``, then one
+verdict: succeeded, settled_outside, failed, rejected, with the reach times and the final
+errors, measured, in counts, and true from ``/uarm/plant/true_state`` when the simulated plant publishes it),
 the motion on the latched ``/uarm/controller/mode`` and the gains on the latched
 ``/uarm/controller/gains``. Goals and mode requests apply at the start of the next cycle:
 a switch costs no cycle. A joint state older than ``stale_cycles`` control periods holds
@@ -33,7 +35,8 @@ from trajectory_msgs.msg import JointTrajectory
 from uarm_msgs_py import controller_msgs as cm
 from uarm_msgs_py import convert
 from uarm_msgs_py import names as topics
-from uarm_msgs_py.mode import CONTROLLERS, parse_mode
+from uarm_msgs_py.errors import MessageError
+from uarm_msgs_py.mode import Mode, parse_mode
 from uarm_msgs_py.trajectory_goal import parse_goal_status
 from uarm_ros.analysis.controllability import require_controllable
 from uarm_ros.control.errors import GainsError
@@ -41,7 +44,7 @@ from uarm_ros.control.gains import GainsTable
 from uarm_ros.control.goals import ENCODER_COUNTS, GoalContext, GoalRunner, RestCriterion
 from uarm_ros.control.goals.messages import MessageDriver
 from uarm_ros.control.joint_control import JointController
-from uarm_ros.control.laws import TorqueLimiter
+from uarm_ros.control.library import Library, LibraryError, parse_chain
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
 from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
@@ -85,12 +88,11 @@ class ControllerNode(UarmNode):
                   "VSC entries per strategy (P1, P2, ... per P phase), Table 4.11 by default"),
         ParamSpec("pid_gains", "", "PID gains file ('' = kp 100, kd 20, ki 0 for A, P and AP, "
                   "our choice)"),
-        ParamSpec("controller", "vsc", "control object at start", choices=CONTROLLERS),
+        ParamSpec("chain", ("vsc", "torque_limiter"), "the control law (vsc, pid or a plug-in), "
+                  "then the elements after it, each name or name(key=value, ...), e.g. "
+                  "torque_limiter(limit=15) (N m); a change applies at the next cycle"),
         ParamSpec("du", (1.0,), "the estimated model is arm.scaled(du) (B.1): one factor or "
                   "four (m, l, lc, I)", check=positive),
-        ParamSpec("torque_limit", (15.0,), "torque limiter: most torque commanded at an active "
-                  "joint, one for every active joint or one per active joint", "N m",
-                  check=positive),
         ParamSpec("counts_per_rev", ENCODER_COUNTS, "encoder counts per turn (errors in counts)",
                   lo=1),
         ParamSpec("lock_tol_deg", math.degrees(_REST.lock_tol), "lock criterion |q^d - q| <= "
@@ -127,12 +129,17 @@ class ControllerNode(UarmNode):
         self.n = self.arm.n
         values = self.p.as_dict()
         gains = _gains_table(values)
-        self.ctx = GoalContext(self.arm, self.roles, gains.gain_set(self.p.controller),
+        self.library = Library()
+        law, elements = self._chain(values)
+        self.ctx = GoalContext(self.arm, self.roles, gains.gain_set("vsc"),
                                precheck=require_controllable)
         lim = self.arm.joint_limits(default=(-math.inf, math.inf))
         self.runner = GoalRunner(self.ctx, power_range=lim[list(self.roles.active)])
-        self.messages = MessageDriver(self.runner, self.arm, gains, self.p.controller,
-                                    lambda: self.reference.value)
+        try:
+            self.messages = MessageDriver(self.runner, self.arm, gains, self.library, law,
+                                          elements, lambda: self.reference.value)
+        except LibraryError as exc:
+            raise ConfigError(f"chain: {exc}") from None
         self._configure(values, gains)
         self._t = 0.0
         self._pending: list[tuple[Any, Any]] = []
@@ -165,9 +172,7 @@ class ControllerNode(UarmNode):
         ctx, d = self.ctx, self.messages
         d.set_gains(gains if gains is not None else _gains_table(v))
         du = tuple(float(x) for x in per_joint(v["du"], 4, "du", "uncertainty factor (m, l, lc, I)"))
-        lim = per_joint(v["torque_limit"], self.roles.n_a, "torque_limit", "active joint")
         ctx.arm = self.arm if du == (1.0,) * 4 else self.arm.scaled(du)
-        ctx.limiter = TorqueLimiter(lim if lim.size > 1 else float(lim[0]))
         ctx.criterion = _criterion(v)
         ctx.slips.threshold = math.radians(v["slip_threshold_deg"])
         self.runner.on_slip = v["on_slip"]
@@ -177,11 +182,18 @@ class ControllerNode(UarmNode):
         if ctx.ctl is not None:       # the running motion on the new model and limiter
             ctx.ctl = JointController(ctx.arm, ctx.ctl.motion, ctx.ctl.law, ctx.limiter)
 
+    def _chain(self, v: dict[str, Any]) -> Any:
+        """(law, elements) of the ``chain`` parameter, every name and parameter checked."""
+        try:
+            return parse_chain(v["chain"], self.library, self.roles.n_a)
+        except (LibraryError, MessageError) as exc:
+            raise ConfigError(f"chain: {exc}") from None
+
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         try:
             _gains_table(values)
             per_joint(values["du"], 4, "du", "uncertainty factor (m, l, lc, I)")
-            per_joint(values["torque_limit"], self.roles.n_a, "torque_limit", "active joint")
+            self._chain(values)
             _criterion(values)
         except (ConfigError, GainsError, ValueError) as exc:
             return str(exc)
@@ -190,6 +202,10 @@ class ControllerNode(UarmNode):
     def on_parameters(self, changed: dict[str, Any]) -> None:
         files = "gains" in changed or "pid_gains" in changed
         self._configure(self.p.as_dict(), None if files else self.messages.gains)
+        if "chain" in changed:           # applied as a mode request at the next cycle
+            law, elements = self._chain(self.p.as_dict())
+            self._pending.append((parse_mode, Mode(controller=law.name, params=law.params,
+                                                   elements=elements)))
 
     def _convert(self, msg: JointState) -> Any:
         return convert.msg_to_joint_state(msg, self.n)

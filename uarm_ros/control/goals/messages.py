@@ -9,10 +9,13 @@ turns the runner's reports into statuses:
 - ``cancel``: the goal named fails (cancelled) and the arm is held where it is;
   ``hold`` (``abort()``): the running goal fails and the safe state is commanded;
 - ``gains``: one entry of the gains table replaced (used from the next motion on);
-- mode requests: ``controller`` (vsc | pid) at once for a running follow or rest motion
-  and every later one; ``controlled``/``locked`` (and ``strategy``, which must agree) rest
-  with that motion (:func:`mode_motion`; the running goal is replaced); ``trajectory`` is
-  echoed in the mode. A request with an ``id`` gets a status of kind ``mode``.
+- mode requests: ``controller`` (a law of the library, vsc | pid | a plug-in, with its
+  ``params``) and ``elements`` (the chain after the law) at once for a running follow or
+  rest motion and every later one (:meth:`MessageDriver.select`: built and probed first,
+  refused with the reason, the running chain staying in force); ``controlled``/``locked``
+  (and ``strategy``, which must agree) rest with that motion (:func:`mode_motion`; the
+  running goal is replaced); ``trajectory`` is echoed in the mode. A request with an
+  ``id`` gets a status of kind ``mode``.
 
 :func:`status_of` is a goal's status for one of its events: ``running`` with the event's
 text, or the verdict with the reach times and the final errors, measured, in encoder counts,
@@ -27,7 +30,7 @@ from typing import Any
 from numpy.typing import ArrayLike
 
 from uarm_msgs_py.controller_msgs import ControllerGoal, ControllerStatus
-from uarm_msgs_py.mode import Mode
+from uarm_msgs_py.mode import Mode, ObjectItem
 from uarm_msgs_py.trajectory_goal import GoalStatus
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.gains import GainsTable
@@ -38,6 +41,7 @@ from uarm_ros.control.goals.external import ExternalReference, Sample
 from uarm_ros.control.goals.follow import FollowGoal
 from uarm_ros.control.goals.ptp import PtpGoal
 from uarm_ros.control.goals.runner import GoalRunner, Report
+from uarm_ros.control.library import Chain, Library, PluginLaws, probe
 from uarm_ros.control.motions import cartesian_motion
 from uarm_ros.model import Arm, JointRoles, Motion
 
@@ -117,14 +121,22 @@ def mode_motion(roles: JointRoles, mode: Mode,
 
 class MessageDriver:
     """The controller's messages on ``runner`` (module docstring). ``arm``: the nominal arm;
-    ``gains``: the run-time gains table, ``kind`` the control object in use; ``latest()``:
-    the newest sample of the trajectory node's reference. ``ptp_timeout``, ``wait`` (s) and
-    ``counts_per_rev`` are the node's parameters (set again when they change)."""
+    ``gains``: the run-time gains table; ``library``: the control objects; ``law`` and
+    ``elements``: the chain at start (``kind`` the law's name; the elements make the
+    context's one :class:`~uarm_ros.control.library.Chain`); ``latest()``: the newest sample
+    of the trajectory node's reference. ``ptp_timeout``, ``wait`` (s) and ``counts_per_rev``
+    are the node's parameters (set again when they change). LibraryError when the chain at
+    start is refused."""
 
-    def __init__(self, runner: GoalRunner, arm: Arm, gains: GainsTable, kind: str,
+    def __init__(self, runner: GoalRunner, arm: Arm, gains: GainsTable, library: Library,
+                 law: ObjectItem, elements: tuple[ObjectItem, ...],
                  latest: Callable[[], Sample | None]) -> None:
         self.runner, self.arm, self.roles = runner, arm, runner.ctx.roles
-        self.gains, self.kind, self.latest = gains, kind, latest
+        self.gains, self.library, self.latest = gains, library, latest
+        self.law, self.kind = law, law.name
+        self.chain = Chain(library.elements(elements, self.roles.n_a), elements)
+        runner.ctx.limiter = self.chain
+        runner.ctx.gains = library.law_source(law, gains)
         self.ptp_timeout, self.wait, self.counts_per_rev = 60.0, 2.0, 4096
         self.profile: str | None = None
         self.mode_id: int | None = None
@@ -137,7 +149,7 @@ class MessageDriver:
     def set_gains(self, gains: GainsTable) -> None:
         """A new table (the gains files changed): used from the next motion on."""
         self.gains = gains
-        self.runner.ctx.gains = gains.gain_set(self.kind)
+        self.runner.ctx.gains = self.library.law_source(self.law, gains)
         self.gains_changed = True
 
     # ------------------------------------------------------------ messages in
@@ -185,12 +197,10 @@ class MessageDriver:
         """Apply one mode request at the start of the cycle at ``t``."""
         self._t = t
         why = ""
-        if mode.controller is not None and mode.controller != self.kind:
-            try:
-                self.runner.change_gains(self.gains.gain_set(mode.controller), q)
-                self.kind = mode.controller
-            except REFUSALS as exc:
-                why = f"controller {mode.controller}: {exc}"
+        if mode.controller is not None or mode.elements is not None:
+            law = self.law if mode.controller is None else ObjectItem(mode.controller,
+                                                                      mode.params or ())
+            why = self.select(law, mode.elements, t, q, qd)
         if mode.trajectory is not None:
             self.profile = mode.trajectory
         if not why and (mode.controlled is not None or mode.locked is not None):
@@ -202,6 +212,27 @@ class MessageDriver:
         if mode.id is not None:
             self.mode_id = mode.id
         self._status(mode.id, "mode", "failed" if why else "succeeded", why or "mode changed")
+
+    def select(self, law: ObjectItem, elements: tuple[ObjectItem, ...] | None, t: float,
+               q: Any, qd: Any) -> str:
+        """Make ``law`` and ``elements`` (None: the ones in force) the chain from this cycle
+        on: built, probed on the measured state (:func:`~uarm_ros.control.library.probe`),
+        then installed; '' or the reason it was refused (the running chain stays)."""
+        items = self.chain.items if elements is None else elements
+        if law == self.law and items == self.chain.items:
+            return ""
+        ctl = self.runner.ctx.ctl
+        motion = ctl.motion if ctl is not None else self.roles.motion(controlled=self.roles.active)
+        try:
+            laws = self.library.law_source(law, self.gains)
+            built = self.library.elements(items, self.roles.n_a)
+            probe(laws if isinstance(laws, PluginLaws) else None, built, motion, t, q, qd)
+            self.runner.change_gains(laws, q)
+        except REFUSALS as exc:
+            return f"controller {', '.join(i.text() for i in (law, *items))} refused: {exc}"
+        self.chain.replace(built, items)
+        self.law, self.kind = law, law.name
+        return ""
 
     def trajectory_status(self, st: GoalStatus, t: float) -> None:
         """A status of the trajectory node: for the running goal's reference."""
@@ -242,9 +273,10 @@ class MessageDriver:
     def mode_changed(self) -> Mode | None:
         """The mode now when it changed since the last call, else None."""
         strategy, controlled, locked = self._motion()
-        key = (self.mode_id, self.kind, strategy, controlled, locked, self.profile)
+        key = (self.mode_id, self.law, self.chain.items, strategy, controlled, locked,
+               self.profile)
         if key == self._mode_seen:
             return None
         self._mode_seen = key
         return Mode(self.mode_id, self.kind, strategy if strategy in ("A", "P", "AP") else None,
-                    controlled, locked, self.profile)
+                    controlled, locked, self.profile, self.law.params, self.chain.items)
