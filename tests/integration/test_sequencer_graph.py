@@ -181,7 +181,7 @@ def test_delta_0_5_settles_outside_its_band_through_the_graph(ctx, tmp_path, kin
     says settled_outside, the sequencer's command fails with the same words; the simulation
     of the same loop agrees."""
     cfg = write_config(tmp_path / "graph.yaml", arm=UARM2, roles="2AP", servo_hz=1000.0,
-                       controller={"gains": TABLE_4_4, "du": [0.5], "controller": kind},
+                       controller={"gains": TABLE_4_4, "du": [0.5], "chain": [kind, "torque_limiter"]},
                        plant={"preset": "ideal"})
     with Session(ctx, cfg) as s:
         cid, end = s.run("ptp(90, 90)")

@@ -64,18 +64,21 @@ def actuation(node):
 def test_controller_parameters_are_validated(make):
     with pytest.raises(ParamError, match=r"lock_tol_deg: -1.0 deg; must be > 0"):
         make(ControllerNode, lock_tol_deg=-1.0)
-    with pytest.raises(ParamError, match=r"controller: 'lqr' ; allowed: vsc, pid|"
-                                         r"controller: 'lqr'; allowed: vsc, pid"):
-        make(ControllerNode, controller="lqr")
+    with pytest.raises(ConfigError, match=r"chain: lqr: no control law of that name; known: "
+                                          r"vsc, pid"):
+        make(ControllerNode, chain=["lqr", "torque_limiter"])
     with pytest.raises(ConfigError, match=r"du: 3 values; give one for every uncertainty "
                                           r"factor"):
         make(ControllerNode, du=[1.0, 1.0, 1.0])
     node = make(ControllerNode)
     [r] = node.set_parameters([Parameter("gains", value="config/gains/none.yaml")])
     assert not r.successful and "config/gains/none.yaml: no such file" in r.reason
-    [r] = node.set_parameters([Parameter("torque_limit", value=[1.0, 2.0])])
-    assert not r.successful and "torque_limit: 2 values; give one for every active joint" \
-        in r.reason
+    [r] = node.set_parameters([Parameter("chain", value=["vsc", "torque_limiter(limit=[1, 2])"])])
+    assert not r.successful and r.reason == ("chain: torque_limiter: limit: 2 values; give one "
+                                             "value or 1 (one per coordinate)")
+    [r] = node.set_parameters([Parameter("chain", value=["vsc", "torque_limiter(limit=0)"])])
+    assert not r.successful and r.reason == ("chain: torque_limiter: limit: 0 N m is out of "
+                                             "range; allowed (0, inf] N m")
     [r] = node.set_parameters([Parameter("lock_tol_deg", value=0.1)])
     crit = node.ctx.criterion
     assert r.successful and crit.lock_tol == pytest.approx(math.radians(0.1))

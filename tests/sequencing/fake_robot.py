@@ -84,7 +84,7 @@ class FakeRobot:
     def unlock(self, joints: Sequence[int]) -> None:
         self._instant("unlock", tuple(joints))
 
-    def set_controller(self, kind: str) -> None:
+    def set_controller(self, kind: str, params: tuple = (), elements: tuple | None = None) -> None:
         self._instant("set_controller", kind)
 
     def set_gains(self, strategy: str, gains: dict[str, Any]) -> None:

@@ -193,7 +193,10 @@ def test_ptp_sequence_rule_is_the_control_core_rule():
     ("wait(1);\n  jump(2)", 2, 3, r"unknown command 'jump'"),
     ("ptp(0, 0, 0, seq=[3, 2, 1])", 1, 14, r"unknown keyword 'seq'.*allowed: sequence"),
     ("move(1, 10, 1, speed=2)", 1, 16, r"unknown keyword 'speed'"),
-    ("controller(VSC)", 1, 12, r"'VSC' is not allowed \(did you mean 'vsc'\?\); allowed: vsc, pid"),
+    ("controller(2)", 1, 12, r"controller: law: expected a control object's name or "
+                             r"name\(key=value, \.\.\.\), got '2'"),
+    ("controller(pid, torque_limiter(2))", 1, 32, r"parameters are given by name"),
+    ("controller(mylaw(kp=1, kp=2))", 1, 24, r"parameter kp given twice"),
     ("trajectory(spline)", 1, 12, r"allowed: setpoint, linear, cubic, quintic"),
     ("move(1, 10, 1, fast)", 1, 16, r"profile: 'fast' is not allowed"),
     ("cartesian(z, 0.1, 1)", 1, 11, r"axis: 'z' is not allowed; allowed: x, y"),

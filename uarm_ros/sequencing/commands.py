@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from uarm_msgs_py.mode import ObjectItem, ParamValue
 from uarm_ros.sequencing.syntax import Span
 
 
@@ -81,9 +82,18 @@ class Wait(Command):
 
 @dataclass(frozen=True)
 class SetController(Command):
-    """``controller(vsc|pid)``: the control object used from now on (section 4.8.2)."""
+    """``controller(law, element, ...)``: the control law used from now on (section 4.8.2;
+    vsc, pid or a plug-in) with its ``params``, and when given the chain ``elements`` after
+    it (None: the ones in force), each ``name`` or ``name(key=value, ...)``."""
 
     kind: str
+    params: tuple[tuple[str, ParamValue], ...] = ()
+    elements: tuple[ObjectItem, ...] | None = None
+
+    def describe(self) -> str:
+        law = ObjectItem(self.kind, self.params).text()
+        return law if self.elements is None else ", ".join([law, *(e.text() for e in
+                                                                     self.elements)])
 
 
 GainValue = float | tuple[float, ...]

@@ -61,7 +61,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uarm_msgs_py.controller_msgs import ControllerGoal, ControllerStatus, SinusoidSpec
-from uarm_msgs_py.mode import Mode
+from uarm_msgs_py.mode import Mode, ObjectItem, ParamValue
 from uarm_msgs_py.names import PLANT_RESET
 from uarm_msgs_py.plant_msgs import ResetRequest, ResetStatus
 from uarm_msgs_py.trajectory_goal import Goal
@@ -554,9 +554,10 @@ class GraphRobot:
     def unlock(self, joints: Sequence[int]) -> None:
         self._brakes(unlock=joints)
 
-    def set_controller(self, kind: str) -> None:
+    def set_controller(self, kind: str, params: tuple[tuple[str, ParamValue], ...] = (),
+                       elements: tuple[ObjectItem, ...] | None = None) -> None:
         self._require_controller("controller")
-        self._mode(controller=kind)
+        self._mode(controller=kind, params=params or None, elements=elements)
 
     def set_trajectory(self, kind: str) -> None:
         self._mode(trajectory=kind)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Protocol, runtime_checkable
 
+from uarm_msgs_py.mode import ObjectItem, ParamValue
 from uarm_ros.sequencing.commands import Cartesian, GainValue
 
 
@@ -76,8 +77,10 @@ class Robot(Protocol):
 
     def unlock(self, joints: Sequence[int]) -> None: ...
 
-    def set_controller(self, kind: str) -> None:
-        """``"vsc"`` or ``"pid"`` (uarm_msgs_py.mode.CONTROLLERS)."""
+    def set_controller(self, kind: str, params: tuple[tuple[str, ParamValue], ...] = (),
+                       elements: tuple[ObjectItem, ...] | None = None) -> None:
+        """The law ``kind`` (vsc, pid or a plug-in) with its ``params``, and the chain
+        ``elements`` after it (None: unchanged)."""
         ...
 
     def set_gains(self, strategy: str, gains: dict[str, GainValue]) -> None:

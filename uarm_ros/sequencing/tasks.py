@@ -284,8 +284,9 @@ def build_tree(command: Command, robot: Robot, clock: Callable[[], float],
             return ActionTask(cmd, lambda: robot.unlock(cmd.joints),
                               f"unlocked joint(s) {_joints(cmd.joints)}", rep)
         if isinstance(cmd, SetController):
-            return ActionTask(cmd, lambda: robot.set_controller(cmd.kind),
-                              f"controller {cmd.kind}", rep)
+            return ActionTask(cmd, lambda: robot.set_controller(cmd.kind, cmd.params,
+                                                                cmd.elements),
+                              f"controller {cmd.describe()}", rep)
         if isinstance(cmd, SetGains):
             return ActionTask(cmd, lambda: robot.set_gains(cmd.strategy, cmd.values),
                               f"gains of {cmd.strategy} set", rep)

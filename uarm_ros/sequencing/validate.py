@@ -39,7 +39,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from uarm_msgs_py.mode import CONTROLLERS, GAIN_NAMES, PROFILES, STRATEGY_KEY
+from uarm_msgs_py.mode import CONTROLLERS, GAIN_NAMES, PROFILES, STRATEGY_KEY, ObjectItem, ParamValue
 from uarm_ros.model import Arm, JointRoles, JointRolesError
 from uarm_ros.sequencing.commands import (
     Abort,
@@ -364,9 +364,42 @@ def _build_wait(call: Call, arm: ArmSpec) -> Command:
     return Wait(call.span, call.text, _duration(b.get("duration"), "wait: duration"))  # type: ignore[arg-type]
 
 
+MAX_OBJECT_NAME = 64
+_USAGE_CONTROLLER = (f"controller(law, element, ...): law {' | '.join(CONTROLLERS)} or a "
+                     "plug-in, each written name or name(key=value, ...)")
+
+
+def _object(v: Value, what: str) -> ObjectItem:
+    """A control object: a name, or a call of keyword numbers (``torque_limiter(limit=2)``);
+    whether it exists and takes those parameters is the controller's to say."""
+    name = v.name if isinstance(v, Word | Call) else ""
+    if len(name) > MAX_OBJECT_NAME:
+        raise _err(f"{what}: {excerpt(name)!r} is longer than a control object's name may be "
+                   f"({MAX_OBJECT_NAME} characters)", v.span)
+    if isinstance(v, Word):
+        return ObjectItem(v.name)
+    if not isinstance(v, Call):
+        raise _err(f"{what}: expected a control object's name or name(key=value, ...), got "
+                   f"{_describe(v)}; usage: {_USAGE_CONTROLLER}", v.span)
+    params: list[tuple[str, ParamValue]] = []
+    for arg in v.args:
+        if arg.name is None:
+            raise _err(f"{what} {v.name}: parameters are given by name (key=value); usage: "
+                       f"{_USAGE_CONTROLLER}", arg.span)
+        if arg.name in dict(params):
+            raise _err(f"{what} {v.name}: parameter {arg.name} given twice", arg.span)
+        where = f"{what} {v.name}: {arg.name}"
+        val = arg.value
+        params.append((arg.name, tuple(_plain(x, where) for x in val.items)
+                       if isinstance(val, ListValue) else _plain(val, where)))
+    return ObjectItem(v.name, tuple(params))
+
+
 def _build_controller(call: Call, arm: ArmSpec) -> Command:
-    b = _bind(call, Signature(("kind",), 1), f"controller({' | '.join(CONTROLLERS)})")
-    return SetController(call.span, call.text, _word(b.get("kind"), CONTROLLERS, "controller"))  # type: ignore[arg-type]
+    b = _bind(call, Signature(("kind",), 1, variadic="elements"), _USAGE_CONTROLLER)
+    law = _object(b.get("kind"), "controller: law")  # type: ignore[arg-type]
+    elements = tuple(_object(a.value, "controller: element") for a in b.rest)
+    return SetController(call.span, call.text, law.name, law.params, elements or None)
 
 
 def _build_trajectory(call: Call, arm: ArmSpec) -> Command:
