@@ -153,7 +153,7 @@ class Library:
     (``entry_points``: the lookup, :func:`installed_entry_points` by default; read at every
     :meth:`names` and for a name not found, so a package installed after the start is seen)."""
 
-    def __init__(self, entry_points: EntryPoints = installed_entry_points) -> None:
+    def __init__(self, entry_points: EntryPoints | None = None) -> None:
         self._entry_points = entry_points
         self._builtins: dict[str, dict[str, ObjectSpec]] = {k: {} for k in GROUPS}
         self._loaded: dict[tuple[str, str], ObjectSpec] = {}
@@ -169,7 +169,8 @@ class Library:
     def _points(self, kind: str) -> dict[str, metadata.EntryPoint]:
         if kind not in GROUPS:
             raise LibraryError(f"kind {kind!r}; allowed: {', '.join(GROUPS)}")
-        return {ep.name: ep for ep in self._entry_points(GROUPS[kind])}
+        find = self._entry_points or installed_entry_points
+        return {ep.name: ep for ep in find(GROUPS[kind])}
 
     def names(self, kind: str) -> list[str]:
         """Every name of ``kind``: the built-ins, then the plug-ins, sorted."""
@@ -223,7 +224,7 @@ class Library:
                 return gains.gain_set(item.name)
             except GainsError as exc:
                 raise LibraryError(str(exc)) from None
-        spec.values(item, 1)                       # names and ranges checked now
+        spec.values(item, _width(item))            # names and ranges checked now
         return PluginLaws({}, source=f"control law {item.text()} ({spec.origin})",
                           description=spec.doc, make=lambda n: self._law(item, n))
 
@@ -350,6 +351,12 @@ def probe(laws: GainSet | None, elements: Sequence[Element], motion: Motion, t: 
                                f"{n_a} finite numbers")
 
 
+def _width(item: ObjectItem) -> int:
+    """The coordinates ``item``'s lists are for (1 when it gives none): a law's n is known
+    only per motion, where a mismatch refuses the motion."""
+    return max((len(v) for _, v in item.params if isinstance(v, tuple)), default=1)
+
+
 def _first_update(el: Element, t: float, n_a: int) -> Callable[[], Any]:
     zero = np.zeros(n_a)
     if isinstance(el, TorqueLimiter):
@@ -401,7 +408,7 @@ def parse_chain(items: Sequence[str], lib: Library, n_a: int
     if not parsed:
         raise LibraryError("chain: empty; give the control law first, then the elements after it")
     law, rest = parsed[0], tuple(parsed[1:])
-    lib.spec("control_laws", law.name).values(law, 1)
+    lib.spec("control_laws", law.name).values(law, _width(law))
     for item in rest:
         lib.spec("chain", item.name).values(item, n_a)
     return law, rest
