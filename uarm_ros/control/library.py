@@ -56,6 +56,8 @@ Element = ChainElement | TorqueLimiter
 GROUPS = {"control_laws": "uarm_ros.control_laws", "chain": "uarm_ros.chain",
           "trajectories": "uarm_ros.trajectories"}
 """The library's kinds of object -> the entry-point group that adds to it."""
+_WORD = {"control_laws": "control law", "chain": "chain element",
+         "trajectories": "trajectory object"}
 
 
 class LibraryError(ControlError):
@@ -184,7 +186,7 @@ class Library:
             return hit
         ep = self._points(kind).get(name)
         if ep is None:
-            raise LibraryError(f"{name}: no {kind.replace('_', ' ')[:-1]} of that name; known: "
+            raise LibraryError(f"{name}: no {_WORD[kind]} of that name; known: "
                                f"{', '.join(self.names(kind))} (plug-ins: entry points of "
                                f"group {GROUPS[kind]!r})")
         key = (kind, f"{name}={ep.value}")
@@ -212,14 +214,17 @@ class Library:
                                f"{type(exc).__name__}: {exc}") from None
 
     # ------------------------------------------------------------ what the controller uses
-    def law_source(self, item: ObjectItem, gains: GainsTable) -> GainSet:
+    def law_source(self, item: ObjectItem, gains: GainsTable | None = None) -> GainSet:
         """The laws of ``item`` for every motion: the gains table's for vsc and pid (which
-        take no parameters here), else a :class:`PluginLaws` of the plug-in."""
+        take no parameters here; ``gains`` required), else a :class:`PluginLaws` of the
+        plug-in."""
         spec = self.spec("control_laws", item.name)
         if spec.gains:
             if item.params:
                 raise LibraryError(f"{item.name}: takes its gains from the gains files; set "
                                    "them with gains(strategy, ...) instead of parameters")
+            if gains is None:
+                raise LibraryError(f"{item.name}: its gains come from a gains table; none given")
             try:
                 return gains.gain_set(item.name)
             except GainsError as exc:

@@ -52,7 +52,7 @@ from uarm_ros.control.goals import (
     wrap_angles,
 )
 from uarm_ros.control.joint_control import Precheck
-from uarm_ros.control.laws import ControlLaw, PIDController
+from uarm_ros.control.laws import ControlLaw, PIDController, TorqueStage
 from uarm_ros.control.optimal_sequence import ControlSequence
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
 from uarm_ros.control.trajectories import Trajectory
@@ -273,12 +273,13 @@ def criterion_for(config: PlantConfig, sensor: str) -> RestCriterion:
 
 def goal_context(estimate: Arm, roles: JointRoles, gains: GainSet, criterion: RestCriterion,
                  *, precheck: Precheck | None = require_controllable,
-                 max_condition: float = DEFAULT_MAX_CONDITION) -> GoalContext:
-    """The goals' context of a simulated run: the gains file's torque limiter, by default
-    the controllability precheck of Theorems 4.2/4.3."""
+                 max_condition: float = DEFAULT_MAX_CONDITION,
+                 limiter: TorqueStage | None = None) -> GoalContext:
+    """The goals' context of a simulated run: ``limiter`` (a chain of the library) or the
+    gains file's torque limiter, by default the controllability precheck of Theorems 4.2/4.3."""
     return GoalContext(estimate, roles, gains, criterion=criterion,
-                       limiter=gains.limiter(roles.n_a), precheck=precheck,
-                       max_condition=max_condition)
+                       limiter=limiter if limiter is not None else gains.limiter(roles.n_a),
+                       precheck=precheck, max_condition=max_condition)
 
 
 def power_range(arm: Arm, roles: JointRoles, config: PlantConfig) -> Array | None:
@@ -403,7 +404,7 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
                  dt: float = 1e-3, settle: float | None = None, max_time: float = 60.0,
                  on_slip: Literal["report", "fail"] = "report",
                  ap_active: Sequence[int] | None = None, wrap: Sequence[int] = (),
-                 stop_on_power_cut: bool = True,
+                 stop_on_power_cut: bool = True, limiter: TorqueStage | None = None,
                  record: bool = True, progress: Progress | None = None) -> SimulationResult:
     """Simulate the PTP motion q0 -> q_goal (rad) of ``arm`` (nominal, run by the plant) with
     the goal of :mod:`uarm_ros.control.goals` on the estimate ``arm.scaled(du)`` (or
@@ -413,8 +414,9 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
     ``settle`` (s) replaces its settle window. ``max_time``: the goal's timeout. ``on_slip``,
     ``ap_active``, ``wrap``: the goal's and the runner's. An active joint measured outside
     the plant's power range (the "uarm" plant cuts joint 1's motor outside +-120 deg) fails
-    the run unless ``stop_on_power_cut`` is False. ``record``: keep the :class:`Trace`
-    (for plots and bags)."""
+    the run unless ``stop_on_power_cut`` is False. ``limiter``: what follows the law (a
+    :class:`~uarm_ros.control.library.Chain`; default the gains file's torque limiter).
+    ``record``: keep the :class:`Trace` (for plots and bags)."""
     if isinstance(roles, str):
         roles = JointRoles.parse(roles, n=arm.n)
     d = _du(du)
@@ -429,7 +431,7 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
     q0_ = np.asarray(q0, dtype=float)
     est = estimate if estimate is not None else (arm if d == (1.0, 1.0, 1.0, 1.0) else arm.scaled(d))
     goal = PtpGoal(q_goal, sequence=sequence, timeout=max_time, wrap=wrap, ap_active=ap_active)
-    runner = GoalRunner(goal_context(est, roles, gains, crit),
+    runner = GoalRunner(goal_context(est, roles, gains, crit, limiter=limiter),
                         power_range=power_range(arm, roles, cfg) if stop_on_power_cut else None,
                         on_slip=on_slip)
     sim = Plant(arm, roles, cfg)
