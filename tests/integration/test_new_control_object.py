@@ -1,0 +1,74 @@
+"""Issue 11's done-when: a control law created with the generator in a temporary folder,
+installed (pip install -e, no build isolation, no network), its generated test passing, then
+selected by name on a running lockstep graph through a controller(...) command; the arm
+reaches a set-point under it. The package is uninstalled afterwards. The graph starts after
+the install, in this process: the new package's .pth is read (site.addsitedir) and the
+import caches refreshed, so the library's entry-point lookup and the import both see it."""
+
+from __future__ import annotations
+
+import importlib
+import math
+import site
+import subprocess
+import sys
+import sysconfig
+
+import pytest
+
+from tests.integration.session import COUNT, Session, write_config
+from uarm_msgs_py.status import State
+from uarm_ros.new import generate
+
+NAME = "generated_pd_law"
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    root = tmp_path_factory.mktemp("new")
+    generate("control-law", NAME, root)
+    pkg = root / NAME
+    pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
+    done = subprocess.run([*pip, "install", "--no-deps", "--no-build-isolation", "-e", str(pkg)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    try:
+        site.addsitedir(sysconfig.get_paths()["purelib"])      # the editable install's .pth
+        importlib.invalidate_caches()
+        yield pkg
+    finally:
+        subprocess.run([*pip, "uninstall", "-y", "uarm-" + NAME.replace("_", "-")],
+                       capture_output=True, timeout=300)
+
+
+def test_the_generated_test_passes(installed):
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           "tests"], cwd=installed, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:]
+    assert "2 passed" in done.stdout
+
+
+def test_the_graph_selects_it_by_name_and_reaches_a_set_point(ctx, tmp_path, installed):
+    module = importlib.import_module(f"{NAME}.object")
+    cfg = write_config(tmp_path / "graph.yaml")
+    with Session(ctx, cfg) as s:
+        ctl = s.graph["controller"]
+        cid, end = s.run(f"controller({NAME}(kp=[100], u_max=20), torque_limiter(limit=15)); "
+                         "move(1, 30, 1)")
+        assert end.state is State.SUCCEEDED, end.message
+        assert ctl.messages.kind == NAME
+        assert isinstance(ctl.ctx.ctl.law, module.GeneratedPdLaw)    # holding joint 1 now
+        [mode] = [c for c in s.controller if c.kind == "mode"][-1:]
+        assert mode.state == "succeeded"
+        [verdict] = [c for c in s.controller if c.kind == "follow" and c.terminal][-1:]
+        assert verdict.state == "succeeded", verdict.message
+        assert abs(s.graph.plant_node.state.q[0] - math.radians(30.0)) <= 2 * COUNT
+        # a name the library does not know is refused by the controller, with the names it
+        # knows; the law in force stays
+        cid, end = s.run("controller(no_such_law)")
+        assert s.graph.spin_until(lambda: [c for c in s.controller if c.kind == "mode"][-1]
+                                  .state == "failed", timeout=30)
+        refused = [c for c in s.controller if c.kind == "mode"][-1]
+        assert "no_such_law: no control law of that name; known: vsc, pid, " in refused.message
+        assert NAME in refused.message and ctl.messages.kind == NAME
