@@ -10,7 +10,7 @@ One JSON object; every key optional (absent = unchanged in a request, unknown in
      "strategy": "A" | "P" | "AP",    # Table 4.1
      "controlled": [int, ...],        # 1-based joints whose reference is followed (q_c)
      "locked": [int, ...],            # 1-based passive joints held by their brakes
-     "trajectory": "setpoint" | "linear" | "cubic" | "quintic"}
+     "trajectory": "setpoint" | "linear" | "cubic" | "quintic" | NAME}   # or a plug-in
 
 Inside Python, :class:`Mode` holds joints 0-based, as the core does. Pure Python. The
 vocabularies below are the one list of these names (the command language uses them too).
@@ -36,7 +36,8 @@ OBJECT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 STRATEGIES = ("A", "P", "AP")
 """Control strategies of Table 4.1 (the values of ``uarm_ros.model.Strategy``)."""
 PROFILES = ("setpoint", "linear", "cubic", "quintic")
-"""Trajectory-generation objects (section 4.8.2; quintic of chapter 5)."""
+"""The built-in trajectory-generation objects (section 4.8.2; quintic of chapter 5); plug-ins
+add names of their own (:data:`OBJECT_NAME`)."""
 GAIN_NAMES = {"vsc": ("gamma", "p", "eps"), "pid": ("kp", "kd", "ki")}
 """The keys of one gains entry of each control object (VSC (4.38): 1/s, rad/s^2, rad/s; PID
 (4.9): 1/s^2, 1/s, 1/s^3): gains files, the gains table on the wire, ``gains(...)``
@@ -178,8 +179,10 @@ class Mode:
                 for i, e in enumerate(self.elements)))
         if self.strategy is not None:
             _choice(self.strategy, STRATEGIES, "strategy")
-        if self.trajectory is not None:
-            _choice(self.trajectory, PROFILES, "trajectory")
+        if self.trajectory is not None and (not isinstance(self.trajectory, str)
+                                            or not OBJECT_NAME.fullmatch(self.trajectory)):
+            raise MessageError(f"mode trajectory: {self.trajectory!r}; expected a trajectory "
+                               f"object's name ({', '.join(PROFILES)} or a plug-in)")
         for key in ("controlled", "locked"):
             value = getattr(self, key)
             if value is not None:

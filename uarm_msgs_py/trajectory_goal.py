@@ -36,7 +36,7 @@ from typing import Any
 
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.errors import json_object as _object
-from uarm_msgs_py.mode import PROFILES
+from uarm_msgs_py.mode import OBJECT_NAME, PROFILES
 from uarm_msgs_py.names import CARTESIAN_NAMES
 
 _KEYS = ("id", "joints", "tip", "target", "duration", "profile", "start", "via", "via_times")
@@ -91,8 +91,10 @@ class Goal:
         if isinstance(d, bool) or not isinstance(d, int | float) or not (math.isfinite(d) and d >= 0):
             raise MessageError(f"goal duration: {d!r}; must be a number of seconds >= 0")
         object.__setattr__(self, "duration", float(d))
-        if self.profile is not None and self.profile not in PROFILES:
-            raise MessageError(f"goal profile: {self.profile!r}; allowed: {', '.join(PROFILES)}")
+        if self.profile is not None and (not isinstance(self.profile, str)
+                                         or not OBJECT_NAME.fullmatch(self.profile)):
+            raise MessageError(f"goal profile: {self.profile!r}; expected a trajectory object's "
+                               f"name ({', '.join(PROFILES)} or a plug-in)")
         if self.profile not in (None, "setpoint") and self.duration == 0:
             raise MessageError(f"goal duration: 0 s with profile {self.profile!r}; a moving "
                                "profile needs a duration > 0 (or use 'setpoint')")

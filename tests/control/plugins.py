@@ -71,10 +71,28 @@ class NotALaw:
         self.n = n
 
 
+class Offset:
+    """The first point plus ``offset`` (rad) until the end, then the last point."""
+
+    PARAMS = (Param("offset", 0.1, "rad", lo=-1.0, hi=1.0, per_coordinate=False),)
+
+    def __init__(self, times, points, offset: float) -> None:
+        from uarm_ros.control.trajectories import Reference
+        p = np.asarray(points, dtype=float)
+        self.dim, self.t_start, self.t_end = p.shape[1], float(times[0]), float(times[-1])
+        z = np.zeros(self.dim)
+        self._move = Reference(p[0] + offset, z, z)
+        self._end = Reference(p[-1], z, z)
+
+    def sample(self, t):
+        return self._move if t < self.t_end else self._end
+
+
 _POINTS = {
     "control_laws": {"zero": "ZeroLaw", "build_fails": "BuildFails", "update_fails": "UpdateFails",
                      "not_a_law": "NotALaw", "missing": "NoSuchClass"},
     "chain": {"scale": "Scale", "element_fails": "ElementFails"},
+    "trajectories": {"offset": "Offset"},
 }
 
 

@@ -26,7 +26,7 @@ def test_the_built_ins_and_the_plug_ins_are_found_by_name(lib):
     assert lib.names("control_laws") == ["vsc", "pid", "build_fails", "missing", "not_a_law",
                                          "update_fails", "zero"]
     assert lib.names("chain") == ["torque_limiter", "element_fails", "scale"]
-    assert lib.names("trajectories") == ["setpoint", "linear", "cubic", "quintic"]
+    assert lib.names("trajectories") == ["setpoint", "linear", "cubic", "quintic", "offset"]
     spec = lib.spec("control_laws", "zero")
     assert spec.origin == "entry point tests.control.plugins:ZeroLaw"
     assert spec.doc.startswith("u = qdd_d + gain")
@@ -125,6 +125,6 @@ def test_trajectory_objects_are_built_by_name(lib):
     quintic = lib.trajectory(ObjectItem("quintic"), [0.0, 2.0], [[0.0], [1.0]])
     assert quintic.sample(1.0).q.tolist() == pytest.approx([0.5], abs=1e-12)   # symmetric
     assert lib.trajectory(ObjectItem("setpoint"), [0.5], [[0.3]]).sample(0.0).q.tolist() == [0.3]
-    with pytest.raises(LibraryError, match=r"linear: refused when built: TrajectoryError: times "
-                                           r"must increase strictly"):
+    with pytest.raises(LibraryError, match=r"linear: times must increase strictly: times\[0\] = "
+                                           r"0.0 s, times\[1\] = 0.0 s"):
         lib.trajectory(ObjectItem("linear"), [0.0, 0.0], [[0.0], [1.0]])

@@ -88,7 +88,8 @@ def test_mode_json_is_one_based():
     ('{"controller": "1qr"}', r"control object name: '1qr'; expected letters, digits and _"),
     ('{"elements": [{"name": "f", "params": {"k": "x"}}]}', r"f params.k: 'x' is not a number"),
     ('{"strategy": "B"}', r"strategy: 'B'; allowed: A, P, AP"),
-    ('{"trajectory": "spline"}', r"allowed: setpoint, linear, cubic, quintic"),
+    ('{"trajectory": "9spline"}', r"expected a trajectory object's name \(setpoint, linear, "
+                                  r"cubic, quintic or a plug-in\)"),
     ('{"controlled": [0]}', r"controlled: \[0\]; expected a list of joint numbers \(integers >= 1"),
     ('{"locked": [2, 2]}', r"locked: \[2, 2\] lists a joint twice"),
     ('{"locked": "2"}', r"locked: '2'; expected a list"),

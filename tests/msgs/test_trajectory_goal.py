@@ -39,8 +39,9 @@ def test_tip_goal_round_trip():
     ('{"joints": [1], "target": [NaN]}', r"non-finite"),
     ('{"joints": [1], "target": [0], "duration": -1}', r"duration: -1; must be a number of "
                                                       r"seconds >= 0"),
-    ('{"joints": [1], "target": [0], "profile": "spline", "duration": 1}',
-     r"profile: 'spline'; allowed: setpoint, linear, cubic, quintic"),
+    ('{"joints": [1], "target": [0], "profile": "spline-1", "duration": 1}',
+     r"profile: 'spline-1'; expected a trajectory object's name \(setpoint, linear, cubic, "
+     r"quintic or a plug-in\)"),
     ('{"joints": [1], "target": [0], "profile": "quintic"}',
      r"0 s with profile 'quintic'; a moving profile needs a duration > 0"),
     ('{"joints": [1], "target": [0], "duration": 1, "profile": "quintic", "via": [[0.1]], '

@@ -197,8 +197,9 @@ def test_ptp_sequence_rule_is_the_control_core_rule():
                              r"name\(key=value, \.\.\.\), got '2'"),
     ("controller(pid, torque_limiter(2))", 1, 32, r"parameters are given by name"),
     ("controller(mylaw(kp=1, kp=2))", 1, 24, r"parameter kp given twice"),
-    ("trajectory(spline)", 1, 12, r"allowed: setpoint, linear, cubic, quintic"),
-    ("move(1, 10, 1, fast)", 1, 16, r"profile: 'fast' is not allowed"),
+    ("trajectory(3)", 1, 12, r"trajectory: expected a trajectory object's name \(setpoint, "
+                            r"linear, cubic, quintic or a plug-in\), got '3'"),
+    ("move(1, 10, 1, [2])", 1, 16, r"profile: expected a trajectory object's name"),
     ("cartesian(z, 0.1, 1)", 1, 11, r"axis: 'z' is not allowed; allowed: x, y"),
     ("gains(B, gamma=1)", 1, 7, r"strategy: 'B'; allowed: A, P, AP, or P1, P2"),
     # arity

@@ -210,6 +210,8 @@ class Library:
             return spec.factory(*args, **values) if kind == "trajectories" else \
                 spec.factory(n, **values)
         except Exception as exc:  # noqa: BLE001 - any error of a user's object is a refusal
+            if spec.origin == "built-in":        # its own errors say what was wrong
+                raise LibraryError(f"{item.text()}: {exc}") from None
             raise LibraryError(f"{item.text()}: refused when built: "
                                f"{type(exc).__name__}: {exc}") from None
 

@@ -36,7 +36,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state, reference_to_msg
 from uarm_msgs_py.errors import MessageError
-from uarm_msgs_py.mode import PROFILES, parse_mode
+from uarm_msgs_py.mode import PROFILES, ObjectItem, parse_mode
 from uarm_msgs_py.names import (
     CARTESIAN_NAMES,
     JOINT_STATES,
@@ -46,14 +46,8 @@ from uarm_msgs_py.names import (
     TRAJECTORY_STATUS,
 )
 from uarm_msgs_py.trajectory_goal import Goal, GoalStatus, parse_goal
-from uarm_ros.control import (
-    CubicSplineTrajectory,
-    LinearInterpolation,
-    QuinticTrajectory,
-    SetPoint,
-    Trajectory,
-    TrajectoryError,
-)
+from uarm_ros.control import SetPoint, Trajectory, TrajectoryError
+from uarm_ros.control.library import Library, LibraryError
 from uarm_ros.nodes.base import Tick, UarmNode
 from uarm_ros.nodes.common import arm_spec, load_arm
 from uarm_ros.nodes.params import ParamSpec, rate_spec, unique_joints
@@ -71,8 +65,8 @@ class TrajectoryNode(UarmNode):
     PARAMS = (
         rate_spec(100.0),
         arm_spec(),
-        ParamSpec("profile", "quintic", "trajectory object of goals that name none",
-                  choices=PROFILES),
+        ParamSpec("profile", "quintic", "trajectory object of goals that name none: "
+                  f"{', '.join(PROFILES)} or a plug-in (uarm_ros.trajectories entry points)"),
         ParamSpec("controlled", (1,), "joints (1-based) held where they are from the start",
                   check=unique_joints),
     )
@@ -81,6 +75,7 @@ class TrajectoryNode(UarmNode):
         self.arm = load_arm(self.p.arm)
         self.n = self.arm.n
         self.limits = self.arm.joint_limits()
+        self.library = Library()
         self.profile: str = self.p.profile
         self.current: Trajectory | None = None
         self.names: tuple[str, ...] = ()
@@ -107,7 +102,13 @@ class TrajectoryNode(UarmNode):
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         bad = [j for j in values.get("controlled", ()) if j > self.n]
-        return f"controlled: joints {bad}; the arm has joints 1..{self.n}" if bad else None
+        if bad:
+            return f"controlled: joints {bad}; the arm has joints 1..{self.n}"
+        try:
+            self.library.spec("trajectories", values["profile"])
+        except LibraryError as exc:
+            return f"profile: {exc}"
+        return None
 
     def on_parameters(self, changed: dict[str, Any]) -> None:
         if "profile" in changed:
@@ -123,7 +124,12 @@ class TrajectoryNode(UarmNode):
     def _on_mode(self, msg: String) -> None:
         mode = parse_mode(msg.data)          # MessageError: reported by the base, dropped
         if mode.trajectory is not None:
-            self.profile = mode.trajectory
+            try:
+                self.library.spec("trajectories", mode.trajectory)
+                self.profile = mode.trajectory
+            except LibraryError as exc:
+                self.get_logger().warning(f"trajectory request {mode.id}: {exc}; keeping "
+                                          f"{self.profile}")
         if mode.controlled is not None:
             names = tuple(f"joint{j + 1}" for j in mode.controlled)
             if names != self.names:
@@ -193,15 +199,13 @@ class TrajectoryNode(UarmNode):
         target = np.array(goal.target)
         t0, t1 = tick.t, tick.t + goal.duration
         if profile == "setpoint" or goal.duration == 0:
-            traj: Trajectory = SetPoint(target, t0)
-            t1 = t0
-        elif profile == "quintic":
-            traj = QuinticTrajectory(start, target, t0, t1)
-        else:
-            times = [t0, *(t0 + v for v in goal.via_times), t1]
-            points = np.array([start, *goal.via, target])
-            cls = LinearInterpolation if profile == "linear" else CubicSplineTrajectory
-            traj = cls(times, points)
+            profile, t1 = "setpoint", t0
+        times = [t0, *(t0 + v for v in goal.via_times), t1]
+        points = np.array([start, *goal.via, target])
+        try:                                 # the library's object (a built-in or a plug-in)
+            traj: Trajectory = self.library.trajectory(ObjectItem(profile), times, points)
+        except LibraryError as exc:
+            raise GoalRejected(str(exc)) from None
         self._end_goal("replaced", f"replaced by goal {goal.id}")
         self.current, self.names, self.goal_id, self.t_end = traj, goal.names, goal.id, t1
         self._hold = None

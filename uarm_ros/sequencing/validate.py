@@ -318,7 +318,15 @@ def _build_reset(call: Call, arm: ArmSpec) -> Command:
 
 def _profile(b: _Bound, name: str) -> str | None:
     v = b.get("profile")
-    return None if v is None else _word(v, PROFILES, f"{name}: profile")
+    return None if v is None else _trajectory_name(v, f"{name}: profile")
+
+
+def _trajectory_name(v: Value, what: str) -> str:
+    """A trajectory object's name (built-in or a plug-in: the trajectory node decides)."""
+    if not isinstance(v, Word):
+        raise _err(f"{what}: expected a trajectory object's name ({', '.join(PROFILES)} or a "
+                   f"plug-in), got {_describe(v)}", v.span)
+    return _object(v, what).name
 
 
 def _build_move(call: Call, arm: ArmSpec) -> Command:
@@ -403,8 +411,8 @@ def _build_controller(call: Call, arm: ArmSpec) -> Command:
 
 
 def _build_trajectory(call: Call, arm: ArmSpec) -> Command:
-    b = _bind(call, Signature(("kind",), 1), f"trajectory({' | '.join(PROFILES)})")
-    return SetTrajectory(call.span, call.text, _word(b.get("kind"), PROFILES, "trajectory"))  # type: ignore[arg-type]
+    b = _bind(call, Signature(("kind",), 1), f"trajectory({' | '.join(PROFILES)} | a plug-in)")
+    return SetTrajectory(call.span, call.text, _trajectory_name(b.get("kind"), "trajectory"))  # type: ignore[arg-type]
 
 
 def _gain(v: Value, arm: ArmSpec, what: str) -> GainValue:
