@@ -153,7 +153,8 @@ class Library:
     """Control objects by kind ("control_laws", "chain", "trajectories") and name: the
     built-ins (registered with :meth:`register`) and the entry points of :data:`GROUPS`
     (``entry_points``: the lookup, :func:`installed_entry_points` by default; read at every
-    :meth:`names` and for a name not found, so a package installed after the start is seen)."""
+    :meth:`names` and for a name not found yet, so a package installed after the start is
+    seen; a plug-in once loaded is kept)."""
 
     def __init__(self, entry_points: EntryPoints | None = None) -> None:
         self._entry_points = entry_points
@@ -182,23 +183,21 @@ class Library:
     def spec(self, kind: str, name: str) -> ObjectSpec:
         """The object ``name`` of ``kind``; LibraryError listing the names known."""
         hit = self._builtins[kind].get(name) if kind in self._builtins else None
-        if hit is not None:
+        hit = hit if hit is not None else self._loaded.get((kind, name))
+        if hit is not None:                  # a plug-in is loaded once, then kept
             return hit
         ep = self._points(kind).get(name)
         if ep is None:
             raise LibraryError(f"{name}: no {_WORD[kind]} of that name; known: "
                                f"{', '.join(self.names(kind))} (plug-ins: entry points of "
                                f"group {GROUPS[kind]!r})")
-        key = (kind, f"{name}={ep.value}")
-        spec = self._loaded.get(key)
-        if spec is None:
-            try:
-                factory = ep.load()
-            except Exception as exc:  # noqa: BLE001 - a user's package: any error is a refusal
-                raise LibraryError(f"{name}: its entry point {ep.value!r} does not load: "
-                                   f"{type(exc).__name__}: {exc}") from None
-            spec = self._loaded[key] = ObjectSpec(kind, name, factory, _params_of(factory),
-                                                  f"entry point {ep.value}", _doc(factory))
+        try:
+            factory = ep.load()
+        except Exception as exc:  # noqa: BLE001 - a user's package: any error is a refusal
+            raise LibraryError(f"{name}: its entry point {ep.value!r} does not load: "
+                               f"{type(exc).__name__}: {exc}") from None
+        spec = self._loaded[(kind, name)] = ObjectSpec(
+            kind, name, factory, _params_of(factory), f"entry point {ep.value}", _doc(factory))
         return spec
 
     def build(self, kind: str, item: ObjectItem, n: int, *args: Any) -> Any:

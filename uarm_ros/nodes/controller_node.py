@@ -165,7 +165,12 @@ class ControllerNode(UarmNode):
         self.publish_gains()
 
     def _queue(self, parse: Any) -> Any:
-        return lambda msg: self._pending.append((parse, parse(msg.data)))  # MessageError: dropped
+        def receive(msg: String) -> None:              # MessageError: reported, dropped
+            item = parse(msg.data)
+            if parse is parse_mode:
+                self.messages.prepare(item)            # plug-ins loaded here, not in a cycle
+            self._pending.append((parse, item))
+        return receive
 
     def _configure(self, v: dict[str, Any], gains: GainsTable | None = None) -> None:
         """Everything made from parameters (setup and changes); ConfigError on a bad file."""

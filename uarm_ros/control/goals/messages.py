@@ -213,6 +213,18 @@ class MessageDriver:
             self.mode_id = mode.id
         self._status(mode.id, "mode", "failed" if why else "succeeded", why or "mode changed")
 
+    def prepare(self, mode: Mode) -> None:
+        """Look up (and load) the objects a mode request names, off the servo path (when it
+        arrives): :meth:`select` at the cycle then builds from loaded classes. A bad name is
+        refused there, with the reason."""
+        names = [("control_laws", mode.controller)] if mode.controller is not None else []
+        names += [("chain", e.name) for e in mode.elements or ()]
+        for kind, name in names:
+            try:
+                self.library.spec(kind, name)
+            except REFUSALS:
+                pass
+
     def select(self, law: ObjectItem, elements: tuple[ObjectItem, ...] | None, t: float,
                q: Any, qd: Any) -> str:
         """Make ``law`` and ``elements`` (None: the ones in force) the chain from this cycle
