@@ -138,8 +138,8 @@ TOPICS: tuple[TopicSpec, ...] = (
               "data = JSON mode (uarm_msgs_py.mode.Mode): the motion to run next"),
     TopicSpec(MODE, "std_msgs/msg/String", "latched", "controller",
               "sequencer, trajectory, bags",
-              'data = JSON mode `{"controller", "strategy", "controlled", "locked", '
-              '"trajectory"}` (1-based joints): the motion running now'),
+              'data = JSON mode `{"controller", "params", "elements", "strategy", "controlled", '
+              '"locked", "trajectory"}` (1-based joints): the chain and the motion running now'),
     TopicSpec(CONTROLLER_GOAL, "std_msgs/msg/String", "command", "sequencer", "controller",
               "data = JSON controller goal (uarm_msgs_py.controller_msgs.ControllerGoal): ptp "
               "(target rad, sequence), follow (controlled joints, the trajectory goal they "

@@ -12,8 +12,8 @@ The commands (angles in degrees unless a unit is written; joints 1-based)::
     move(joint, angle, duration[, profile]) one joint to an angle along a reference
     lock(j, ...)   unlock(j, ...)           brakes of passive joints
     wait(duration)
-    controller(vsc | pid)
-    trajectory(setpoint | linear | cubic | quintic)
+    controller(law, element, ...)           the chain: each name or name(key=value, ...)
+    trajectory(setpoint | linear | cubic | quintic | a plug-in)
     gains(strategy, gamma=, p=, eps=)       VSC gains (or kp=, kd=, ki= for PID) of one strategy
                                             (A, P, AP, P1, P2, ...): a scalar or n_a values
     cartesian(axis, target, duration[, profile])                  tip x or y to a set-point
