@@ -45,7 +45,7 @@ sequencer)::
     | actuator | `watchdog_cycles` | int | `50` |  | commands missed in a row (periods of rate_hz) at which every brake is engaged and the torque cut: the watchdog's timeout is watchdog_cycles / rate_hz | >= 2 |
     | trajectory | `rate_hz` | float | `100.0` | Hz | cycle rate of the node | <= 2000; > 0 |
     | trajectory | `arm` | str | `'config/arms/uarm3.yaml'` |  | arm file (links, joint limits; config/arms/*.yaml) | read-only (at start) |
-    | trajectory | `profile` | str | `'quintic'` |  | trajectory object of goals that name none | one of setpoint, linear, cubic, quintic |
+    | trajectory | `profile` | str | `'quintic'` |  | trajectory object of goals that name none: setpoint, linear, cubic, quintic or a plug-in (uarm_ros.trajectories entry points) |  |
     | trajectory | `controlled` | int[] | `[1]` |  | joints (1-based) held where they are from the start | distinct joint numbers >= 1 |
 """  # noqa: E501
 
