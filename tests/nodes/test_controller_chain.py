@@ -10,6 +10,7 @@ import re
 
 import numpy as np
 import pytest
+from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from tests.control import plugins
@@ -94,3 +95,13 @@ def test_a_refused_chain_says_why_and_the_running_one_stays(c, mode, why):
     s = law.gamma[0] * -0.01
     u = law.gamma[0] * 0.0 + law.p[0] * max(-1.0, min(1.0, s / law.eps[0]))
     assert tau == pytest.approx(m00(c) * u, rel=1e-9)
+
+
+def test_a_chain_parameter_set_at_run_time_applies_at_the_next_cycle(c):
+    [r] = c.set_parameters([Parameter("chain", value=["zero(kp=3)", "scale(factor=0.5)"])])
+    assert r.successful, r.reason
+    tau = request(c, 0.001, Mode())                                   # a request of nothing
+    assert tau == pytest.approx(0.5 * m00(c) * 3.0 * -0.01, rel=1e-9)
+    assert [i.text() for i in c.messages.chain.items] == ["scale(factor=0.5)"]
+    [r] = c.set_parameters([Parameter("chain", value=["zero(kp=-3)"])])
+    assert not r.successful and r.reason.startswith("chain: zero: kp: -3 1/s^2 is out of range")
