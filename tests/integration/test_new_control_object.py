@@ -21,30 +21,43 @@ from uarm_msgs_py.status import State
 from uarm_ros.new import generate
 
 NAME = "generated_pd_law"
+KINDS = {"control-law": NAME, "chain-element": "generated_filter",
+         "trajectory": "generated_blend"}
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def installed(tmp_path_factory):
+def packages(tmp_path_factory):
+    """One package of each kind generated and installed (uninstalled afterwards)."""
     root = tmp_path_factory.mktemp("new")
-    generate("control-law", NAME, root)
-    pkg = root / NAME
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
-    done = subprocess.run([*pip, "install", "--no-deps", "--no-build-isolation", "-e", str(pkg)],
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
+    pkgs = {}
     try:
-        site.addsitedir(sysconfig.get_paths()["purelib"])      # the editable install's .pth
+        for kind, name in KINDS.items():
+            generate(kind, name, root)
+            pkgs[kind] = root / name
+            done = subprocess.run([*pip, "install", "--no-deps", "--no-build-isolation", "-e",
+                                   str(root / name)], capture_output=True, text=True, timeout=600)
+            assert done.returncode == 0, done.stderr[-3000:]
+        site.addsitedir(sysconfig.get_paths()["purelib"])      # the editable installs' .pth
         importlib.invalidate_caches()
-        yield pkg
+        yield pkgs
     finally:
-        subprocess.run([*pip, "uninstall", "-y", "uarm-" + NAME.replace("_", "-")],
+        subprocess.run([*pip, "uninstall", "-y", *("uarm-" + n.replace("_", "-")
+                                                   for n in KINDS.values())],
                        capture_output=True, timeout=300)
 
 
-def test_the_generated_test_passes(installed):
+@pytest.fixture(scope="module")
+def installed(packages):
+    return packages["control-law"]
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_the_generated_test_passes(packages, kind):
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                           "tests"], cwd=installed, capture_output=True, text=True, timeout=900)
+                           "tests"], cwd=packages[kind], capture_output=True, text=True,
+                          timeout=900)
     assert done.returncode == 0, done.stdout[-3000:]
     assert "2 passed" in done.stdout
 
