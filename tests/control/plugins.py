@@ -11,16 +11,17 @@ from uarm_ros.control.library import GROUPS, Param
 
 
 class ZeroLaw:
-    """u = qdd_d + gain (q_d - q): a proportional law (kp in 1/s^2)."""
+    """u = qdd_d + kd (qd_d - qd) + kp (q_d - q): a PD law (kp 1/s^2, kd 1/s)."""
 
-    PARAMS = (Param("kp", 4.0, "1/s^2", lo=0.0, hi=1e4, doc="position gain"),)
+    PARAMS = (Param("kp", 4.0, "1/s^2", lo=0.0, hi=1e4, doc="position gain"),
+              Param("kd", 0.0, "1/s", lo=0.0, hi=1e3, doc="velocity gain"))
 
-    def __init__(self, n: int, kp: np.ndarray) -> None:
-        self.n, self.kp, self.surface, self.updates = n, kp, None, 0
+    def __init__(self, n: int, kp: np.ndarray, kd: np.ndarray) -> None:
+        self.n, self.kp, self.kd, self.surface, self.updates = n, kp, kd, None, 0
 
     def update(self, t, q_c, qd_c, ref):
         self.updates += 1
-        return ref.qdd + self.kp * (ref.q - q_c)
+        return ref.qdd + self.kd * (ref.qd - qd_c) + self.kp * (ref.q - q_c)
 
     def reset(self) -> None:
         self.updates = 0
@@ -29,7 +30,7 @@ class ZeroLaw:
 class BuildFails(ZeroLaw):
     """Raises when built."""
 
-    def __init__(self, n: int, kp: np.ndarray) -> None:
+    def __init__(self, n: int, kp: np.ndarray, kd: np.ndarray) -> None:
         raise RuntimeError("no hardware for this law")
 
 

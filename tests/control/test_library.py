@@ -29,7 +29,7 @@ def test_the_built_ins_and_the_plug_ins_are_found_by_name(lib):
     assert lib.names("trajectories") == ["setpoint", "linear", "cubic", "quintic", "offset"]
     spec = lib.spec("control_laws", "zero")
     assert spec.origin == "entry point tests.control.plugins:ZeroLaw"
-    assert spec.doc.startswith("u = qdd_d + gain")
+    assert spec.doc.startswith("u = qdd_d + kd (qd_d - qd) + kp (q_d - q): a PD law")
     assert Library(lambda group: []).names("chain") == ["torque_limiter"]   # no plug-ins
 
 

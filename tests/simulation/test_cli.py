@@ -251,3 +251,23 @@ def test_a_pid_run_at_delta_0_5_settles_outside_its_band(capsys, tmp_path):
     assert code == EXIT_SETTLED_OUTSIDE and data["status"] == "settled_outside"
     assert data["steady_state_error_deg"]["1"] == pytest.approx(4.08, abs=0.01)
     assert "joint 1 reached at" in data["message"]
+
+
+def test_a_plug_in_law_runs_by_name(capsys, monkeypatch):
+    """--law: a plug-in of the library (the test plug-ins' PD law, kp 100, kd 20) drives
+    joint 1 of the 3-link UARM to 30 deg on the ideal plant; a bad name or parameter is a
+    usage error with the reason."""
+    from tests.control import plugins
+    from uarm_ros.control import library
+
+    monkeypatch.setattr(library, "installed_entry_points", plugins.entry_points)
+    argv = ["--arm", "config/arms/uarm3.yaml", "--active", "1", "--from", "0,0,0",
+            "--to", "30,0,0", "--max-time", "5"]
+    code, data, _ = run_json(capsys, [*argv, "--law", "zero(kp=100, kd=20)"])
+    assert code == EXIT_DONE, data["message"]
+    assert abs(data["steady_state_error_deg"]["1"]) <= 0.05
+    assert main([*argv, "--law", "zero(kp=-1)"]) == EXIT_USAGE
+    assert "--law: zero: kp: -1 1/s^2 is out of range; allowed [0, 10000] 1/s^2" in \
+        capsys.readouterr().err
+    assert main([*argv, "--law", "lqr"]) == EXIT_USAGE
+    assert "--law: lqr: no control law of that name; known: vsc, pid" in capsys.readouterr().err

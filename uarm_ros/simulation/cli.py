@@ -2,7 +2,8 @@
 simulated plant, as the text's simulator of Appendix B runs it.
 
     python -m uarm_ros.simulate --arm FILE --active 1 --from DEG,... (--to DEG,... | --to-xy X,Y)
-        [--sequence auto|2,3,1] [--gains FILE] [--delta X|m,l,lc,I] [--gravity G] [--dt S]
+        [--sequence auto|2,3,1] [--gains FILE | --law NAME[(k=v,...)]] [--delta X|m,l,lc,I]
+        [--gravity G] [--dt S]
         [--plant ideal|uarm|FILE.yaml] [--sensor true|encoder] [--tol DEG]
         [--lock-velocity DEG/S] [--max-time S] [--wrap JOINTS] [--on-slip report|fail]
         [--json] [--plot FILE.png] [--bag DIR] [--bag-every N]
@@ -19,7 +20,8 @@ q^d - q of the true state (signed, deg), as the controller measured them
 (4.45) (sum of |tau| over the steps at --dt), the final angles, plus ``status`` (succeeded,
 settled_outside, failed, rejected), ``failure``, ``message``, ``done`` (succeeded),
 ``reached``, ``slips``, ``events``. Without ``--gains`` every strategy uses Table 4.4's VSC
-gains.
+gains; ``--law`` runs a plug-in law of the control-object library instead (its parameters
+written ``name(key=value, ...)``, :mod:`uarm_ros.control.library`).
 
 ``--to-xy X,Y`` (m) sets q^d by the inverse kinematics of
 :func:`uarm_ros.model.inverse_kinematics` near ``--from`` (its rule and q^d are printed, and
@@ -47,11 +49,14 @@ from typing import IO, Any
 
 import numpy as np
 
+from uarm_msgs_py.errors import MessageError
+from uarm_msgs_py.mode import parse_object
 from uarm_ros.command_line import CommandLineParser
 from uarm_ros.control.errors import GainsError, SequenceError
 from uarm_ros.control.gains import GainSet, gains_from_dict, load_gains
 from uarm_ros.control.goals import Failure, GoalState
 from uarm_ros.control.laws import VariableStructureController
+from uarm_ros.control.library import Library, LibraryError
 from uarm_ros.control.optimal_sequence import parse_sequence
 from uarm_ros.control.trajectories import Sinusoid
 from uarm_ros.model import (
@@ -143,6 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "in control order, e.g. '2,3,1'")
     p.add_argument("--gains", metavar="FILE",
                    help="gains file (config/gains/*.yaml; default: Table 4.4 for every strategy)")
+    p.add_argument("--law", metavar="NAME[(k=v,...)]",
+                   help="a plug-in control law of the library (uarm_ros.control_laws entry "
+                        "points) for every phase, instead of the gains file's VSC/PID")
     p.add_argument("--delta", default="1", metavar="X|m,l,lc,I",
                    help="parameter uncertainty du of (B.1): the controller's model is the arm "
                         "scaled by it (one factor or four; default 1)")
@@ -238,6 +246,14 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
         gains = load_gains(args.gains) if args.gains else gains_from_dict(DEFAULT_GAINS, "default")
     except GainsError as exc:
         raise UsageError(str(exc)) from None
+    if args.law is not None:
+        if args.gains or args.cartesian is not None:
+            raise UsageError("--law: give it without --gains and --cartesian (the VSC of "
+                             "section 4.7)")
+        try:
+            gains = Library().law_source(parse_object(args.law))
+        except (LibraryError, MessageError) as exc:
+            raise UsageError(f"--law: {exc}") from None
     try:
         plant: str | PlantConfig = args.plant if args.plant in ("ideal", "uarm") \
             else PlantConfig.from_yaml(args.plant)
