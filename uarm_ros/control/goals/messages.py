@@ -291,4 +291,4 @@ class MessageDriver:
             return None
         self._mode_seen = key
         return Mode(self.mode_id, self.kind, strategy if strategy in ("A", "P", "AP") else None,
-                    controlled, locked, self.profile, self.law.params, self.chain.items)
+                    controlled, locked, self.profile, self.law.params or None, self.chain.items)
