@@ -34,6 +34,7 @@ from uarm_ros.control.laws import (
     VariableStructureController,
     sat,
 )
+from uarm_ros.control.library import Chain, Library, LibraryError, Param
 from uarm_ros.control.optimal_sequence import (
     ControlSequence,
     OptimalSequence,
@@ -65,6 +66,7 @@ from uarm_ros.control.trajectories import (
 )
 
 __all__ = [
+    "Chain", "Library", "LibraryError", "Param",
     "GoalRunner", "GoalState", "PTPCommand", "PTPStatus", "PointToPoint", "PtpGoal",
     "RestCriterion",
     "CartesianController", "CartesianMotion", "CartesianOutput", "ControlSequence",
