@@ -16,6 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from uarm_msgs_py.mode import ObjectItem
 from uarm_ros.model import Arm, JointRolesError
 from uarm_ros.sequencing import (
     ArmSpec,
@@ -324,3 +325,13 @@ def test_claims_of_motions_follow_the_joint_roles():
     assert c.drives == {"joint 3"} and "joint 2" in c.holds
     c = claims(compile_command("wait(1)", APP), APP)
     assert c.drives == frozenset() and c.holds == frozenset()
+
+
+def test_controller_names_a_law_with_its_parameters_and_the_chain_after_it():
+    cmd = compile_command("controller(mylaw(kp=[1, 2], kd=0.5), torque_limiter(limit=2), lp)", APP)
+    assert isinstance(cmd, SetController)
+    assert (cmd.kind, cmd.params) == ("mylaw", (("kp", (1.0, 2.0)), ("kd", 0.5)))
+    assert cmd.elements == (ObjectItem("torque_limiter", (("limit", 2.0),)), ObjectItem("lp"))
+    assert cmd.describe() == "mylaw(kp=[1, 2], kd=0.5), torque_limiter(limit=2), lp"
+    law_only = compile_command("controller(pid)", APP)
+    assert (law_only.kind, law_only.params, law_only.elements) == ("pid", (), None)
