@@ -16,6 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from uarm_msgs_py.mode import ObjectItem
 from uarm_ros.model import Arm, JointRolesError
 from uarm_ros.sequencing import (
     ArmSpec,
@@ -193,9 +194,13 @@ def test_ptp_sequence_rule_is_the_control_core_rule():
     ("wait(1);\n  jump(2)", 2, 3, r"unknown command 'jump'"),
     ("ptp(0, 0, 0, seq=[3, 2, 1])", 1, 14, r"unknown keyword 'seq'.*allowed: sequence"),
     ("move(1, 10, 1, speed=2)", 1, 16, r"unknown keyword 'speed'"),
-    ("controller(VSC)", 1, 12, r"'VSC' is not allowed \(did you mean 'vsc'\?\); allowed: vsc, pid"),
-    ("trajectory(spline)", 1, 12, r"allowed: setpoint, linear, cubic, quintic"),
-    ("move(1, 10, 1, fast)", 1, 16, r"profile: 'fast' is not allowed"),
+    ("controller(2)", 1, 12, r"controller: law: expected a control object's name or "
+                             r"name\(key=value, \.\.\.\), got '2'"),
+    ("controller(pid, torque_limiter(2))", 1, 32, r"parameters are given by name"),
+    ("controller(mylaw(kp=1, kp=2))", 1, 24, r"parameter kp given twice"),
+    ("trajectory(3)", 1, 12, r"trajectory: expected a trajectory object's name \(setpoint, "
+                            r"linear, cubic, quintic or a plug-in\), got '3'"),
+    ("move(1, 10, 1, [2])", 1, 16, r"profile: expected a trajectory object's name"),
     ("cartesian(z, 0.1, 1)", 1, 11, r"axis: 'z' is not allowed; allowed: x, y"),
     ("gains(B, gamma=1)", 1, 7, r"strategy: 'B'; allowed: A, P, AP, or P1, P2"),
     # arity
@@ -320,3 +325,13 @@ def test_claims_of_motions_follow_the_joint_roles():
     assert c.drives == {"joint 3"} and "joint 2" in c.holds
     c = claims(compile_command("wait(1)", APP), APP)
     assert c.drives == frozenset() and c.holds == frozenset()
+
+
+def test_controller_names_a_law_with_its_parameters_and_the_chain_after_it():
+    cmd = compile_command("controller(mylaw(kp=[1, 2], kd=0.5), torque_limiter(limit=2), lp)", APP)
+    assert isinstance(cmd, SetController)
+    assert (cmd.kind, cmd.params) == ("mylaw", (("kp", (1.0, 2.0)), ("kd", 0.5)))
+    assert cmd.elements == (ObjectItem("torque_limiter", (("limit", 2.0),)), ObjectItem("lp"))
+    assert cmd.describe() == "mylaw(kp=[1, 2], kd=0.5), torque_limiter(limit=2), lp"
+    law_only = compile_command("controller(pid)", APP)
+    assert (law_only.kind, law_only.params, law_only.elements) == ("pid", (), None)
