@@ -85,3 +85,23 @@ def test_the_graph_selects_it_by_name_and_reaches_a_set_point(ctx, tmp_path, ins
         refused = [c for c in s.controller if c.kind == "mode"][-1]
         assert "no_such_law: no control law of that name; known: vsc, pid, " in refused.message
         assert NAME in refused.message and ctl.messages.kind == NAME
+
+
+def test_the_robustness_study_runs_the_plug_in_law_by_name(installed):
+    """Issue 11 item 5 asks the study for any set of laws, built-in or plug-in: the generated
+    law runs by its text beside the VSC on Example 4.1 (4 samples, seed 7, du in [0.8, 1.25]),
+    built in each worker process, and the results do not depend on the number of processes."""
+    from uarm_ros.simulation.robustness import Variation, example, parse_laws, run_study
+
+    ex = example("4.1")
+    laws = parse_laws(f"vsc, {NAME}(kp=[100], u_max=20)", ex)
+    assert list(laws) == ["vsc", f"{NAME}(kp=[100], u_max=20)"]
+    variation = Variation({"m": (0.8, 1.25), "I": (0.8, 1.25)})
+    one = run_study(ex, laws, variation, 4, seed=7, jobs=1)
+    two = run_study(ex, laws, variation, 4, seed=7, jobs=2)
+    def rows(study):
+        return {law: [s.to_json_dict() for s in ss] for law, ss in study.samples.items()}
+
+    assert rows(one) == rows(two)
+    plug = one.samples[f"{NAME}(kp=[100], u_max=20)"]
+    assert len(plug) == 4 and all(s.status != "error" for s in plug), [s.message for s in plug]

@@ -57,7 +57,8 @@ def test_a_custom_example_and_a_gains_file_per_law(capsys, tmp_path):
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["--laws", "vsc,lqr"], "unknown control law 'lqr'; known: vsc, pid"),
+    (["--laws", "vsc,lqr"], "lqr: no control law of that name; known: vsc, pid (plug-ins: entry "
+                              "points of group 'uarm_ros.control_laws')"),
     (["--vary", "m=2:0.5"], "m=2:0.5; a range LOW:HIGH of factors with 0 < LOW <= HIGH"),
     (["--vary", "m=0:1"], "m=0:1; a range"),
     (["--vary", "m=a:b"], "LOW and HIGH must be numbers"),

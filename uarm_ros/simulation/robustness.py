@@ -13,8 +13,8 @@ error* the largest |q^d - q| over the joints (true state, deg).
 Samples run in worker processes (:class:`concurrent.futures.ProcessPoolExecutor`, ``jobs``
 of them); each run is a pure function of its inputs, so the results do not depend on
 ``jobs``. Control laws are named as the gains files name them (``vsc``, ``pid``: the keys of
-:data:`~uarm_ros.control.gains.GAIN_KINDS`); :func:`law_gains` is the one place a name
-becomes gains.
+:data:`~uarm_ros.control.gains.GAIN_KINDS`) or as the control-object library names its
+plug-ins; :func:`law_gains` is the one place a name becomes gains.
 """
 
 from __future__ import annotations
@@ -32,7 +32,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uarm_msgs_py.mode import GAIN_NAMES
+from uarm_msgs_py.errors import MessageError
+from uarm_msgs_py.mode import GAIN_NAMES, parse_object
 from uarm_ros.control.errors import ControlError, GainsError
 from uarm_ros.control.gains import DEFAULT_PID, GAIN_KINDS, GainSet, gains_from_dict, kind_of, load_gains
 from uarm_ros.control.goals import GoalState
@@ -72,7 +73,7 @@ class Variation:
     def parse(cls, text: str) -> Variation:
         """``"m=0.5:2,I=0.5:2"`` (a factor range per parameter; ``"all=0.5:2"`` for all four)."""
         ranges: dict[str, tuple[float, float]] = {}
-        for item in (s.strip() for s in text.split(",")):
+        for item in (s.strip() for s in _split_laws(text)):
             name, sep, span = item.partition("=")
             name = name.strip()
             lo_s, sep2, hi_s = span.partition(":")
@@ -142,11 +143,14 @@ LAW_NAMES = tuple(GAIN_KINDS)
 def law_gains(name: str, ex: Example, path: str | None = None) -> GainSet:
     """The gains the law ``name`` runs with: from ``path`` (a gains file whose every entry is of
     that law), else the example's own gains for ``vsc`` and :data:`DEFAULT_PID` for ``pid``
-    (every strategy). The one lookup from a name to a law; RobustnessError for unknown names.
-    The plug-in registry of issue 11 item 1 (entry points) is meant to replace the name check
-    and the defaults here, and nothing else."""
+    (every strategy); any other name (``name`` or ``name(key=value, ...)``) is a plug-in law of
+    the control-object library (:class:`~uarm_ros.control.library.Library`), its parameters
+    checked now. The one lookup from a name to a law; RobustnessError for unknown names."""
     if name not in GAIN_KINDS:
-        raise RobustnessError(f"laws: unknown control law {name!r}; known: {', '.join(LAW_NAMES)}")
+        if path is not None:
+            raise RobustnessError(f"laws: {name}: only vsc and pid take a gains file; a plug-in "
+                                  "law takes its parameters as name(key=value, ...)")
+        return _plugin(name)
     if path is not None:
         try:
             gains = load_gains(path)
@@ -165,11 +169,37 @@ def law_gains(name: str, ex: Example, path: str | None = None) -> GainSet:
     return gains
 
 
+def _plugin(text: str) -> GainSet:
+    """A plug-in law of the library by its text (built in each worker: it does not pickle)."""
+    from uarm_ros.control.library import Library, LibraryError
+
+    try:
+        return Library().law_source(parse_object(text))
+    except (LibraryError, MessageError) as exc:
+        raise RobustnessError(f"laws: {exc}") from None
+
+
+def _split_laws(text: str) -> list[str]:
+    """``"vsc, pid=f.yaml, my_law(k=1, b=[2, 3])"`` split at the commas outside brackets."""
+    items, depth, cur = [], 0, ""
+    for ch in text:
+        if ch in "([":
+            depth += 1
+        elif ch in ")]":
+            depth -= 1
+        if ch == "," and depth == 0:
+            items.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    return [*items, cur]
+
+
 def parse_laws(text: str, ex: Example) -> dict[str, GainSet]:
     """``"vsc,pid"`` or ``"vsc,pid=my_pid.yaml"``: the laws in order, each with its gains."""
     out: dict[str, GainSet] = {}
-    for item in (s.strip() for s in text.split(",")):
-        name, sep, path = item.partition("=")
+    for item in (s.strip() for s in _split_laws(text)):
+        name, sep, path = item.partition("=") if "=" in item.split("(")[0] else (item, "", "")
         name = name.strip()
         if not name:
             raise RobustnessError(f"laws: {text!r}; expected names such as vsc,pid "
@@ -222,7 +252,7 @@ class Sample:
 class _Task:
     ex: Example
     law: str
-    gains: GainSet
+    gains: GainSet | None          # None: the plug-in law ``law``, built where the task runs
     index: int
     du: tuple[float, float, float, float]
 
@@ -235,7 +265,8 @@ message is the exception's."""
 def _run(task: _Task) -> Sample:
     ex = task.ex
     try:
-        r = simulate_ptp(ex.arm, ex.roles, ex.q0, ex.q_goal, task.gains, sequence=ex.sequence,
+        gains = _plugin(task.law) if task.gains is None else task.gains
+        r = simulate_ptp(ex.arm, ex.roles, ex.q0, ex.q_goal, gains, sequence=ex.sequence,
                          du=task.du, plant=ex.plant, max_time=ex.max_time, settle=ex.settle,
                          record=False)
     except (ControlError, SimulationError, PlantError, ArmConfigError, np.linalg.LinAlgError) as exc:
@@ -358,12 +389,14 @@ def run_study(ex: Example, laws: Mapping[str, GainSet], variation: Variation, sa
     processes (default: the machine's cores; 1 runs in this process). ``progress(done,
     total)`` after every run. The result does not depend on ``jobs``."""
     if not laws:
-        raise RobustnessError("laws: none given; known: " + ", ".join(LAW_NAMES))
+        raise RobustnessError("laws: none given; known: " + ", ".join(LAW_NAMES)
+                              + " and the plug-ins of the control-object library")
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise RobustnessError(f"jobs: {jobs}; must be >= 1")
     du = variation.draw(samples, seed)
-    tasks = [_Task(ex, law, g, i, (float(d[0]), float(d[1]), float(d[2]), float(d[3])))
+    tasks = [_Task(ex, law, None if law not in GAIN_KINDS else g, i,
+                   (float(d[0]), float(d[1]), float(d[2]), float(d[3])))
              for law, g in laws.items() for i, d in enumerate(du)]
     total = len(tasks)
     results: list[Sample] = []
