@@ -10,11 +10,14 @@
     arm: config/arms/uarm3.yaml      # the UARM, Table 4.17 (limits +-120 deg)
     roles: 3APP                      # joint 1 motor, joints 2 and 3 brakes (section 4.8.1)
     obstacles: ""                    # config/obstacles/*.yaml: plan(...) avoids, markers draws; "" none
+    preset: uarm                     # the plant: the plant node simulates it, the sequencer's
+                                     # guard assumes its friction and limits (or a plant file
+                                     # such as config/plant/uarm.yaml; on the real arm the
+                                     # measured friction)
 
 plant:
   ros__parameters:
     rate_hz: 1000.0                  # simulation step dt = 1 ms
-    preset: uarm                     # or ideal, or a file such as config/plant/uarm.yaml
     q0_deg: [0.0]                    # start stretched along +x (one value: every joint)
     encoder_seed: -1
     publish_true_state: true

@@ -364,10 +364,16 @@ def parse_controller_status(text: str) -> ControllerStatus:
 
 
 # ------------------------------------------------------------------ gains table
-def gains_table_to_json(table: dict[str, dict[str, dict[str, Any]]], source: str) -> str:
-    """The latched gains table (module docstring)."""
-    return json.dumps({"vsc": table.get("vsc", {}), "pid": table.get("pid", {}),
-                       "source": source}, separators=(", ", ": "))
+def gains_table_to_json(table: dict[str, dict[str, dict[str, Any]]], source: str,
+                        breakaway: dict[str, float] | None = None) -> str:
+    """The latched gains table (module docstring); ``breakaway``: the VSC file's breakaway
+    integral in the gains file's units (None: plain VSC), so that a node predicting the
+    controller's motions (the sequencer's guard) runs the same laws."""
+    out: dict[str, Any] = {"vsc": table.get("vsc", {}), "pid": table.get("pid", {}),
+                           "source": source}
+    if breakaway is not None:
+        out["breakaway"] = dict(breakaway)
+    return json.dumps(out, separators=(", ", ": "))
 
 
 def parse_gains_table(text: str) -> tuple[dict[str, dict[str, dict[str, Any]]], str]:
@@ -381,3 +387,14 @@ def parse_gains_table(text: str) -> tuple[dict[str, dict[str, dict[str, Any]]], 
         table[kind] = {str(k): check_gain_entry(kind, v, f"gains table {kind}.{k}")
                        for k, v in entries.items()}
     return table, str(d.get("source", ""))
+
+
+def parse_gains_breakaway(text: str) -> dict[str, float] | None:
+    """The breakaway integral of the latched gains JSON (the gains file's units), or None."""
+    raw = _object(text, "gains table").get("breakaway")
+    if raw is None:
+        return None
+    if not isinstance(raw, dict) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw.values()):
+        raise MessageError(f"gains table breakaway: {raw!r}; expected name -> number")
+    return {str(k): float(v) for k, v in raw.items()}

@@ -49,6 +49,9 @@ def write_config(path: Path, *, arm: str | None = None, roles: str | None = None
         for name in ("encoder", "controller", "actuator"):
             data[name]["ros__parameters"]["rate_hz"] = float(servo_hz)
     for name, values in sections.items():
+        values = dict(values)
+        if name == "plant" and "preset" in values:     # the graph's plant: every node's
+            common["preset"] = values.pop("preset")
         data[name]["ros__parameters"].update(values)
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path

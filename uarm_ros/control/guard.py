@@ -115,6 +115,11 @@ class MotionRefused(ControlError):
         self.predictions = tuple(predictions)
         self.via = via
 
+    def __reduce__(self) -> tuple[type, tuple[str, tuple[()], Array | None]]:
+        # across a process (the planning worker): the reason and the via point, not the
+        # predictions (megabytes of samples nobody on the other side reads)
+        return (MotionRefused, (self.reason, (), self.via))
+
 
 @dataclass(frozen=True)
 class GuardMargins:
@@ -635,3 +640,71 @@ def _plan(arm: Arm, roles: JointRoles, space: AllowedSpace, q0: Array, goal: Arr
                               f"narrowing the planner's bounds leaves no room: {v.message}")
     raise NoPathError(f"the plan's predicted execution still leaves the allowed space after "
                       f"{_PLAN_TRIES} narrower plans: {p.describe()}")
+
+
+# ------------------------------------------------------------------ steps and worker jobs
+def guard_steps(arm: Arm, roles: JointRoles, steps: Sequence[ExecutionStep], q0: ArrayLike, *,
+                friction: Friction | None = None, margins: GuardMargins | None = None,
+                obstacles: Obstacles | None = None, what: str = "the motion") -> Prediction:
+    """The guard of execution steps (a ``move`` of a passive joint, a plan's steps) from rest
+    at q0 (rad): their prediction (:func:`predict_steps`) checked against the allowed space
+    widened to q0 and the last step's end; :class:`MotionRefused` (naming the joint, its
+    limit and the predicted excursion) when it leaves it or does not complete."""
+    if not steps:
+        raise ValueError(f"{what}: no steps to guard")
+    q0_ = np.asarray(q0, dtype=float)
+    space = AllowedSpace(arm, roles, margins, obstacles, q0_, steps[-1].end_q)
+    why = space.outside_limits(q0_, "the start")
+    if why is not None:
+        raise MotionRefused(why)
+    p = predict_steps(arm, steps, q0_, friction)
+    if not p.reached:
+        raise MotionRefused(f"{what}: the model does not complete it: {p.error}", (p,))
+    p = dataclasses.replace(p, violation=space.check(p))
+    if p.violation is not None:
+        raise MotionRefused(f"{what}: {p.violation.message}", (p,))
+    return p
+
+
+@dataclass(frozen=True)
+class GuardRequest:
+    """A guard job for the planning worker (:mod:`uarm_ros.planning.worker`, which calls
+    :meth:`run` in its own process): ``kind`` "ptp" (:func:`guarded_ptp` q0 -> q_goal with
+    ``sequence``) or "steps" (:func:`guard_steps` of ``steps``). ``arm`` carries the limits
+    to keep (:func:`uarm_ros.simulation.guarded.guarded_limits`), ``friction`` the one the
+    arm is assumed to have. :meth:`run` returns what the guard decided -- a
+    :class:`GuardedPtp`, the checked :class:`Prediction` of the steps, or the
+    :class:`MotionRefused` (returned, not raised, so that its reason and via point cross
+    the process boundary whole)."""
+
+    kind: Literal["ptp", "steps"]
+    arm: Arm
+    roles: JointRoles
+    q0: Array
+    gains: GainSet | None = None
+    q_goal: Array | None = None
+    sequence: str | tuple[int, ...] = "auto"
+    steps: tuple[ExecutionStep, ...] = ()
+    criterion: RestCriterion | None = None
+    margins: GuardMargins | None = None
+    obstacles: Obstacles | None = None
+    friction: Friction | None = None
+    what: str = "the motion"
+
+    def run(self, progress: object = None) -> GuardedPtp | Prediction | MotionRefused:
+        try:
+            if self.kind == "ptp":
+                if self.gains is None or self.q_goal is None:
+                    raise ValueError("a ptp guard request needs gains and q_goal")
+                g = guarded_ptp(self.arm, self.roles, self.q0, self.q_goal, self.gains,
+                                sequence=self.sequence, criterion=self.criterion,
+                                margins=self.margins, obstacles=self.obstacles,
+                                friction=self.friction)
+                # the samples of the rejected candidates stay here: their descriptions
+                # are in the message
+                return dataclasses.replace(g, predictions=(g.chosen,))
+            return guard_steps(self.arm, self.roles, self.steps, self.q0,
+                               friction=self.friction, margins=self.margins,
+                               obstacles=self.obstacles, what=self.what)
+        except MotionRefused as exc:
+            return exc

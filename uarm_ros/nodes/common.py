@@ -12,6 +12,7 @@ from uarm_ros.model import Arm, ArmConfigError, JointRoles, JointRolesError
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec
 from uarm_ros.planning import ObstacleConfigError, Obstacles, load_obstacles
+from uarm_ros.plant import PlantConfig, PlantConfigError
 
 ARM_FILE = "config/arms/uarm3.yaml"
 ROLES = "3APP"
@@ -35,6 +36,25 @@ def _roles_syntax(value: str) -> str | None:
     except JointRolesError as exc:
         return str(exc)
     return None
+
+
+def plant_spec() -> ParamSpec:
+    """The plant the graph runs (the ``/**`` section: the plant node simulates it, the
+    sequencer's guard assumes its friction and limits); on the real arm a plant file with
+    its measured friction."""
+    return ParamSpec("preset", "uarm", "simulated hardware: a preset (uarm, ideal) or a plant "
+                     "file (config/plant/*.yaml); the sequencer's guard assumes its friction "
+                     "and limits (on the real arm: a plant file with the measured friction)",
+                     read_only=True)
+
+
+def load_plant_config(value: str) -> PlantConfig:
+    """The plant preset ("uarm", "ideal") or plant file of ``preset``; ConfigError naming it."""
+    try:
+        return (PlantConfig.preset(value) if value in ("uarm", "ideal")
+                else PlantConfig.from_yaml(resolve_path(value)))
+    except (PlantConfigError, ConfigError) as exc:
+        raise ConfigError(f"preset: {exc}") from None
 
 
 def load_arm(path: str) -> Arm:

@@ -36,6 +36,7 @@ from uarm_msgs_py import names as topics
 from uarm_msgs_py.mode import CONTROLLERS, parse_mode
 from uarm_msgs_py.trajectory_goal import parse_goal_status
 from uarm_ros.analysis.controllability import require_controllable
+from uarm_ros.control.breakaway import breakaway_to_dict
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.gains import GainsTable
 from uarm_ros.control.goals import ENCODER_COUNTS, GoalContext, GoalRunner, RestCriterion
@@ -210,8 +211,9 @@ class ControllerNode(UarmNode):
     def publish_gains(self) -> None:
         self.messages.gains_changed = False
         table = self.messages.gains
+        brk = None if table.breakaway is None else breakaway_to_dict(table.breakaway)
         self.gains_out.publish(String(data=cm.gains_table_to_json(table.to_json_table(),
-                                                                  table.source)))
+                                                                  table.source, brk)))
 
     # ------------------------------------------------------------ the cycle
     def cycle(self, tick: Tick) -> None:

@@ -58,10 +58,19 @@ from uarm_msgs_py.names import (
 from uarm_msgs_py.plant_msgs import ResetStatus, parse_reset_request
 from uarm_ros.lockstep import MASTER, LockstepMaster
 from uarm_ros.nodes.base import Tick, UarmNode
-from uarm_ros.nodes.common import any_at, arm_spec, load_arm, load_roles, per_joint, roles_spec
-from uarm_ros.nodes.param_file import ConfigError, resolve_path
+from uarm_ros.nodes.common import (
+    any_at,
+    arm_spec,
+    load_arm,
+    load_plant_config,
+    load_roles,
+    per_joint,
+    plant_spec,
+    roles_spec,
+)
+from uarm_ros.nodes.param_file import ConfigError
 from uarm_ros.nodes.params import ParamSpec, positive
-from uarm_ros.plant import Plant, PlantConfig, PlantConfigError, PlantError
+from uarm_ros.plant import Plant, PlantConfigError, PlantError
 from uarm_ros.plant.mjcf import stop_joints
 from uarm_ros.units import deg_to_rad, rad_to_deg
 
@@ -85,8 +94,7 @@ class PlantNode(UarmNode):
                   read_only=True, hi=100_000.0, check=positive),
         arm_spec(),
         roles_spec(),
-        ParamSpec("preset", "uarm", "simulated hardware: a preset (uarm, ideal) or a plant "
-                  "file (config/plant/*.yaml)", read_only=True),
+        plant_spec(),
         ParamSpec("q0_deg", (0.0,), "initial joint angles: one for every joint or one per "
                   "joint", "deg", read_only=True),
         ParamSpec("encoder_seed", -1, "seed of the encoder noise (-1: the preset's)",
@@ -105,8 +113,7 @@ class PlantNode(UarmNode):
         self.arm = load_arm(self.p.arm)
         self.roles = load_roles(self.p.roles, self.arm)
         try:
-            cfg = (PlantConfig.preset(self.p.preset) if self.p.preset in ("uarm", "ideal")
-                   else PlantConfig.from_yaml(resolve_path(self.p.preset)))
+            cfg = load_plant_config(self.p.preset)
             changes: dict[str, Any] = {"dt": 1.0 / self.p.rate_hz}
             if self.p.encoder_seed >= 0:
                 changes["encoder_seed"] = self.p.encoder_seed

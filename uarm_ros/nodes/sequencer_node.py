@@ -52,7 +52,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from uarm_msgs_py import qos as Q
-from uarm_msgs_py.controller_msgs import parse_controller_status, parse_gains_table
+from uarm_msgs_py.controller_msgs import (
+    parse_controller_status,
+    parse_gains_breakaway,
+    parse_gains_table,
+)
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state
 from uarm_msgs_py.mode import parse_mode
 from uarm_msgs_py.names import (
@@ -71,19 +75,24 @@ from uarm_msgs_py.names import (
 )
 from uarm_msgs_py.plant_msgs import parse_reset_status
 from uarm_msgs_py.status import StatusEvent
+from uarm_ros.control.goals import RestCriterion
+from uarm_ros.control.guard import GuardRequest
 from uarm_ros.nodes.base import EventInput, Tick, UarmNode
 from uarm_ros.nodes.common import (
     arm_spec,
     load_arm,
     load_obstacles_file,
+    load_plant_config,
     load_roles,
     obstacles_problem,
+    plant_spec,
     roles_spec,
 )
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
-from uarm_ros.planning.worker import PlanJob, PlannerProcess, PlanRequest
+from uarm_ros.planning.worker import PlanJob, PlannerProcess, PlanRequest, WorkerRequest
 from uarm_ros.sequencing import ArmSpec, Executor
-from uarm_ros.sequencing.graph_robot import GraphRobot
+from uarm_ros.sequencing.graph_robot import GraphGuard, GraphRobot
+from uarm_ros.simulation.guarded import guarded_limits, plant_friction
 
 PLAN_POLL_S = 0.01
 """Wall-clock period at which a held lockstep run checks whether the planner is done."""
@@ -109,6 +118,11 @@ class SequencerNode(UarmNode):
         rate_spec(50.0),
         arm_spec(),
         roles_spec(),
+        plant_spec(),
+        ParamSpec("guard", True, "guard ptp, move of a passive joint and plan steps before they "
+                  "start (control/guard.py, in the planning worker process): the prediction "
+                  "on the model with the plant's friction must stay inside the joint limits "
+                  "the plant enforces", read_only=True),
         ParamSpec("obstacles", "", "obstacle file for plan(...) (config/obstacles/*.yaml; "
                   "'' = none)"),
         ParamSpec("plan_resolution_deg", 1.0, "planner's configuration-space cell", "deg",
@@ -171,7 +185,8 @@ class SequencerNode(UarmNode):
             ack_timeout=self.p.ack_timeout_s, plan_tol=math.radians(self.p.plan_goal_tol_deg),
             plan_replans=self.p.plan_replans, log=self._warn,
             send_reset=lambda text: self.reset_out.publish(String(data=text)),
-            reset_listeners=self.reset_out.matched, velocity=self._qd)
+            reset_listeners=self.reset_out.matched, velocity=self._qd,
+            guard=self._graph_guard() if self.p.guard else None)
         self.commands = Executor(self.robot, ArmSpec.from_arm(self.arm, self.roles),
                                  self._on_status)
         self.controller_in = self.event_input(CONTROLLER_STATUS, String, self._on_controller)
@@ -185,6 +200,15 @@ class SequencerNode(UarmNode):
         self.create_timer(HEARTBEAT_CHECK_S, self._check_controller,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
+    def _graph_guard(self) -> GraphGuard:
+        """The guard's assumptions: the limits and the friction of the graph's plant
+        (``preset``), the controller's default lock criterion on the encoders."""
+        cfg = load_plant_config(self.p.preset)
+        return GraphGuard(self._submit, guarded_limits(self.arm, self.roles, cfg),
+                          plant_friction(self.arm, self.roles, cfg),
+                          RestCriterion.for_sensor("encoder", counts_per_rev=cfg.counts_per_rev),
+                          obstacles=self.obstacles if len(self.obstacles) else None)
+
     def _warn(self, line: str) -> None:
         self.get_logger().warning(line)
 
@@ -194,6 +218,8 @@ class SequencerNode(UarmNode):
     def on_parameters(self, changed: dict[str, Any]) -> None:
         if "obstacles" in changed:
             self.obstacles = load_obstacles_file(self.p.obstacles)
+            if self.robot.guard is not None:
+                self.robot.guard = self._graph_guard()
         self.robot.ack_timeout = self.p.ack_timeout_s
         self.robot.plan_tol = math.radians(self.p.plan_goal_tol_deg)
         self.robot.plan_replans = self.p.plan_replans
@@ -242,7 +268,8 @@ class SequencerNode(UarmNode):
 
     def _on_gains(self, msg: String) -> None:
         self._contained(CONTROLLER_GAINS,
-                        lambda: self.robot.on_gains(*parse_gains_table(msg.data)))
+                        lambda: self.robot.on_gains(*parse_gains_table(msg.data),
+                                                    parse_gains_breakaway(msg.data)))
 
     def _on_plant(self, msg: String) -> None:
         self._contained(PLANT_STATUS,
@@ -301,14 +328,18 @@ class SequencerNode(UarmNode):
 
     # ------------------------------------------------------------ planning
     def _plan(self, q0: np.ndarray, goal: np.ndarray) -> PlanJob:
-        if self._planner is None:
-            self._planner = PlannerProcess(self.p.plan_memory_mb, self.p.plan_timeout_s)
         p = self.p
-        job = self._planner.submit(PlanRequest(
+        return self._submit(PlanRequest(
             self.arm, self.roles, self.obstacles, np.array(q0, dtype=float),
             np.array(goal, dtype=float), resolution=math.radians(p.plan_resolution_deg),
             margin=p.plan_margin_m, step=math.radians(p.plan_step_deg),
             threshold=p.plan_threshold, a_speed=math.radians(p.plan_a_speed_deg_s)))
+
+    def _submit(self, request: WorkerRequest | GuardRequest) -> PlanJob:
+        """A plan or a guard job in the worker process (never on this node's thread)."""
+        if self._planner is None:
+            self._planner = PlannerProcess(self.p.plan_memory_mb, self.p.plan_timeout_s)
+        job = self._planner.submit(request)
         if self.lockstep and self._plan_timer is None:
             self._plan_timer = self.create_timer(PLAN_POLL_S, self._on_plan_poll,
                                                  clock=Clock(clock_type=ClockType.STEADY_TIME))

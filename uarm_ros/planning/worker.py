@@ -34,7 +34,7 @@ import sys
 import time
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +55,14 @@ _LAUNCH = ("import os, runpy\n"
            f"try:\n    os.nice({NICE})\nexcept OSError:\n    pass\n"
            "runpy.run_module('uarm_ros.planning.worker', run_name='__main__')")
 """The worker's command: lower its priority before its imports (seconds of CPU) begin."""
+
+
+class WorkerRequest(Protocol):
+    """A job the worker runs: :class:`PlanRequest`, or the guard's
+    (:class:`uarm_ros.control.guard.GuardRequest`); ``run`` in the worker's process, its
+    result pickled back (an exception it raises comes back by name and message)."""
+
+    def run(self, progress: Any = None) -> Any: ...
 
 
 class PlanningLimitError(PlanningError):
@@ -147,13 +155,13 @@ class PlanJob:
     def __init__(self, owner: PlannerProcess, job: int) -> None:
         self._owner, self.id = owner, job
         self.started = time.monotonic()
-        self._result: PlanResult | None = None
+        self._result: Any = None
         self._error: Exception | None = None
         self._progress: tuple[float, str] | None = None
         self._taken: tuple[float, str] | None = None
         self._cancelled = False
 
-    def _settle(self, result: PlanResult | None = None, error: Exception | None = None) -> None:
+    def _settle(self, result: Any = None, error: Exception | None = None) -> None:
         if self._result is None and self._error is None:
             self._result, self._error = result, error
 
@@ -163,8 +171,9 @@ class PlanJob:
             self._owner.poll()
         return self._result is not None or self._error is not None
 
-    def result(self) -> PlanResult:
-        """The plan and its steps; raises the planner's error, or PlanningLimitError."""
+    def result(self) -> Any:
+        """The plan and its steps (a PlanRequest's; a GuardRequest's: what the guard
+        decided); raises the planner's error, or PlanningLimitError."""
         if not self.done():
             raise RuntimeError(f"plan job {self.id} has not ended; poll done() first")
         if self._error is not None:
@@ -207,8 +216,8 @@ class PlannerProcess:
         """The worker's process id (None: not running)."""
         return None if self._proc is None else self._proc.pid
 
-    def submit(self, request: PlanRequest) -> PlanJob:
-        """Start planning ``request`` (the worker is started if it is not running)."""
+    def submit(self, request: WorkerRequest) -> PlanJob:
+        """Start ``request`` (a plan or a guard; the worker is started if it is not running)."""
         if self._proc is None or self._proc.poll() is not None:
             self._start()
         assert self._conn is not None

@@ -65,12 +65,16 @@ from uarm_msgs_py.mode import Mode
 from uarm_msgs_py.names import PLANT_RESET
 from uarm_msgs_py.plant_msgs import ResetRequest, ResetStatus
 from uarm_msgs_py.trajectory_goal import Goal
+from uarm_ros.control.breakaway import breakaway_from_dict
 from uarm_ros.control.errors import GainsError
-from uarm_ros.control.gains import GainsTable
+from uarm_ros.control.gains import GainSet, GainsTable
+from uarm_ros.control.goals import RestCriterion
+from uarm_ros.control.guard import GuardedPtp, GuardMargins, GuardRequest, MotionRefused
 from uarm_ros.control.motions import brake_motion, move_motion
 from uarm_ros.model import Arm, JointRoles, JointRolesError, Motion
+from uarm_ros.model.arm import Friction
 from uarm_ros.planning import ExecutionStep, Plan
-from uarm_ros.planning.worker import PlanResult
+from uarm_ros.planning.obstacles import Obstacles
 from uarm_ros.sequencing.commands import Cartesian, GainValue
 from uarm_ros.sequencing.errors import RobotError
 from uarm_ros.sequencing.robot import MotionState, MotionStatus
@@ -95,7 +99,7 @@ class PlanJob(Protocol):
 
     def done(self) -> bool: ...
 
-    def result(self) -> PlanResult: ...
+    def result(self) -> Any: ...
 
     def cancel(self) -> bool: ...
 
@@ -105,6 +109,29 @@ class PlanJob(Protocol):
 Planner = Callable[[Array, Array], PlanJob]
 """planner(q_start, q_goal) -> the job making (plan, execution steps); its result raises the
 planner's error."""
+
+
+@dataclass(frozen=True)
+class GraphGuard:
+    """The guard of the graph's motions (:mod:`uarm_ros.control.guard`): ``submit`` runs a
+    :class:`~uarm_ros.control.guard.GuardRequest` where it cannot hold the graph (the node's
+    planning worker process) and returns its job, polled like a plan's; ``arm`` has the
+    limits the plant enforces (:func:`~uarm_ros.simulation.guarded.guarded_limits`),
+    ``friction`` is the one the plant (or the hardware's plant file) adds
+    (:func:`~uarm_ros.simulation.guarded.plant_friction`), ``criterion`` the controller's
+    lock criterion, ``obstacles`` the configured ones."""
+
+    submit: Callable[[GuardRequest], PlanJob]
+    arm: Arm
+    friction: Friction | None
+    criterion: RestCriterion
+    margins: GuardMargins | None = None
+    obstacles: Obstacles | None = None
+
+
+def _args(q: Any) -> str:
+    """Angles (rad) as a command's arguments in degrees."""
+    return ", ".join(f"{round(math.degrees(float(v)), 1):g}" for v in np.atleast_1d(q))
 
 
 def _deg(q: Any) -> str:
@@ -137,6 +164,9 @@ class _Record:
     total_steps: int = 0
     result: ControllerStatus | None = None
     results: list[ControllerStatus] = field(default_factory=list)
+    # guarded motions: what starts once the guard accepts (phase "guard" meanwhile)
+    sequence: tuple[int, ...] | None = None   # ptp: the sequence asked for (0-based)
+    follow: tuple[Any, ...] | None = None     # move: _follow's arguments
     # resets: "hold" (the controller's answer), "plant" (the plant's), "settle" (the state)
     phase: str = ""
     reset_id: int | None = None
@@ -162,7 +192,8 @@ class GraphRobot:
                  send_reset: Callable[[str], None] | None = None,
                  reset_listeners: Callable[[], int] = lambda: 0,
                  velocity: Callable[[], Array | None] = lambda: None,
-                 wall: Callable[[], float] = time.monotonic) -> None:
+                 wall: Callable[[], float] = time.monotonic,
+                 guard: GraphGuard | None = None) -> None:
         self.arm, self.roles = arm, roles
         self._send_goal, self._send_mode, self._send_traj = send_goal, send_mode, send_trajectory
         self._send_reset, self._reset_listeners = send_reset, reset_listeners
@@ -171,6 +202,8 @@ class GraphRobot:
         self.ack_timeout = float(ack_timeout)
         self.plan_tol, self.plan_replans = float(plan_tol), int(plan_replans)
         self._log = log or (lambda line: None)
+        self.guard = guard
+        self._breakaway: dict[str, float] | None = None
         self._next_id = 1
         self._next_handle = 1
         self.records: dict[int, _Record] = {}
@@ -204,9 +237,25 @@ class GraphRobot:
         except JointRolesError:
             return
 
-    def on_gains(self, table: dict[str, dict[str, dict[str, Any]]], source: str) -> None:
-        """The controller's latched gains table."""
-        self.gains = GainsTable(table, source)
+    def on_gains(self, table: dict[str, dict[str, dict[str, Any]]], source: str,
+                 breakaway: dict[str, float] | None = None) -> None:
+        """The controller's latched gains table (with its breakaway integral, the gains
+        file's units: the guard predicts with the controller's own laws)."""
+        brk = None if breakaway is None else breakaway_from_dict(breakaway, f"{source}: "
+                                                                 "breakaway")
+        self._breakaway = breakaway
+        self.gains = GainsTable(table, source, brk)
+
+    def _guard_gains(self, what: str) -> GainSet:
+        if self.gains is None:
+            raise RobotError(f"{what}: the guard needs the controller's gains, which are not "
+                             "known yet (its latched /uarm/controller/gains has not arrived: is "
+                             "it running?)")
+        try:
+            return self.gains.gain_set("vsc")
+        except (GainsError, KeyError) as exc:
+            raise RobotError(f"{what}: the guard needs the controller's VSC gains: {exc}") \
+                from None
 
     # ------------------------------------------------------------ statuses
     def on_status(self, st: ControllerStatus) -> None:
@@ -324,7 +373,9 @@ class GraphRobot:
         for rec in list(self.records.values()):
             if rec.state is not MotionState.RUNNING:
                 continue
-            if rec.kind == "plan":
+            if rec.phase == "guard":
+                self._advance_guard(rec)
+            elif rec.kind == "plan":
                 self._advance_plan(rec)
             elif rec.kind == "reset" and rec.phase in ("plant", "settle"):
                 self._advance_reset(rec)
@@ -386,8 +437,29 @@ class GraphRobot:
 
     # ------------------------------------------------------------ the Protocol
     def start_ptp(self, target: Sequence[float], sequence: Sequence[int] | None) -> int:
-        self._motion_start("ptp", need_state=False)
-        h, rec = self._new("ptp", f"ptp to {_deg(target)}")
+        if self.guard is None:
+            self._motion_start("ptp", need_state=False)
+            h, rec = self._new("ptp", f"ptp to {_deg(target)}")
+            self._send_ptp(rec, target, sequence)
+            return h
+        q = self._motion_start("ptp")
+        assert q is not None
+        gains = self._guard_gains("ptp")
+        g = self.guard
+        goal = np.array(target, dtype=float)
+        h, rec = self._new("ptp", f"ptp to {_deg(goal)}")
+        rec.goal_q, rec.phase = goal, "guard"
+        rec.sequence = None if sequence is None else tuple(sequence)
+        rec.news.append(f"guard: predicting the motion from {_deg(q)} to {_deg(goal)}")
+        rec.future = g.submit(GuardRequest(
+            "ptp", g.arm, self.roles, q, gains, goal,
+            "auto" if sequence is None else tuple(j + 1 for j in sequence),
+            criterion=g.criterion, margins=g.margins, obstacles=g.obstacles,
+            friction=g.friction))
+        return h
+
+    def _send_ptp(self, rec: _Record, target: Sequence[float],
+                  sequence: Sequence[int] | None) -> None:
         gid = self._id()
         self._motion_id = gid
         goal = tuple(float(v) for v in target)
@@ -397,7 +469,6 @@ class GraphRobot:
         # (the controller's runner holds its own; this one is for bags and users)
         self._send_traj(Goal.for_joints(list(range(self.roles.n)), goal, 0.0, "setpoint",
                                         id=self._id()).to_json())
-        return h
 
     def start_move(self, joint: int, target: float, duration: float,
                    profile: str | None) -> int:
@@ -411,7 +482,20 @@ class GraphRobot:
         c = list(motion.controlled)
         tgt = q[c].copy()
         tgt[c.index(joint)] = float(target)
-        self._follow(rec, motion, q, tgt, float(duration), profile)
+        uncontrolled = [j + 1 for j in self.roles.active if j not in c]
+        if self.guard is None or not uncontrolled:
+            self._follow(rec, motion, q, tgt, float(duration), profile)
+            return h
+        g = self.guard
+        end = q.copy()
+        end[joint] = float(target)
+        step = ExecutionStep(0, motion, tgt, float(duration), q.copy(), end, 0.0)
+        rec.phase, rec.follow = "guard", (motion, q, tgt, float(duration), profile)
+        rec.news.append(f"guard: predicting where joint(s) {uncontrolled} go while joint "
+                        f"{joint + 1} moves (uncontrolled in this {motion.strategy.value} motion)")
+        rec.future = g.submit(GuardRequest("steps", g.arm, self.roles, q, steps=(step,),
+                                           margins=g.margins, obstacles=g.obstacles,
+                                           friction=g.friction, what=f"move joint {joint + 1}"))
         return h
 
     def start_cartesian(self, command: Cartesian) -> int:
@@ -600,6 +684,14 @@ class GraphRobot:
                              f"{_deg(s.to_q)}" for s in plan.segments)
             rec.news.append(f"plan: {len(plan.segments)} segment(s), {plan.switches} "
                             f"switch(es), {len(steps)} step(s): {segs}")
+            if self.guard is not None and any(s.strategy.value != "A" for s in steps):
+                g = self.guard
+                rec.phase = "guard"
+                rec.future = g.submit(GuardRequest(
+                    "steps", g.arm, self.roles, self._measured("plan"), steps=steps,
+                    margins=GuardMargins(clearance=0.0), obstacles=g.obstacles,
+                    friction=g.friction, what="the plan"))
+                return
             self._start_step(rec, 0)
             return
         if not rec.step_done:
@@ -617,6 +709,51 @@ class GraphRobot:
             self._start_step(rec, rec.step + 1)
             return
         self._finish_plan(rec)
+
+    def _advance_guard(self, rec: _Record) -> None:
+        """The guard's answer (polled; module docstring): start what it accepted, or fail
+        before anything moved with its reason."""
+        fut = rec.future
+        assert fut is not None
+        if not fut.done():
+            return
+        rec.future, rec.phase = None, ""
+        try:
+            out = fut.result()
+        except Exception as exc:  # the worker's limit, or an error inside the guard
+            self._end(rec, MotionState.FAILED, f"refused before moving: the guard could not "
+                      f"run: {type(exc).__name__}: {exc}")
+            return
+        if isinstance(out, MotionRefused):
+            hint = ""
+            if out.via is not None and "seq(ptp(" not in out.reason and rec.goal_q is not None:
+                hint = (f"; what would work: seq(ptp({_args(out.via)}), "
+                        f"ptp({_args(rec.goal_q)}))")
+            self._end(rec, MotionState.FAILED, f"refused before moving: {out.reason}{hint}")
+            return
+        if rec.kind == "move":
+            assert rec.follow is not None
+            rec.news.append(f"guard: {out.describe()}")
+            motion, q, tgt, duration, profile = rec.follow
+            self._follow(rec, motion, q, tgt, duration, profile)
+            return
+        if rec.kind == "plan":
+            rec.news.append(f"guard: the plan's steps: {out.describe()}")
+            self._start_step(rec, 0)
+            return
+        assert isinstance(out, GuardedPtp) and rec.goal_q is not None
+        if out.kind == "sequence":
+            assert out.sequence is not None
+            rec.news.append(f"guard: {out.message}, chosen among the sequences whose predicted "
+                            f"motion stays inside the allowed space; predicted "
+                            f"{out.chosen.describe()}")
+            self._send_ptp(rec, rec.goal_q.tolist(), [j for grp in out.sequence.groups for j in grp])
+            return
+        assert out.plan is not None
+        rec.news.append(f"guard: {out.message}; executing the plan's steps")
+        rec.kind, rec.plan, rec.steps = "plan", out.plan, out.steps
+        rec.total_steps += len(out.steps)
+        self._start_step(rec, 0)
 
     def _finish_plan(self, rec: _Record) -> None:
         """Executed: done when every joint is within ``plan_tol`` of the goal; else plan

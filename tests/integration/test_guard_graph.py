@@ -1,0 +1,88 @@
+"""The guard on the graph (issue 9): the real nodes in lockstep on the "uarm" plant with the
+4096-count encoders. Before a ptp, a move of a passive joint or a plan's steps the sequencer
+has the guard (uarm_ros/control/guard.py) predict the motion in its planning worker process;
+the status says what it decided: the sequence chosen among the limit-respecting ones, a
+plan instead, or a refusal before any torque.
+
+- The issue's scenario ``seq(ptp(0, 45, -30), wait(0.2))`` from [0, 0, 0]: accepted (a
+  sequence whose prediction stays inside), and every joint inside its range throughout by
+  the plant's true state.
+- ``ptp(0, 30, 0)`` from [0, 0, 0] (it stalled for 60 s before the breakaway VSC): succeeds.
+- From [-100, 0, 0], ``move(2, 100, 2s)`` would swing joint 1 to about -170 deg: refused
+  before moving (the arm does not move, no goal reaches the controller).
+- From [-100, 0, 0], ``ptp(-100, 60, 0)``: both sequences would swing joint 1 out of its
+  power range; the guard falls back to a plan (turn joint 1 first) and the plan's steps run,
+  joint 1 inside its range throughout.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tests.integration.session import COUNT, Session, write_config
+from uarm_msgs_py.status import State
+
+LIMIT = math.radians(120.0)         # uarm3.yaml: every joint (joint 1: its power range)
+
+
+def messages(s: Session, cid: int) -> str:
+    return " | ".join(e.message for e in s.of(cid))
+
+
+def test_the_issue_scenario_and_a_short_p_motion_succeed_inside_the_ranges(ctx, tmp_path):
+    cfg = write_config(tmp_path / "graph.yaml")
+    with Session(ctx, cfg, true_state=True) as s:
+        cid, end = s.run("seq(ptp(0, 45, -30), wait(0.2))")
+        text = messages(s, cid)
+        assert end.state is State.SUCCEEDED, text
+        assert "guard: sequence {" in text and "chosen among the sequences whose predicted " \
+            "motion stays inside the allowed space" in text, text
+        q = np.array([js.q for js in s.true])
+        assert len(q) > 1000                       # the whole motion was seen (1 kHz)
+        assert np.all(np.abs(q) <= LIMIT), np.degrees(np.abs(q).max(axis=0))
+        final = s.graph.plant_node.state.q
+        assert np.all(np.abs(final - np.radians([0.0, 45.0, -30.0])) <= COUNT), \
+            np.degrees(final)
+
+        cid, end = s.run("reset(0, 0, 0)")
+        assert end.state is State.SUCCEEDED, messages(s, cid)
+        s.true.clear()
+        cid, end = s.run("ptp(0, 30, 0)")
+        text = messages(s, cid)
+        assert end.state is State.SUCCEEDED, text
+        assert "guard: sequence {" in text, text
+        q = np.array([js.q for js in s.true])
+        assert np.all(np.abs(q) <= LIMIT)
+        final = s.graph.plant_node.state.q
+        assert np.all(np.abs(final - np.radians([0.0, 30.0, 0.0])) <= COUNT), np.degrees(final)
+
+
+def test_a_refused_move_does_not_move_and_a_ptp_falls_back_to_a_plan(ctx, tmp_path):
+    cfg = write_config(tmp_path / "graph.yaml")
+    with Session(ctx, cfg, true_state=True) as s:
+        cid, end = s.run("reset(-100, 0, 0)")
+        assert end.state is State.SUCCEEDED, messages(s, cid)
+        start = s.graph.plant_node.state.q.copy()
+        goals_before = len([c for c in s.controller if c.kind == "follow"])
+        s.true.clear()
+        cid, end = s.run("move(2, 100, 2s)")
+        text = messages(s, cid)
+        assert end.state is State.FAILED, text
+        assert "refused before moving: move joint 2: joint 1 would reach" in end.message, text
+        assert "power range [-120, +120] deg" in end.message
+        q = np.array([js.q for js in s.true])
+        assert np.all(np.abs(q - start) <= COUNT), np.degrees(np.abs(q - start).max(axis=0))
+        assert len([c for c in s.controller if c.kind == "follow"]) == goals_before
+
+        s.true.clear()
+        cid, end = s.run("ptp(-100, 60, 0)")
+        text = messages(s, cid)
+        assert end.state is State.SUCCEEDED, text
+        assert "guard: plan A-P" in text and "no control sequence stays inside" in text, text
+        q = np.array([js.q for js in s.true])
+        assert np.all(np.abs(q) <= LIMIT), np.degrees(np.abs(q).max(axis=0))
+        final = s.graph.plant_node.state.q
+        assert np.all(np.abs(final - np.radians([-100.0, 60.0, 0.0])) <= math.radians(0.5)), \
+            np.degrees(final)
