@@ -8,6 +8,7 @@ in tests/simulation/test_drivers.py."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -282,6 +283,30 @@ def test_a_stalled_ptp_goal_fails_and_the_arm_is_held_where_it_stopped():
     cmd = drive(r, 1.001, stop)
     assert cmd.brakes.tolist() == [True] and cmd.motion.strategy is Strategy.A
     assert cmd.tau[0] == pytest.approx(0.0, abs=1e-9)         # held at rest where it is
+
+
+def test_a_ptp_goal_that_times_out_names_the_joint_that_stalled_and_how_long():
+    """Issue 9: the runner's one stall watch (goals/stalls.py) reports a controlled joint
+    held still short of its set-point, in counts with an encoder's resolution: joint 2 held
+    1 count short from t = 0.5 s to the 3 s timeout is judged still at the first window's
+    end (0.25 s windows) and has been still since t = 0.5 s: 2.5 s within one window."""
+    crit = RestCriterion.for_sensor("encoder")
+    r = runner(criterion=crit)
+    goal = PtpGoal(GOAL2, sequence="2,1", timeout=3.0, id=6)
+    r.start(goal, 0.0, Z2, Z2)
+    stop = np.array([0.0, GOAL2[1] - COUNT])
+    for k in range(1501):
+        t = 0.002 * k
+        drive(r, t, Z2 if t < 0.5 else stop)
+        if goal.terminal:
+            break
+    res = goal.result
+    assert res.state is GoalState.FAILED and res.failure is Failure.TIMEOUT
+    m = re.search(r"joint 2 stalled 1 count from its set-point for (\d+\.\d) s", res.message)
+    assert m, res.message
+    assert 2.25 <= float(m.group(1)) <= 2.5
+    assert res.message.index("stalled 1 count") < res.message.index("stopped at")
+    assert "stopped at [0.000, 89.912] deg" in res.message
 
 
 # ------------------------------------------------------------------ the runner's supervision

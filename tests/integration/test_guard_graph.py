@@ -18,12 +18,15 @@ plan instead, or a refusal before any torque.
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
+from rclpy.parameter import Parameter
 
 from tests.integration.session import COUNT, Session, write_config
 from uarm_msgs_py.status import State
 
+TABLE_4_11 = "config/gains/table4_11.yaml"
 LIMIT = math.radians(120.0)         # uarm3.yaml: every joint (joint 1: its power range)
 
 
@@ -86,3 +89,52 @@ def test_a_refused_move_does_not_move_and_a_ptp_falls_back_to_a_plan(ctx, tmp_pa
         final = s.graph.plant_node.state.q
         assert np.all(np.abs(final - np.radians([-100.0, 60.0, 0.0])) <= math.radians(0.5)), \
             np.degrees(final)
+
+
+PLAIN_VSC = """description: "Table 4.11 without the breakaway integral (the plain VSC stalls)"
+gains:
+  P1: {gamma: 10, p: 10, eps: 0.2}
+  P2: {gamma: 10, p: 10, eps: 0.2}
+  A:  {gamma: 10, p: 10, eps: 0.2}
+"""
+
+
+def test_a_stall_is_reported_and_the_next_ptp_starts_from_where_the_arm_stopped(ctx, tmp_path):
+    """Issue 9 items 3-4 on the graph: with the plain VSC (no breakaway integral) joint 2 of
+    ``ptp(0, 30, 0)`` stalls a count or two short on the "uarm" plant. The ptp fails at its
+    timeout naming the joint that stalled, how far and for how long, and where the arm
+    stopped -- which is where it is (the measured joint state, within a count); the arm is
+    held there on its brakes inside its range (joint 1 held by its motor, not coasting);
+    with the shipped gains (breakaway) the next ptp starts from there and succeeds.
+    The guard is off here: this is the controller's supervision."""
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(PLAIN_VSC)
+    cfg = write_config(tmp_path / "graph.yaml", controller={"gains": str(plain),
+                                                            "ptp_timeout_s": 8.0},
+                       sequencer={"guard": False})
+    with Session(ctx, cfg, true_state=True) as s:
+        cid, end = s.run("ptp(0, 30, 0)")
+        text = messages(s, cid)
+        assert end.state is State.FAILED, text
+        assert "not every joint reached its set-point within 8 s" in end.message, text
+        m = re.search(r"joint (\d) stalled (\d+(?:\.\d)?) counts? from its set-point for "
+                      r"(\d+\.\d) s", end.message)
+        assert m, end.message
+        assert m.group(1) in ("2", "3") and 0.5 <= float(m.group(2)) <= 3.0
+        assert 1.0 <= float(m.group(3)) <= 8.0
+        stopped = re.search(r"stopped at \[([-\d., ]+)\] deg", end.message)
+        assert stopped, end.message
+        where = np.radians([float(v) for v in stopped.group(1).split(",")])
+        t_fail = s.t
+        _, waited = s.run("wait(1)")            # lockstep: the run holds while idle
+        assert waited.state is State.SUCCEEDED and s.t >= t_fail + 1.0
+        q = s.graph.plant_node.state.q
+        assert np.all(np.abs(q - where) <= COUNT), (np.degrees(q), np.degrees(where))
+        assert np.all(np.abs(q) <= LIMIT)
+        assert np.all(np.abs(s.graph.plant_node.state.qd) < math.radians(0.5))
+
+        s.graph["controller"].set_parameters([Parameter("gains", value=TABLE_4_11)])
+        cid, end = s.run("ptp(0, 30, 0)")
+        assert end.state is State.SUCCEEDED, messages(s, cid)
+        final = s.graph.plant_node.state.q
+        assert np.all(np.abs(final - np.radians([0.0, 30.0, 0.0])) <= COUNT), np.degrees(final)

@@ -35,7 +35,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.analysis.controllability import require_controllable
-from uarm_ros.control.breakaway import Breakaway, StallDetector, describe_stall
 from uarm_ros.control.cartesian import CartesianController, CartesianMotion
 from uarm_ros.control.errors import ControlError
 from uarm_ros.control.gains import GainSet
@@ -56,7 +55,7 @@ from uarm_ros.control.laws import ControlLaw, PIDController
 from uarm_ros.control.optimal_sequence import ControlSequence
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
 from uarm_ros.control.trajectories import Trajectory
-from uarm_ros.model import Arm, JointRoles, Motion
+from uarm_ros.model import Arm, JointRoles
 from uarm_ros.plant import Plant, PlantConfig, PlantError, PlantEvent
 from uarm_ros.plant.mjcf import power_cut_joints
 from uarm_ros.sensing import Encoder, EncoderConfig
@@ -442,9 +441,6 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
     events: list[GoalEvent] = []
     last: dict[str, Any] = {"motion": None, "q": q0_}
     q_goal_ = goal.q_goal
-    watch = StallDetector(roles.n_a, Breakaway())     # what a run that ends short reports
-    rest = [0.0] * roles.n_a
-    goal_l = q_goal_.tolist()
 
     def cycle(t: float, q: Array, qd: Array, slipped: Any) -> _Cycle:
         last["q"] = q
@@ -452,18 +448,12 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
             runner.start(goal, t, q, qd)
         cmd = runner.update(t, q, qd, slipped if roles.n_p else None)
         events.extend(ev for _, ev in runner.take())
-        if cmd.motion is not None and cmd.motion is not last["motion"]:
-            watch.reset()
         if cmd.motion is not None and cmd.motion is not last["motion"] and not goal.terminal:
             last["motion"] = m = cmd.motion
             law = runner.ctx.ctl.law if runner.ctx.ctl is not None else None
             phases.append(PhaseInfo(cmd.phase, m.strategy.value, tuple(m.controlled_joints),
                                     tuple(m.locked_joints), t,
                                     "pid" if isinstance(law, PIDController) else "vsc"))
-        if cmd.motion is not None:
-            qc = [q[j] for j in cmd.motion.controlled]
-            watch.update(t, qc, [goal_l[j] - x for j, x in zip(cmd.motion.controlled, qc,
-                                                                 strict=True)], rest)
         return _Cycle(cmd.tau, cmd.brakes, cmd.phase, cmd.rho_tau)
 
     ref_row = np.full(arm.n, np.nan)
@@ -511,18 +501,8 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
                               if ev.kind is EventKind.SLIP and ev.joint is not None})),
         events=tuple(events), plant_events=tuple(sim.events), phases=tuple(phases),
         trace=rec.trace() if rec is not None else None, wall_time=wall, criterion=crit,
-        stalls=() if res.state is GoalState.SUCCEEDED else _stalls(
-            watch, last["motion"], cfg.counts_per_rev if sensor == "encoder" else 0))
-
-
-def _stalls(watch: StallDetector, motion: Motion | None, counts_per_rev: int) -> tuple[str, ...]:
-    """"joint 2 stalled 1.3 counts from its set-point for 2.0 s" for each controlled joint of
-    ``motion`` that ``watch`` found still at the end."""
-    if motion is None:
-        return ()
-    res = 2.0 * math.pi / counts_per_rev if counts_per_rev else None
-    return tuple(describe_stall(motion.controlled[s.index] + 1, s.error, s.duration, res)
-                 for s in watch.stalls())
+        stalls=() if res.state is GoalState.SUCCEEDED else tuple(runner.ctx.stalls.describe(
+            2.0 * math.pi / cfg.counts_per_rev if sensor == "encoder" else 0.0)))
 
 
 # ------------------------------------------------------------------ Cartesian

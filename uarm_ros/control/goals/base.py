@@ -44,6 +44,7 @@ from uarm_ros.control.goals.events import (
     angles_deg,
 )
 from uarm_ros.control.goals.slips import DEFAULT_SLIP_THRESHOLD, SlipMonitor
+from uarm_ros.control.goals.stalls import StallWatch
 from uarm_ros.control.joint_control import ControlOutput, JointController, Precheck, install
 from uarm_ros.control.laws import ControlLaw, TorqueLimiter
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION
@@ -81,7 +82,9 @@ class GoalContext:
     """What goals control with (module docstring). ``gains`` may be replaced between cycles
     (the controller node's run-time gains); ``law_for`` makes a fresh law of the current
     gains (the first P entry for a lone P motion, as ``P1`` is the first P phase);
-    ``slips`` is the one slip monitor (the runner drives it from the brake commands)."""
+    ``slips`` is the one slip monitor (the runner drives it from the brake commands),
+    ``stalls`` the one stall watch (the runner drives it with the goal's set-points; a goal
+    that fails names the joints that stalled)."""
 
     def __init__(self, arm: Arm, roles: JointRoles, gains: GainSet, *,
                  criterion: RestCriterion | None = None,
@@ -99,6 +102,7 @@ class GoalContext:
         self.max_condition = max_condition
         self.ctl: JointController | None = None
         self.slips = SlipMonitor(roles.passive, slip_threshold)
+        self.stalls = StallWatch(roles.n_a)
         n, n_p = arm.n, roles.n_p
         self.zero_tau: Array = frozen(np.zeros(n))
         self.all_brakes: BoolArray = frozen(np.ones(n_p, dtype=bool))
@@ -166,6 +170,10 @@ class Goal:
                              math.nan, self.result.message)
         if failure is not None and failure not in (Failure.CANCELLED, Failure.REPLACED) \
                 and state is GoalState.FAILED:
+            stalls = [] if self.ctx is None else \
+                self.ctx.stalls.describe(self.ctx.criterion.resolution)
+            if stalls:
+                message = f"{message}; " + "; ".join(stalls)
             message = f"{message}; stopped at {angles_deg(q)}"
         self.state = state
         slipped = self.ctx.slips.slipped if self.ctx is not None else ()

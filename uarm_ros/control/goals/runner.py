@@ -202,6 +202,8 @@ class GoalRunner:
                 goal = self.goal
                 assert goal is not None
         cmd = goal.update(t, q, qd)
+        if _running(goal):
+            ctx.stalls.observe(t, cmd.motion, q, goal.targets())
         for ev in cmd.events:
             self._report(goal, ev)
         if goal.terminal:
