@@ -138,3 +138,44 @@ def test_a_stall_is_reported_and_the_next_ptp_starts_from_where_the_arm_stopped(
         assert end.state is State.SUCCEEDED, messages(s, cid)
         final = s.graph.plant_node.state.q
         assert np.all(np.abs(final - np.radians([0.0, 30.0, 0.0])) <= COUNT), np.degrees(final)
+
+
+TWO_POINTS = """name: two_points
+description: "the first three points of set A (a test tour)"
+start_deg: [0, 0, 0]
+points:
+  - [0.6000, 0.0000]
+  - [0.6375, 0.1708]
+  - [0.4677, 0.2700]
+"""
+
+
+def test_ptp_xy_and_a_tour_reach_their_points_through_the_guard(ctx, tmp_path, monkeypatch):
+    """Issue 14 item 4 on the graph: ``ptp_xy(0.3, 0.4)`` (IK from the measured state, then a
+    guarded ptp) puts the tip within the Cartesian tolerance of one count per joint
+    (cartesian_tolerance); ``tour(name)`` runs one guarded ptp_xy per point of
+    config/tours/<name>.yaml (here a three-point file in the working directory), each
+    ending within the same tolerance of its point."""
+    from uarm_ros.model import Arm
+    from uarm_ros.model.inverse_kinematics import cartesian_tolerance
+
+    arm = Arm.from_yaml("config/arms/uarm3.yaml")
+    tol = cartesian_tolerance(arm, COUNT)
+    cfg = write_config(tmp_path / "graph.yaml")
+    (tmp_path / "config" / "tours").mkdir(parents=True)
+    (tmp_path / "config" / "tours" / "two_points.yaml").write_text(TWO_POINTS)
+    with Session(ctx, cfg) as s:
+        cid, end = s.run("ptp_xy(0.3, 0.4)")
+        text = messages(s, cid)
+        assert end.state is State.SUCCEEDED, text
+        assert "inverse kinematics: (0.3, 0.4) m -> [" in text and "guard: sequence {" in text
+        tip = arm.tip(s.graph.plant_node.state.q)
+        assert float(np.hypot(*(tip - [0.3, 0.4]))) <= tol, tip
+
+        monkeypatch.chdir(tmp_path)
+        cid, end = s.run("tour(two_points)")
+        text = messages(s, cid)
+        assert end.state is State.SUCCEEDED, text
+        assert text.count("guard: sequence {") == 3, text
+        tip = arm.tip(s.graph.plant_node.state.q)
+        assert float(np.hypot(*(tip - [0.4677, 0.2700]))) <= tol, tip

@@ -52,6 +52,10 @@ class FakeRobot:
         return self._start(("start_ptp", tuple(target), None if sequence is None
                             else tuple(sequence)))
 
+    def start_ptp_xy(self, point: tuple[float, float], sequence: Sequence[int] | None) -> int:
+        return self._start(("start_ptp_xy", tuple(point), None if sequence is None
+                            else tuple(sequence)))
+
     def start_move(self, joint: int, target: float, duration: float,
                    profile: str | None) -> int:
         return self._start(("start_move", joint, target, duration, profile))

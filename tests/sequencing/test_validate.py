@@ -320,3 +320,39 @@ def test_claims_of_motions_follow_the_joint_roles():
     assert c.drives == {"joint 3"} and "joint 2" in c.holds
     c = claims(compile_command("wait(1)", APP), APP)
     assert c.drives == frozenset() and c.holds == frozenset()
+
+
+# ------------------------------------------------------------------ Cartesian points, tours
+def test_ptp_xy_takes_metres_or_units_and_refuses_a_point_out_of_reach():
+    from uarm_ros.sequencing import PtpXy
+
+    cmd = compile_command("ptp_xy(0.3, 0.4)", APP)
+    assert isinstance(cmd, PtpXy) and cmd.point == (0.3, 0.4) and cmd.sequence is None
+    cmd = compile_command("ptp_xy(300mm, y=40cm, sequence=[2, 3, 1])", APP)
+    assert cmd.point == pytest.approx((0.3, 0.4), rel=1e-15) and cmd.sequence == (1, 2, 0)
+    with pytest.raises(CommandError, match=r"ptp_xy: point \(0\.9, 0\.1\) m is out of reach: "
+                       r"it is 0\.905539 m from the base and the tip reaches the disk "
+                       r"r <= 0\.726 m around it") as exc:
+        compile_command("ptp_xy(0.9, 0.1)", APP)
+    assert (exc.value.line, exc.value.column) == (1, 1)
+    with pytest.raises(CommandError, match=r"ptp_xy: missing"):
+        compile_command("ptp_xy(0.3)", APP)
+    assert claims(compile_command("ptp_xy(0.3, 0.4)", APP), APP) == \
+        claims(compile_command("ptp(0, 0, 0)", APP), APP)
+
+
+def test_a_tour_is_a_sequence_of_ptp_xy_one_per_point_of_its_file():
+    from uarm_ros.sequencing import PtpXy
+    from uarm_ros.simulation.cartesian_tour import load_tour
+
+    cmd = compile_command("tour(set_a_symmetric)", APP)
+    tour = load_tour(ROOT / "config/tours/set_a_symmetric.yaml")
+    assert isinstance(cmd, Seq) and len(cmd.children) == len(tour.points) == 21
+    assert all(isinstance(c, PtpXy) for c in cmd.children)
+    assert [c.point for c in cmd.children] == [tuple(p) for p in tour.points.tolist()]
+    assert cmd.children[2].text == "ptp_xy(0.4677, 0.27) [tour set_a_symmetric point 3]"
+    with pytest.raises(CommandError, match=r"tour: no tour 'nowhere': config/tours/nowhere\.yaml: "
+                       r"no such file"):
+        compile_command("tour(nowhere)", APP)
+    with pytest.raises(CommandError, match=r"tour: name: expected the name of a tour file"):
+        compile_command("tour(3)", APP)

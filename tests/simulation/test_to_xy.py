@@ -60,12 +60,6 @@ def test_to_xy_on_the_uarm_plant_with_encoders(capsys):
     assert all(abs(e) <= math.degrees(one_count) for e in data["steady_state_error_deg"].values())
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "uarm plant, true state, 0.02 deg: joint 1 stalls +0.0257 deg short of q^d (after 60 s as "
-    "after 15): at rest the VSC's boundary-layer torque M11 P Gamma e / eps (M11 = 0.223 kg m^2, "
-    "P = Gamma = 10, eps = 0.2) equals the motor's 0.05 N m Coulomb friction at e = 0.0257 deg; "
-    "BreakawayVSC (issue 9) acts only outside its half-count dead band (0.044 deg), wider than "
-    "this 0.02 deg tolerance: its dead band does not yet follow the lock criterion"))
 def test_to_xy_on_the_uarm_plant_reaches_the_ideal_plants_tolerance(capsys):
     code, data, _ = run(capsys, TO_XY + ["--plant", "uarm", "--tol", "0.02", "--max-time", "15"])
     assert code == EXIT_DONE and data["ik"]["tip_error_m"] <= data["ik"]["tip_tolerance_m"]

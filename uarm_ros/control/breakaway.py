@@ -57,6 +57,7 @@ Units: SI and radians inside; the gains file gives ``still_band_deg`` and ``dead
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -109,6 +110,18 @@ class Breakaway:
         dead band and within ``still_band`` lasts less than ln(1 + still_band / deadband) /
         Gamma; twice that."""
         return 2.0 * math.log1p(self.still_band / self.deadband) / gamma
+
+    def within(self, lock_tol: float) -> Breakaway:
+        """These settings with the dead band no wider than the lock tolerance ``lock_tol``
+        (rad): the integral must act until the joint is within the tolerance it is judged
+        by (a 0.02 deg criterion on the exact state, where the file's half-count dead band
+        would leave a joint stalled between the two). ``still_band`` shrinks by the same
+        ratio, so that :meth:`shortest_window` (and the object's inertness) is unchanged.
+        Unchanged when ``lock_tol`` is at least the dead band (the encoders' half count)."""
+        if not (math.isfinite(lock_tol) and lock_tol > 0) or lock_tol >= self.deadband:
+            return self
+        ratio = lock_tol / self.deadband
+        return dataclasses.replace(self, deadband=lock_tol, still_band=self.still_band * ratio)
 
     def require_inert(self, gamma: float) -> None:
         """Raise unless ``window`` >= :meth:`shortest_window` for this (smallest) Gamma."""

@@ -34,6 +34,7 @@ rad/s) are our choice; the text gives no PID gains.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -175,6 +176,14 @@ class GainSet:
         if self.breakaway is not None and isinstance(g, VSCGains):
             return BreakawayVSC(g.gamma, g.p, g.eps, n=n, breakaway=self.breakaway)
         return GAIN_KINDS[kind_of(g)].law(g, n)
+
+    def within(self, lock_tol: float) -> GainSet:
+        """This set with its breakaway dead band no wider than the lock tolerance ``lock_tol``
+        (rad; :meth:`Breakaway.within`): the drivers' goals run their laws so."""
+        if self.breakaway is None:
+            return self
+        b = self.breakaway.within(lock_tol)
+        return self if b is self.breakaway else dataclasses.replace(self, breakaway=b)
 
     def laws(self, motions: Sequence[Motion]) -> tuple[ControlLaw, ...]:
         """A fresh law for each phase of a sequence (e.g. ``phase_motions(...)``), the P

@@ -26,6 +26,7 @@ from uarm_ros.sequencing.commands import (
     Par,
     Plan,
     Ptp,
+    PtpXy,
     Reset,
     Seq,
     SetController,
@@ -44,7 +45,7 @@ from uarm_ros.sequencing.validate import BUILDERS, ArmSpec, Claims, claims, comp
 __all__ = [
     "BUILDERS", "Abort", "ArmSpec", "Behaviour", "Cartesian", "Claims", "Command",
     "CommandError", "Executor", "GainValue", "Lock", "MotionHandle", "MotionState",
-    "MotionStatus", "Move", "Par", "Plan", "Ptp", "Reset", "Robot", "RobotError", "Seq",
+    "MotionStatus", "Move", "Par", "Plan", "Ptp", "PtpXy", "Reset", "Robot", "RobotError", "Seq",
     "SetController", "SetGains", "SetTrajectory", "Span", "Status", "Unlock", "Wait",
     "build_tree", "claims", "compile_command", "parse",
 ]

@@ -48,6 +48,17 @@ class Ptp(Command):
 
 
 @dataclass(frozen=True)
+class PtpXy(Command):
+    """``ptp_xy(x, y[, sequence=[...]])``: a ptp to the configuration that puts the tip at
+    ``point`` (m), by the inverse kinematics of :mod:`uarm_ros.model.inverse_kinematics` from
+    the configuration measured when the motion starts (issue 14); guarded as a ptp.
+    ``tour(name)`` is a :class:`Seq` of these, one per point of the tour file."""
+
+    point: tuple[float, float]
+    sequence: tuple[int, ...] | None
+
+
+@dataclass(frozen=True)
 class Move(Command):
     """``move(joint, angle, duration[, profile])``: one joint (0-based) to ``target`` rad along a
     ``duration`` s reference; a passive joint is driven through the coupling (P or AP)."""

@@ -73,6 +73,8 @@ from uarm_ros.control.guard import GuardedPtp, GuardMargins, GuardRequest, Motio
 from uarm_ros.control.motions import brake_motion, move_motion
 from uarm_ros.model import Arm, JointRoles, JointRolesError, Motion
 from uarm_ros.model.arm import Friction
+from uarm_ros.model.errors import UnreachableError
+from uarm_ros.model.inverse_kinematics import inverse_kinematics
 from uarm_ros.planning import ExecutionStep, Plan
 from uarm_ros.planning.obstacles import Obstacles
 from uarm_ros.sequencing.commands import Cartesian, GainValue
@@ -456,6 +458,20 @@ class GraphRobot:
             "auto" if sequence is None else tuple(j + 1 for j in sequence),
             criterion=g.criterion, margins=g.margins, obstacles=g.obstacles,
             friction=g.friction))
+        return h
+
+    def start_ptp_xy(self, point: tuple[float, float], sequence: Sequence[int] | None) -> int:
+        q = self._motion_start("ptp_xy")
+        assert q is not None
+        try:
+            ik = inverse_kinematics(self.arm, self.roles, point, q)
+        except (UnreachableError, ValueError) as exc:
+            raise RobotError(f"ptp_xy: {exc}") from None
+        h = self.start_ptp(ik.q.tolist(), sequence)
+        rec = self.records[h]
+        rec.label = f"ptp_xy to ({point[0]:g}, {point[1]:g}) m"
+        rec.news.insert(0, f"inverse kinematics: ({point[0]:g}, {point[1]:g}) m -> "
+                        f"{_deg(ik.q)} ({ik.rule}: {ik.reason}; tip error {ik.tip_error:.2e} m)")
         return h
 
     def _send_ptp(self, rec: _Record, target: Sequence[float],

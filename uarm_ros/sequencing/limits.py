@@ -11,7 +11,9 @@ A command is refused, with the limit named and where it was exceeded, when it ha
   arguments in one call, items in one list or commands separated by ``;`` (checked by the
   parser as it reads, so it stops at the first level or item too many);
 - a number beyond :data:`MAX_MAGNITUDE` as written, or a duration outside
-  [:data:`MIN_DURATION_S`, :data:`MAX_DURATION_S`] (checked by validation).
+  [:data:`MIN_DURATION_S`, :data:`MAX_DURATION_S`] (checked by validation);
+- a ``tour(...)`` of more than :data:`MAX_TOUR_POINTS` points (checked by validation, which
+  reads the tour file).
 
 With these limits the parser's and the validator's work is bounded: the longest accepted
 command compiles in a few milliseconds, and a refusal of any text costs less than that
@@ -37,6 +39,8 @@ MIN_DURATION_S = 1e-3
 """Shortest duration (one plant step at 1 kHz)."""
 MAX_DURATION_S = 3600.0
 """Longest duration (an hour)."""
+MAX_TOUR_POINTS = MAX_ITEMS
+"""Points of a tour file that ``tour(...)`` runs (one ptp_xy each, as many as a list holds)."""
 MAX_QUEUED = 10_000
 """Commands waiting in the sequencer's queue (one more is rejected: the queue is full)."""
 EXCERPT_CHARS = 40

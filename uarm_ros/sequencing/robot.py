@@ -49,6 +49,12 @@ class Robot(Protocol):
         order (passive first, grouped n_a at a time, then the active ones), None = optimal."""
         ...
 
+    def start_ptp_xy(self, point: tuple[float, float], sequence: Sequence[int] | None
+                     ) -> MotionHandle:
+        """The PTP to the configuration that puts the tip at ``point`` (m), by inverse
+        kinematics from the measured configuration; RobotError for an unreachable point."""
+        ...
+
     def start_move(self, joint: int, target: float, duration: float,
                    profile: str | None) -> MotionHandle:
         """One joint to ``target`` along a ``duration`` reference of ``profile`` (None: the

@@ -36,6 +36,7 @@ from uarm_ros.sequencing.commands import (
     Par,
     Plan,
     Ptp,
+    PtpXy,
     Reset,
     Seq,
     SetController,
@@ -268,6 +269,9 @@ def build_tree(command: Command, robot: Robot, clock: Callable[[], float],
             return ParallelTask(cmd, [build(c, report) for c in cmd.children], rep)
         if isinstance(cmd, Ptp):
             return MotionTask(cmd, robot, lambda: robot.start_ptp(cmd.target, cmd.sequence), rep)
+        if isinstance(cmd, PtpXy):
+            return MotionTask(cmd, robot, lambda: robot.start_ptp_xy(cmd.point, cmd.sequence),
+                              rep)
         if isinstance(cmd, Move):
             return MotionTask(cmd, robot, lambda: robot.start_move(
                 cmd.joint, cmd.target, cmd.duration, cmd.profile), rep)

@@ -18,6 +18,8 @@ The commands (angles in degrees unless a unit is written; joints 1-based)::
                                             (A, P, AP, P1, P2, ...): a scalar or n_a values
     cartesian(axis, target, duration[, profile])                  tip x or y to a set-point
     cartesian(axis, amplitude=, period=, duration=[, center=])    tip x or y on a sinusoid
+    ptp_xy(x, y[, sequence=[...]])          ptp to the tip at (x, y) m by inverse kinematics
+    tour(name)                              ptp_xy to every point of config/tours/<name>.yaml
     plan(q1, ..., qn)                       plan among obstacles and execute (chapter 5)
     reset(q1, ..., qn)                      simulation only: the simulated arm put at q, at
                                             rest, every brake engaged (after a power cut)
@@ -36,6 +38,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -51,6 +54,7 @@ from uarm_ros.sequencing.commands import (
     Par,
     Plan,
     Ptp,
+    PtpXy,
     Reset,
     Seq,
     SetController,
@@ -60,7 +64,13 @@ from uarm_ros.sequencing.commands import (
     Wait,
 )
 from uarm_ros.sequencing.errors import CommandError
-from uarm_ros.sequencing.limits import MAX_DURATION_S, MAX_MAGNITUDE, MIN_DURATION_S, excerpt
+from uarm_ros.sequencing.limits import (
+    MAX_DURATION_S,
+    MAX_MAGNITUDE,
+    MAX_TOUR_POINTS,
+    MIN_DURATION_S,
+    excerpt,
+)
 from uarm_ros.sequencing.syntax import Arg, Call, ListValue, Number, Program, Span, Value, Word, parse
 
 _ANGLE_UNITS = {"": math.pi / 180.0, "deg": math.pi / 180.0, "rad": 1.0}
@@ -304,6 +314,64 @@ def _build_ptp(call: Call, arm: ArmSpec) -> Command:
     return Ptp(call.span, call.text, target, sequence)
 
 
+def _point(b: _Bound, arm: ArmSpec, what: str, span: Span) -> tuple[float, float]:
+    x = _length(b.get("x"), f"{what}: x")  # type: ignore[arg-type]
+    y = _length(b.get("y"), f"{what}: y")  # type: ignore[arg-type]
+    _check_reach((x, y), arm, what, span)
+    return x, y
+
+
+def _check_reach(p: tuple[float, float], arm: ArmSpec, what: str, span: Span) -> None:
+    r = math.hypot(*p)
+    if r > arm.reach + 1e-12:
+        raise _err(f"{what}: point ({p[0]:g}, {p[1]:g}) m is out of reach: it is {r:.6g} m "
+                   f"from the base and the tip reaches the disk r <= {arm.reach:.6g} m around "
+                   "it", span)
+
+
+def _build_ptp_xy(call: Call, arm: ArmSpec) -> Command:
+    usage = "ptp_xy(x, y[, sequence=[...]]) (m, or mm / cm)"
+    b = _bind(call, Signature(("x", "y"), 2, ("sequence",)), usage)
+    seq_value = b.get("sequence")
+    sequence = None if seq_value is None else _sequence(seq_value, arm)
+    return PtpXy(call.span, call.text, _point(b, arm, "ptp_xy", call.span), sequence)
+
+
+TOURS_DIR = "config/tours"
+"""Where ``tour(name)`` finds ``<name>.yaml`` (relative to the working directory, else to the
+package's shipped config)."""
+
+
+def _build_tour(call: Call, arm: ArmSpec) -> Command:
+    from uarm_ros.nodes.param_file import ConfigError, resolve_path  # ROS-free
+    from uarm_ros.simulation.cartesian_tour import TourError, load_tour
+
+    usage = f"tour(name) (a tour file {TOURS_DIR}/<name>.yaml)"
+    b = _bind(call, Signature(("name",), 1), usage)
+    v = b.get("name")
+    assert v is not None
+    if not isinstance(v, Word) or not re.fullmatch(r"[A-Za-z0-9_]+", v.name):
+        raise _err(f"tour: name: expected the name of a tour file such as set_a_symmetric, got "
+                   f"{_describe(v)}", v.span)
+    try:
+        path = resolve_path(f"{TOURS_DIR}/{v.name}.yaml")
+    except ConfigError as exc:
+        raise _err(f"tour: no tour {v.name!r}: {exc}", v.span) from None
+    try:
+        tour = load_tour(path)
+    except TourError as exc:
+        raise _err(f"tour: {exc}", v.span) from None
+    if len(tour.points) > MAX_TOUR_POINTS:
+        raise _err(f"tour: {v.name} has {len(tour.points)} points, more than the limit of "
+                   f"{MAX_TOUR_POINTS}", v.span)
+    children = []
+    for k, (x, y) in enumerate(tour.points.tolist()):
+        _check_reach((x, y), arm, f"tour {v.name}: point {k + 1}", v.span)
+        children.append(PtpXy(call.span, f"ptp_xy({x:g}, {y:g}) [tour {v.name} point {k + 1}]",
+                              (float(x), float(y)), None))
+    return Seq(call.span, call.text, tuple(children))
+
+
 def _build_plan(call: Call, arm: ArmSpec) -> Command:
     usage = f"plan(q1, ..., q{arm.n})"
     b = _bind(call, Signature(variadic="q"), usage)
@@ -500,8 +568,8 @@ def _build_par(call: Call, arm: ArmSpec) -> Command:
 BUILDERS: dict[str, Builder] = {
     "abort": _build_abort, "cartesian": _build_cartesian, "controller": _build_controller,
     "gains": _build_gains, "lock": _build_lock, "move": _build_move, "par": _build_par,
-    "plan": _build_plan, "ptp": _build_ptp, "reset": _build_reset, "seq": _build_seq,
-    "trajectory": _build_trajectory,
+    "plan": _build_plan, "ptp": _build_ptp, "ptp_xy": _build_ptp_xy, "reset": _build_reset,
+    "seq": _build_seq, "tour": _build_tour, "trajectory": _build_trajectory,
     "unlock": _build_unlock, "wait": _build_wait,
 }
 """Every command name of the language and its validator."""
@@ -549,7 +617,7 @@ def claims(cmd: Command, arm: ArmSpec) -> Claims:
         for child in cmd.children:
             out = out | claims(child, arm)
         return out
-    if isinstance(cmd, Ptp | Plan | Cartesian | Reset):
+    if isinstance(cmd, Ptp | PtpXy | Plan | Cartesian | Reset):
         return Claims(_j(range(arm.n)), _SETTINGS)
     if isinstance(cmd, Move):
         if cmd.joint in roles.active:

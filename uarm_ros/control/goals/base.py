@@ -109,7 +109,10 @@ class GoalContext:
         self._brakes: dict[tuple[int, ...], BoolArray] = {}
 
     def law_for(self, motion: Motion) -> ControlLaw:
-        return self.gains.law(motion, phase=1 if motion.strategy is Strategy.P else None)
+        """A fresh law of the current gains for ``motion``, the breakaway's dead band no
+        wider than the lock tolerance (:meth:`GainSet.within`)."""
+        gains = self.gains.within(self.criterion.lock_tol)
+        return gains.law(motion, phase=1 if motion.strategy is Strategy.P else None)
 
     def install(self, motion: Motion, q: Array, law: ControlLaw | None = None) -> None:
         """Make ``motion`` the joint controller's from the next compute (checked at ``q``:

@@ -161,11 +161,12 @@ class PointToPoint:
         if roles.n != arm.n:
             raise ValueError(f"roles {roles.label()} are for {roles.n} joints, the model "
                              f"{arm.name!r} has {arm.n}")
-        self.arm, self.roles, self.gains = arm, roles, gains
+        self.criterion = criterion if criterion is not None else RestCriterion()
+        # the breakaway's dead band follows the lock tolerance (Breakaway.within)
+        self.arm, self.roles, self.gains = arm, roles, gains.within(self.criterion.lock_tol)
         self.n = n = arm.n
         self.q_goal = _ro(self._vector(q_goal, "q_goal"))
         self.q0 = None if q0 is None else _ro(self._vector(q0, "q0"))
-        self.criterion = criterion if criterion is not None else RestCriterion()
         bad = [j for j in wrap if not (isinstance(j, int | np.integer) and 0 <= j < n)]
         if bad:
             raise ValueError(f"wrap: {list(wrap)}; expected 0-based joint indices in 0..{n - 1}")
