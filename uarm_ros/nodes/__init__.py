@@ -26,7 +26,7 @@ sequencer)::
     | plant | `rate_hz` | float | `1000.0` | Hz | simulation step rate (dt = 1 / rate_hz) | <= 100000; > 0; read-only (at start) |
     | plant | `arm` | str | `'config/arms/uarm3.yaml'` |  | arm file (links, joint limits; config/arms/*.yaml) | read-only (at start) |
     | plant | `roles` | str | `'3APP'` |  | joint roles as an Appendix B configuration: one letter per joint, A = motor, P = brake (the UARM: 3APP) | like 3APP; read-only (at start) |
-    | plant | `preset` | str | `'uarm'` |  | simulated hardware: a preset (uarm, ideal) or a plant file (config/plant/*.yaml) | read-only (at start) |
+    | plant | `preset` | str | `'uarm'` |  | simulated hardware: a preset (uarm, ideal) or a plant file (config/plant/*.yaml); the sequencer's guard assumes its friction and limits (on the real arm: a plant file with the measured friction) | read-only (at start) |
     | plant | `q0_deg` | float[] | `[0.0]` | deg | initial joint angles: one for every joint or one per joint | read-only (at start) |
     | plant | `encoder_seed` | int | `-1` |  | seed of the encoder noise (-1: the preset's) | >= -1; read-only (at start) |
     | plant | `publish_true_state` | bool | `True` |  | publish /uarm/plant/true_state (diagnostics) |  |
