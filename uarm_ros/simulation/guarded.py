@@ -14,7 +14,6 @@ none: Example 4.3's {2,3,1} turns joint 1 to -140 deg there, as the text's run d
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -41,15 +40,6 @@ from uarm_ros.simulation.run import (
     plant_config,
     simulate_ptp,
 )
-
-
-def _plan_gains(gains: GainSet) -> GainSet:
-    """The gains a plan's steps run with: a P step outside a sequence takes the first P
-    phase's gains when the file has no plain P entry (Table 4.11 has P1, P2 and A), as the
-    controller node's move/plan motions do."""
-    if "P" in gains.entries or "P1" not in gains.entries:
-        return gains
-    return dataclasses.replace(gains, entries={**gains.entries, "P": gains.entries["P1"]})
 
 
 def guarded_limits(arm: Arm, roles: JointRoles, plant: str | PlantConfig) -> Arm:
@@ -157,7 +147,7 @@ def simulate_guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: Arr
     assert g.plan is not None
     cfg = plant_config(plant, dt)
     rest = criterion if criterion is not None else criterion_for(cfg, sensor)
-    run = simulate_plan(arm, roles, g.plan, cfg, sensor, gains=_plan_gains(gains), steps=g.steps,
+    run = simulate_plan(arm, roles, g.plan, cfg, sensor, gains=gains, steps=g.steps,
                         obstacles=obstacles, du=d, criterion=rest, dt=dt)
     quantum = math.pi / cfg.counts_per_rev if sensor == "encoder" else 0.0
     return GuardedRun(g, None, plan=run, goal_tol=rest.band + quantum)
