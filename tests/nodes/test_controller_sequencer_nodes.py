@@ -205,7 +205,7 @@ def test_sequencer_parameters_are_validated(make):
 
 
 def test_a_command_becomes_goals_and_statuses(make):
-    s = sequencer(make)
+    s = sequencer(make, guard=False)     # the guarded path: tests/integration/test_guard_graph.py
     s.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     s.command_in.receive(String(data="ptp(90, 90, 90)"))
     s.command_in.receive(String(data="ptp(90, 90)"))
@@ -224,6 +224,19 @@ def test_a_command_becomes_goals_and_statuses(make):
     end = parse_status(s.status_out.pub.msgs[-1].data)
     assert (end.id, end.state.value, end.message) == (1, "succeeded", "done")
     assert s.commands.idle
+
+
+def test_a_guarded_ptp_waits_for_the_controller_s_gains(make):
+    """The guard predicts with the controller's gains (its latched table): before they came,
+    a ptp fails with the reason and nothing is sent."""
+    s = sequencer(make)
+    s.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
+    s.command_in.receive(String(data="ptp(90, 90, 90)"))
+    s.run_cycle(0.0)
+    end = parse_status(s.status_out.pub.msgs[-1].data)
+    assert end.state.value == "failed"
+    assert "ptp: the guard needs the controller's gains, which are not known yet" in end.message
+    assert not s.goal_out.pub.msgs and not s.traj_out.pub.msgs
 
 
 def test_brakes_hold_from_where_a_new_task_finds_the_joints(make):
