@@ -7,7 +7,9 @@ is accepted (one rollout), Example 4.3's {2,3,1} asked for (refused: both sequen
 predicted), a motion that falls back to the planner, and the same refused without a plan
 (both sequences predicted, the via point proposed). As a baseline measured in the same run:
 one control cycle of the PTP runner (JointController + VSC), so the rollout's cost reads as
-"cycles of the real controller".
+"cycles of the real controller". Last, the graph's path: the same guard as a GuardRequest in
+the planning worker process, submitted and polled every 10 ms as the sequencer does (the
+first job starts the worker).
 """
 
 from __future__ import annotations
@@ -19,9 +21,10 @@ import numpy as np
 
 from uarm_ros.control import load_gains
 from uarm_ros.control.goals import PointToPoint, RestCriterion
-from uarm_ros.control.guard import MotionRefused, guarded_ptp
+from uarm_ros.control.guard import GuardRequest, MotionRefused, guarded_ptp
 from uarm_ros.model import Arm, JointRoles
-from uarm_ros.simulation.guarded import plant_friction
+from uarm_ros.planning.worker import PlannerProcess
+from uarm_ros.simulation.guarded import guarded_limits, plant_friction
 
 
 def best(fn, repeat: int = 3) -> float:
@@ -77,6 +80,30 @@ def main() -> None:
         what = out.kind if not isinstance(out, MotionRefused) else "refused"
         t = best(fn, repeat=1 if what == "plan" else 3)
         print(f"{name:48s} {t * 1e3:7.0f} ms  ({t / cycle:7.0f} cycles; {what})")
+
+    # the graph's path: the same guard as a GuardRequest in the sequencer's planning worker
+    # process (nice 10, one BLAS thread), submitted and polled every 10 ms as the node does
+    limits = guarded_limits(arm, roles, "uarm")
+    worker = PlannerProcess()
+
+    def in_worker(q0, goal):
+        t = time.perf_counter()
+        job = worker.submit(GuardRequest("ptp", limits, roles, d(q0), gains, d(goal),
+                                         criterion=crit, friction=friction))
+        while not job.done():
+            time.sleep(0.01)
+        job.result()
+        return time.perf_counter() - t
+
+    try:
+        first = in_worker([0, 0, 0], [0, 30, 0])
+        print(f"{'worker: first job (starts the worker), 0,30,0':48s} {first * 1e3:7.0f} ms")
+        for goal in ([0, 30, 0], [0, 45, -30], [90, 90, 90]):
+            t = min(in_worker([0, 0, 0], goal) for _ in range(3))
+            print(f"{'worker: ptp(' + ', '.join(map(str, goal)) + ') from 0':48s} "
+                  f"{t * 1e3:7.0f} ms")
+    finally:
+        worker.close()
 
 
 if __name__ == "__main__":
