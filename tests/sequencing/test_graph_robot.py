@@ -406,3 +406,82 @@ def test_a_plan_being_made_reports_its_progress_at_most_once_a_second():
     wall[0] = 1.6
     w.robot.update()
     assert w.robot.motion_status(h).message == "planning: 80% of free cells reached"
+
+
+# ------------------------------------------------------------------ the guard (issue 9)
+class _DoneJob:
+    """A guard job run at once (the node runs it in its planning worker process)."""
+
+    def __init__(self, request) -> None:
+        self.out = request.run()
+
+    def done(self) -> bool:
+        return True
+
+    def result(self):
+        return self.out
+
+    def cancel(self) -> bool:
+        return False
+
+    def progress(self):
+        return None
+
+
+def guarded_wire() -> Wire:
+    from uarm_ros.control.goals import RestCriterion
+    from uarm_ros.sequencing.graph_robot import GraphGuard
+    from uarm_ros.simulation.guarded import guarded_limits, plant_friction
+
+    w = Wire(ARM3, "3APP")
+    roles = w.robot.roles
+    w.robot.guard = GraphGuard(_DoneJob, guarded_limits(ARM3, roles, "uarm"),
+                               plant_friction(ARM3, roles, "uarm"),
+                               RestCriterion.for_sensor("encoder"))
+    table = GainsTable.from_files("config/gains/table4_11.yaml")
+    w.robot.on_gains(table.to_json_table(), table.source,
+                     {"integral_time": 0.2, "window": 0.25, "still_band_deg": 0.087890625,
+                      "deadband_deg": 0.0439453125})
+    assert w.robot.gains is not None and w.robot.gains.breakaway is not None
+    return w
+
+
+def test_a_guarded_ptp_sends_the_sequence_the_guard_chose_after_its_answer():
+    w = guarded_wire()
+    h = w.robot.start_ptp(np.radians([0.0, 45.0, -30.0]).tolist(), None)
+    assert not w.goals and not w.traj                   # nothing before the guard's answer
+    assert w.robot.planning                             # (the lockstep run is held meanwhile)
+    w.robot.update()
+    (goal,) = w.goals
+    assert goal.kind == "ptp" and goal.sequence == (1, 2, 0)      # {2,3,1}, 0-based
+    st = w.robot.motion_status(h)
+    assert st.state is MotionState.RUNNING
+    assert "guard: sequence {2,3,1}, chosen among the sequences whose predicted motion stays " \
+           "inside the allowed space; predicted {2,3,1}: inside the allowed space (joint 1 " \
+           "[-28." in st.message
+
+
+def test_a_refused_move_and_ptp_fail_before_anything_is_sent():
+    w = guarded_wire()
+    w.q = np.radians([-100.0, 0.0, 0.0])
+    h = w.robot.start_move(1, math.radians(100.0), 2.0, None)
+    w.robot.update()
+    st = w.robot.motion_status(h)
+    assert st.state is MotionState.FAILED and not w.goals and not w.traj
+    assert st.message.startswith("refused before moving: move joint 2: joint 1 would reach "
+                                 "-169.")
+    assert "its power range [-120, +120] deg less the guard's 5 deg margin" in st.message
+    # a sequence asked for that leaves the range: refused, naming the cause (and no goal)
+    h = w.robot.start_ptp(np.radians([-100.0, 60.0, 0.0]).tolist(), [1, 2, 0])
+    w.robot.update()
+    st = w.robot.motion_status(h)
+    assert st.state is MotionState.FAILED and not w.goals, st.message
+    assert st.message.startswith("refused before moving: the sequence asked for leaves the "
+                                 "allowed space: {2,3,1}: joint 1 would reach -138.")
+    # the same without a sequence: the guard falls back to a plan, run step by step
+    h = w.robot.start_ptp(np.radians([-100.0, 60.0, 0.0]).tolist(), None)
+    w.robot.update()
+    st = w.robot.motion_status(h)
+    assert st.state is MotionState.RUNNING and "guard: plan A-P" in st.message, st.message
+    (goal,) = w.goals
+    assert goal.kind == "follow" and goal.controlled == (0,)        # joint 1 turns first
