@@ -146,7 +146,7 @@ def test_example_4_3_through_ptp_matches_the_simulation(ctx, tmp_path):
         progress = [e.message for e in s.of(cid) if e.task is not None]
     sim = simulated(UARM3, "3APP", [90.0] * 3, TABLE_4_11)
     assert sim.done and sim.sequence_joints == [3, 2, 1]
-    assert "sequence [3, 2, 1]" in progress[0]
+    assert any("sequence [3, 2, 1]" in m for m in progress), progress   # after the guard's
     for j in (1, 2, 3):
         assert result.reach_times[j] == pytest.approx(sim.reach_time[j], abs=1e-3 + 1e-9), j
     assert np.all(np.abs(np.radians([90.0] * 3) - q_final) <= COUNT)
@@ -279,12 +279,15 @@ def test_a_ptp_that_stalls_fails_with_the_joint_and_its_error(ctx, tmp_path):
     past) to be within half a count; its P motion stops short, where the VSC's torque no
     longer overcomes the dry friction (the graph at 500 Hz: read 19.951 deg, count 227; the
     core simulation at 1 kHz stalls too, at 19.863 deg, and never reports done). With
-    ptp_timeout_s = 3 s the goal fails and says which joints, by how much."""
+    ptp_timeout_s = 3 s the goal fails and says which joints, by how much. Without the
+    sequencer's guard: with the plain VSC its rollouts stall as well, and it runs a plan
+    instead (which arrives)."""
     plain = tmp_path / "plain.yaml"
     plain.write_text("gains:\n" + "".join(f"  {k}: {{gamma: 10, p: 10, eps: 0.2}}\n"
                                           for k in ("P1", "P2", "A")))
     cfg = write_config(tmp_path / "graph.yaml",
-                       controller={"ptp_timeout_s": 3.0, "gains": str(plain)})
+                       controller={"ptp_timeout_s": 3.0, "gains": str(plain)},
+                       sequencer={"guard": False})
     with Session(ctx, cfg) as s:
         cid, end = s.run("ptp(10, 0, 20)")
     assert end.state is State.FAILED

@@ -227,15 +227,20 @@ def test_a_command_becomes_goals_and_statuses(make):
 
 
 def test_a_guarded_ptp_waits_for_the_controller_s_gains(make):
-    """The guard predicts with the controller's gains (its latched table): before they came,
-    a ptp fails with the reason and nothing is sent."""
+    """The guard predicts with the controller's gains (its latched table): a ptp waits for
+    them up to ack_timeout_s (1 s), then fails with the reason; nothing is sent."""
     s = sequencer(make)
     s.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     s.command_in.receive(String(data="ptp(90, 90, 90)"))
     s.run_cycle(0.0)
+    s.run_cycle(0.98)
+    assert parse_status(s.status_out.pub.msgs[-1].data).state.value == "running"
+    s.run_cycle(1.02)
     end = parse_status(s.status_out.pub.msgs[-1].data)
     assert end.state.value == "failed"
-    assert "ptp: the guard needs the controller's gains, which are not known yet" in end.message
+    assert end.message == ("refused before moving: the guard needs the controller's gains, and "
+                           "its latched /uarm/controller/gains did not come within 1 s: is it "
+                           "running?")
     assert not s.goal_out.pub.msgs and not s.traj_out.pub.msgs
 
 

@@ -169,6 +169,7 @@ class _Record:
     # guarded motions: what starts once the guard accepts (phase "guard" meanwhile)
     sequence: tuple[int, ...] | None = None   # ptp: the sequence asked for (0-based)
     follow: tuple[Any, ...] | None = None     # move: _follow's arguments
+    guard_q: Array | None = None              # ptp: the measured start the guard predicts from
     # resets: "hold" (the controller's answer), "plant" (the plant's), "settle" (the state)
     phase: str = ""
     reset_id: int | None = None
@@ -248,11 +249,10 @@ class GraphRobot:
         self._breakaway = breakaway
         self.gains = GainsTable(table, source, brk)
 
-    def _guard_gains(self, what: str) -> GainSet:
+    def _guard_gains(self, what: str) -> GainSet | None:
+        """The controller's VSC gains for the guard (None: its latched table has not come)."""
         if self.gains is None:
-            raise RobotError(f"{what}: the guard needs the controller's gains, which are not "
-                             "known yet (its latched /uarm/controller/gains has not arrived: is "
-                             "it running?)")
+            return None
         try:
             return self.gains.gain_set("vsc")
         except (GainsError, KeyError) as exc:
@@ -375,7 +375,14 @@ class GraphRobot:
         for rec in list(self.records.values()):
             if rec.state is not MotionState.RUNNING:
                 continue
-            if rec.phase == "guard":
+            if rec.phase == "gains":
+                if self.gains is not None:
+                    self._submit_ptp_guard(rec)
+                elif now - rec.sent_at > self.ack_timeout:
+                    self._end(rec, MotionState.FAILED, f"refused before moving: the guard needs "
+                              f"the controller's gains, and its latched /uarm/controller/gains "
+                              f"did not come within {self.ack_timeout:g} s: is it running?")
+            elif rec.phase == "guard":
                 self._advance_guard(rec)
             elif rec.kind == "plan":
                 self._advance_plan(rec)
@@ -446,19 +453,34 @@ class GraphRobot:
             return h
         q = self._motion_start("ptp")
         assert q is not None
-        gains = self._guard_gains("ptp")
-        g = self.guard
+        self._guard_gains("ptp")                  # a table without VSC gains: refused now
         goal = np.array(target, dtype=float)
         h, rec = self._new("ptp", f"ptp to {_deg(goal)}")
-        rec.goal_q, rec.phase = goal, "guard"
+        rec.goal_q = goal
         rec.sequence = None if sequence is None else tuple(sequence)
+        rec.guard_q = q
+        self._submit_ptp_guard(rec)
+        return h
+
+    def _submit_ptp_guard(self, rec: _Record) -> None:
+        """The ptp's guard job, once the controller's gains are known (phase "gains" until
+        then: they come on a latched topic, usually before any command; a motion waits for
+        them up to ``ack_timeout`` s, as for the controller's answer)."""
+        g = self.guard
+        assert g is not None and rec.goal_q is not None and rec.guard_q is not None
+        gains = self._guard_gains("ptp")
+        if gains is None:
+            if rec.phase != "gains":
+                rec.phase, rec.sent_at = "gains", self._clock()
+            return
+        q, goal = rec.guard_q, rec.goal_q
+        rec.phase = "guard"
         rec.news.append(f"guard: predicting the motion from {_deg(q)} to {_deg(goal)}")
         rec.future = g.submit(GuardRequest(
             "ptp", g.arm, self.roles, q, gains, goal,
-            "auto" if sequence is None else tuple(j + 1 for j in sequence),
+            "auto" if rec.sequence is None else tuple(j + 1 for j in rec.sequence),
             criterion=g.criterion, margins=g.margins, obstacles=g.obstacles,
             friction=g.friction))
-        return h
 
     def start_ptp_xy(self, point: tuple[float, float], sequence: Sequence[int] | None) -> int:
         q = self._motion_start("ptp_xy")
