@@ -253,7 +253,8 @@ class LockstepMaster:
 
     def check_stall(self, now_s: float, resend_s: float) -> None:
         """Called now and then (wall time ``now_s``): after ``resend_s`` without a step,
-        say what the run waits for and :meth:`resend`."""
+        say what the run waits for and :meth:`resend` -- unless it waits only for members
+        that hold it (nothing to recover)."""
         last_time, last_k = self._progress
         if self.k != last_k:
             self._progress = (now_s, self.k)
@@ -264,6 +265,11 @@ class LockstepMaster:
             unacked = sorted(n for n in self.members
                              if n != MASTER and self.acks.get(n, 0) < self.version)
             inputs = [i.topic for i in self.inputs if not self._input_in(i)]
+            if self.holds and not (waiting or unacked or inputs):
+                # only held (a member planning or guarding a motion): nothing was lost, and a
+                # resend would publish the tick's outputs twice (a duplicate joint state that
+                # makes two runs of one command differ); the holder releases with its Done
+                return
             self.port.warning(
                 f"lockstep: no progress at tick {self.k} for {resend_s} s (waiting for done "
                 f"{waiting}, ack {unacked}, hold {sorted(self.holds)}, inputs {inputs}); "
