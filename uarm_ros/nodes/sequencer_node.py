@@ -22,6 +22,13 @@ at a fixed cycle rate".
   executor nor the interpreter of the graph's process ever waits on it; its progress comes
   as ``running`` statuses. In lockstep the run is held while the planner works
   (simulated time stands still, the result lands at the same tick every run).
+- The guard (``guard``, on by default): before a ``ptp``/``ptp_xy``, a ``move`` of a passive
+  joint or a plan's steps, :mod:`uarm_ros.control.guard` predicts the motion in the same
+  worker process (a :class:`~uarm_ros.control.guard.GuardRequest`, polled; in lockstep the
+  run is held meanwhile) with the controller's latched gains, the encoders' lock criterion
+  and the friction and limits of the graph's plant (``preset``, the ``/**`` value the plant
+  node simulates); the status says the sequence chosen, the plan fallen back to, or the
+  refusal before anything moved.
 - ``reset(q1, ..., qn)`` (simulation only): the controller holds, the plant
   (``/uarm/plant/reset``) puts the simulated arm at q; in lockstep the run is held while
   the plant answers. Refused when no simulated plant listens.

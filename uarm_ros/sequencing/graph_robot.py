@@ -5,6 +5,12 @@ the functions that publish and the latest joint state), so it is tested without 
 What each call sends (JSON of :mod:`uarm_msgs_py.controller_msgs`, ``.goal`` and ``.mode``; one
 counter numbers every goal and request, so that the controller's status ids never collide)
 
+- with a :class:`GraphGuard` (the node's), ``start_ptp``, ``start_ptp_xy`` (inverse
+  kinematics from the measured state first), ``start_move`` of a passive joint and each plan's
+  steps first have the guard's job predict the motion (phase "guard", polled like a plan; a
+  ptp waits up to ``ack_timeout`` for the controller's latched gains): a refusal fails the
+  motion before anything is sent ("refused before moving: ..."), a sequence is what the
+  ptp goal asks for, a plan fallback runs as a plan's steps.
 - ``start_ptp``: a controller ``ptp`` goal (the motion is the goal), and a set-point
   trajectory goal of every joint at the target, so that the reference topic shows the
   PTP's set-point q^d (the controller's runner uses its own).
