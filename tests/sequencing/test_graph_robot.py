@@ -415,6 +415,10 @@ class _DoneJob:
     def __init__(self, request) -> None:
         self.out = request.run()
 
+    def _with(self, out):
+        self.out = out
+        return self
+
     def done(self) -> bool:
         return True
 
@@ -485,3 +489,36 @@ def test_a_refused_move_and_ptp_fail_before_anything_is_sent():
     assert st.state is MotionState.RUNNING and "guard: plan A-P" in st.message, st.message
     (goal,) = w.goals
     assert goal.kind == "follow" and goal.controlled == (0,)        # joint 1 turns first
+
+
+def test_a_plan_whose_steps_leave_the_power_range_is_refused_before_its_first_step():
+    """plan(...)'s steps are guarded too: from [-100, 0, 0], steps that turn joint 2 to 100 deg
+    in 10 deg P steps (joint 1 uncontrolled; here a planner's plan whose steps were replaced
+    so) swing joint 1 past -115 deg: refused before any step is sent, naming joint 1."""
+    from uarm_ros.control.motions import move_motion
+    from uarm_ros.planning import ExecutionStep
+
+    roles = JointRoles.parse("3APP")
+    motion = move_motion(roles, 1)
+
+    def planner(q0, goal):
+        plan = plan_path(ARM3, roles, q0, goal, resolution=math.radians(10.0))
+        steps, q = [], np.array(q0, dtype=float)
+        for k in range(1, 11):
+            end = q.copy()
+            end[1] = math.radians(10.0 * k)
+            steps.append(ExecutionStep(0, motion, np.array([end[1]]), 1.0, q, end, 0.0))
+            q = end
+        return _DoneJob.__new__(_DoneJob)._with((plan, tuple(steps)))
+
+    w = guarded_wire()
+    w.robot._planner = planner
+    w.q = np.radians([-100.0, 0.0, 0.0])
+    h = w.robot.start_plan(np.radians([-100.0, 100.0, 0.0]))
+    w.robot.update()                  # the plan: its guard job
+    w.robot.update()                  # the guard's answer
+    st = w.robot.motion_status(h)
+    assert st.state is MotionState.FAILED and not w.goals and not w.traj, st.message
+    assert st.message.startswith("refused before moving: the plan: joint 1 would reach -1"), \
+        st.message
+    assert "its power range [-120, +120] deg less the guard's 5 deg margin" in st.message
