@@ -8,8 +8,9 @@ plan instead, or a refusal before any torque.
   sequence whose prediction stays inside), and every joint inside its range throughout by
   the plant's true state.
 - ``ptp(0, 30, 0)`` from [0, 0, 0] (it stalled for 60 s before the breakaway VSC): succeeds.
-- From [-100, 0, 0], ``move(2, 100, 2s)`` would swing joint 1 to about -170 deg: refused
-  before moving (the arm does not move, no goal reaches the controller).
+- From [-100, 0, 0], ``move(2, 100, 2s)`` would swing joint 1 to about -170 deg, and
+  ``ptp(-100, 60, 0, sequence=[2, 3, 1])`` to about -139 deg: both refused before moving (the
+  arm does not move, no goal reaches the controller).
 - From [-100, 0, 0], ``ptp(-100, 60, 0)``: both sequences would swing joint 1 out of its
   power range; the guard falls back to a plan (turn joint 1 first) and the plan's steps run,
   joint 1 inside its range throughout.
@@ -78,6 +79,15 @@ def test_a_refused_move_does_not_move_and_a_ptp_falls_back_to_a_plan(ctx, tmp_pa
         q = np.array([js.q for js in s.true])
         assert np.all(np.abs(q - start) <= COUNT), np.degrees(np.abs(q - start).max(axis=0))
         assert len([c for c in s.controller if c.kind == "follow"]) == goals_before
+        # a ptp asked with a sequence that leaves the range: refused, no ptp goal, no motion
+        cid, end = s.run("ptp(-100, 60, 0, sequence=[2, 3, 1])")
+        assert end.state is State.FAILED, messages(s, cid)
+        assert end.message.startswith("refused before moving: the sequence asked for leaves "
+                                      "the allowed space: {2,3,1}: joint 1 would reach -13"), \
+            end.message
+        assert not [c for c in s.controller if c.kind == "ptp"]
+        q = np.array([js.q for js in s.true])
+        assert np.all(np.abs(q - start) <= COUNT)
 
         s.true.clear()
         cid, end = s.run("ptp(-100, 60, 0)")
