@@ -12,7 +12,9 @@ A command is refused, with the limit named and where it was exceeded, when it ha
   parser as it reads, so it stops at the first level or item too many);
 - more than :data:`MAX_VIA_POINTS` points in one ``move`` through via points;
 - a number beyond :data:`MAX_MAGNITUDE` as written, or a duration outside
-  [:data:`MIN_DURATION_S`, :data:`MAX_DURATION_S`] (checked by validation).
+  [:data:`MIN_DURATION_S`, :data:`MAX_DURATION_S`] (checked by validation);
+- a ``tour(...)`` of more than :data:`MAX_TOUR_POINTS` points (checked by validation, which
+  reads the tour file).
 
 With these limits the parser's and the validator's work is bounded: the longest accepted
 command compiles in a few milliseconds, and a refusal of any text costs less than that
@@ -43,6 +45,8 @@ MAX_VIA_POINTS = 64
 MAX_DEFINITION_FILE_CHARS = 65_536
 """Characters in one file of command definitions (each definition's body is a command and
 keeps :data:`MAX_CHARS`, and a command expanded from definitions keeps every limit above)."""
+MAX_TOUR_POINTS = MAX_ITEMS
+"""Points of a tour file that ``tour(...)`` runs (one ptp_xy each, as many as a list holds)."""
 MAX_QUEUED = 10_000
 """Commands waiting in the sequencer's queue (one more is rejected: the queue is full)."""
 EXCERPT_CHARS = 40
