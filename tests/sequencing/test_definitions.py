@@ -31,7 +31,7 @@ APP = ArmSpec.from_arm(Arm.from_yaml(ROOT / "config/arms/uarm3.yaml"), "3APP")
 DEG = math.pi / 180
 FILE = """// test definitions
 define pick(x) = seq(ptp(x, 0, 0), wait(0.5), ptp(0, 0, 0))
-define tour(a, b) = seq(pick(a), pick(x=b))
+define round(a, b) = seq(pick(a), pick(x=b))
 define twice(c) = seq(c, c)
 define swing(j, a, t) = move(j, [a, 0], [t, 2s], profile=cubic)
 """
@@ -49,7 +49,7 @@ def test_a_call_expands_into_the_body_with_its_parameters_substituted():
 
 
 def test_definitions_call_definitions_and_take_commands_and_keywords():
-    cmd = compile_command("tour(10, 20deg); twice(swing(1, 45, 500ms))", APP, DEFS)
+    cmd = compile_command("round(10, 20deg); twice(swing(1, 45, 500ms))", APP, DEFS)
     assert isinstance(cmd, Seq) and len(cmd.children) == 2
     tour, twice = cmd.children
     assert tour.text == ("seq(seq(ptp(10, 0, 0), wait(0.5), ptp(0, 0, 0)), "
@@ -63,7 +63,7 @@ def test_definitions_call_definitions_and_take_commands_and_keywords():
         assert (move.joint, move.profile, move.via_times, move.duration) == (0, "cubic", (0.5,),
                                                                              2.0)
         assert move.via == pytest.approx((45 * DEG,), rel=1e-15)
-        assert move.label == "1:24 move(1, [45, 0], [500ms, 2s], profile=cubic)"
+        assert move.label == "1:25 move(1, [45, 0], [500ms, 2s], profile=cubic)"
     # the parallel rule sees the expanded tree
     with pytest.raises(CommandError, match=r"both drive joint 1") as info:
         compile_command("par(pick(10), swing(1, 20, 1))", APP, DEFS)
@@ -72,7 +72,7 @@ def test_definitions_call_definitions_and_take_commands_and_keywords():
 
 @pytest.mark.parametrize(("text", "column", "match"), [
     ("pick(130)", 6, r"ptp: target: 130 deg is outside the limits of joint 1, \[-120, 120\] deg$"),
-    ("tour(10, 200)", 10, r"ptp: target: 200 deg is outside the limits of joint 1"),
+    ("round(10, 200)", 11, r"ptp: target: 200 deg is outside the limits of joint 1"),
     ("pick()", 6, r"pick: missing x; usage: pick\(x\)"),
     ("pick(1, 2)", 9, r"pick: too many arguments \(1\); usage: pick\(x\)"),
     ("pick(y=1)", 6, r"pick: unknown keyword 'y'; its parameters: x"),
