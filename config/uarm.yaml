@@ -19,6 +19,7 @@ plant:
     encoder_seed: -1
     publish_true_state: true
     max_catchup_steps: 10
+    actuation_timeout_cycles: 100    # no actuation for 100 ms: every brake, no torque
     lockstep_resend_s: 1.0
 
 # Servo rates: 1 kHz, each servo node cycling on the arrival of its input (trigger: input;
@@ -80,6 +81,7 @@ sequencer:
     plan_memory_mb: 4096.0           # the planner process's memory bound beyond its footprint
     ack_timeout_s: 1.0
     controller_timeout_s: 3.0        # wall s without the controller's 1 Hz heartbeat: lost
+    servo_nodes: [plant, encoder, actuator]   # watched the same way once seen
     hold_when_idle: true             # lockstep: the run waits while nothing is to do
 
 # Not started by default (bringup --nodes ...,markers, or python -m uarm_ros.markers in a

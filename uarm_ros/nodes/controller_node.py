@@ -131,6 +131,8 @@ class ControllerNode(UarmNode):
                                precheck=require_controllable)
         lim = self.arm.joint_limits(default=(-math.inf, math.inf))
         self.runner = GoalRunner(self.ctx, power_range=lim[list(self.roles.active)])
+        self.runner.stale_hint = (f" (no fresh {topics.JOINT_STATES}: the encoder, or the plant "
+                                  "whose counts it reads, stopped?)")
         self.messages = MessageDriver(self.runner, self.arm, gains, self.p.controller,
                                     lambda: self.reference.value)
         self._configure(values, gains)

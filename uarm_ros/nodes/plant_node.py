@@ -11,7 +11,11 @@ arm's URDF on ``/uarm/robot_description``.
   command (a zero-order hold, as the hardware's amplifiers do), catching up when a
   callback comes late (at most ``max_catchup_steps`` per callback; beyond that the lost
   time is counted as ``overrun_steps``), then publishes the counts stamped with the
-  node's clock. Until a command arrives every brake is engaged and no torque is applied.
+  node's clock. Until a command arrives every brake is engaged and no torque is applied;
+  when none has arrived for ``actuation_timeout_cycles`` steps (the actuator died) the
+  plant, as a motor driver's own watchdog, cuts every torque and engages every brake,
+  logs it and reports it (``actuation``, ``actuation_timeouts`` on ``/uarm/diagnostics``),
+  and follows the commands again once they return.
 - Lockstep: the plant is the master of :mod:`uarm_ros.lockstep` (its driver,
   :class:`~uarm_ros.nodes.drivers.MasterDriver`): it owns ``/clock``, admits the nodes that
   join, publishes the epochs, and steps from tick k to k+1 only when tick k is complete
@@ -94,6 +98,10 @@ class PlantNode(UarmNode):
         ParamSpec("publish_true_state", True, "publish /uarm/plant/true_state (diagnostics)"),
         ParamSpec("max_catchup_steps", 10, "real time: most steps one late callback takes to "
                   "catch up with the wall clock", lo=1),
+        ParamSpec("actuation_timeout_cycles", 100, "real time: steps (periods of rate_hz) "
+                  "without a fresh actuation after which the plant, as a motor driver's own "
+                  "watchdog, cuts every torque and engages every brake (twice the actuator's "
+                  "50-cycle watchdog: a living actuator sends its safe command first)", lo=2),
         ParamSpec("lockstep_expect", "", "lockstep: the nodes to wait for before tick 0, "
                   "comma-separated", read_only=True, check=_names),
         ParamSpec("lockstep_resend_s", 1.0, "lockstep: wall time without progress after "
@@ -132,6 +140,11 @@ class PlantNode(UarmNode):
         self.overrun_steps = 0
         self._rt_origin = -1
         self._rt_steps = 0
+        self.actuation_timed_out = False        # the plant's own watchdog has cut the drive
+        self.actuation_timeouts = 0
+        self.actuation_timeout_at_ns = -1       # node clock of the last trip
+        self._last_cycle_ns = -1
+        self._deferred = False
 
         self.actuation = self.state_input(ACTUATOR_ACTUATION, JointState, self._convert,
                                           delay=0)
@@ -229,11 +242,58 @@ class PlantNode(UarmNode):
             return
         self.command = self._safe
 
+    @property
+    def actuation_timeout_s(self) -> float:
+        """Real time: the plant's own actuation watchdog, ``actuation_timeout_cycles`` steps."""
+        return self.p.actuation_timeout_cycles / self.p.rate_hz
+
+    def _watch_actuation(self, t_ns: int) -> ActuationArrays | None:
+        """Real time: the command to apply at ``t_ns``: the latest, or None (every brake, no
+        torque) once none has come for :attr:`actuation_timeout_s` (a dead actuator), logged
+        and counted once per trip and again on recovery. A cycle that comes more than half
+        the timeout after the previous one (the plant's own process stalled: the commands
+        sent meanwhile are still queued) keeps the held command once before judging."""
+        cmd = self.actuation.value
+        gap_s = (t_ns - self._last_cycle_ns) / _NS if self._last_cycle_ns >= 0 else 0.0
+        self._last_cycle_ns = t_ns
+        timeout = self.actuation_timeout_s
+        age = self.actuation.age_s(t_ns)
+        if cmd is None or age < timeout:
+            self._deferred = False
+            if self.actuation_timed_out and cmd is not None:
+                self.actuation_timed_out = False
+                self.get_logger().info("actuation: commands again; the drive follows them")
+            return cmd
+        if not self.actuation_timed_out:
+            if gap_s > timeout / 2 and not self._deferred:
+                self._deferred = True
+                return cmd
+            self.actuation_timed_out = True
+            self.actuation_timeouts += 1
+            self.actuation_timeout_at_ns = t_ns
+            self.get_logger().error(
+                f"actuation: none for {age:.4f} s (actuation_timeout_cycles "
+                f"{self.p.actuation_timeout_cycles} = {timeout:g} s; is the actuator running?): "
+                "every brake engaged, torque zero until commands come again")
+        self._deferred = False
+        return None
+
     def diagnostics(self) -> dict[str, Any]:
         lat = sorted(self.latency_ns)
+        cmd = self.command
         out: dict[str, Any] = {"sim_time_s": round(self.simulator.t, 6),
                                "commands": self.commands_received,
-                               "overrun_steps": self.overrun_steps}
+                               "overrun_steps": self.overrun_steps,
+                               "brakes_engaged": bool(cmd.brakes[self.passive].all()),
+                               "torque_zero": bool((cmd.tau[self.active] == 0).all())}
+        if not self.lockstep:
+            age = self.actuation.age_s(self.now_ns())
+            out.update({"actuation": "timeout" if self.actuation_timed_out else (
+                "ok" if self.actuation.value is not None else "none yet"),
+                "actuation_age_s": round(age, 6) if age < 1e9 else "none",
+                "actuation_timeouts": self.actuation_timeouts,
+                "actuation_timeout_at_ns": self.actuation_timeout_at_ns,
+                "actuation_timeout_s": self.actuation_timeout_s})
         if lat:
             out["latency_us_p50"] = round(lat[len(lat) // 2] / 1e3, 1)
             out["latency_us_p99"] = round(lat[min(len(lat) - 1, int(0.99 * len(lat)))] / 1e3, 1)
@@ -256,7 +316,7 @@ class PlantNode(UarmNode):
                            "wall clock (counted in overrun_steps)")
             self._rt_steps += lost
             due = self.p.max_catchup_steps
-        self._apply(self.actuation.value, due)
+        self._apply(self._watch_actuation(tick.t_ns), due)
         self._rt_steps += due
         self.publish_outputs(tick.t_ns)
 

@@ -28,7 +28,9 @@ at a fixed cycle rate".
 - The controller's heartbeat: every node publishes ``/uarm/diagnostics`` once a second;
   when none has come from ``controller_node`` for ``controller_timeout_s`` (wall time),
   the running command fails with the reason, and commands that need the controller are
-  refused with it until its heartbeat returns (a restarted controller); a controller
+  refused with it until its heartbeat returns (a restarted controller). The same for each
+  of ``servo_nodes`` (plant, encoder, actuator) once seen, the reason naming it and the
+  controller told to hold the arm on its brakes; a controller
   restarted within the timeout is told by its new status publisher (a new DDS endpoint),
   and the running command fails all the same (its goal is lost). In lockstep the run
   stops with the controller (the plant waits for it): the check runs on the wall clock, and
@@ -137,7 +139,12 @@ class SequencerNode(UarmNode):
                   "says the controller is alive", read_only=True),
         ParamSpec("controller_timeout_s", 3.0, "the running command fails, and commands that "
                   "need the controller are refused, when its heartbeat (1 Hz) has not come "
-                  "for this long (wall time)", "s", check=positive),
+                  "for this long (wall time); the same for each of servo_nodes", "s",
+                  check=positive),
+        ParamSpec("servo_nodes", ("plant", "encoder", "actuator"), "the nodes between the "
+                  "controller and the arm: once seen, a heartbeat of one missing for "
+                  "controller_timeout_s fails the running command naming it (the controller "
+                  "is told to hold) until it returns", read_only=True),
         ParamSpec("hold_when_idle", True, "lockstep: hold the run while there is nothing to do"),
     )
 
@@ -148,7 +155,8 @@ class SequencerNode(UarmNode):
         self.obstacles = load_obstacles_file(self.p.obstacles)
         self._planner: PlannerProcess | None = None
         self._plan_timer: Any = None
-        self._heartbeat: float | None = None      # wall time of the controller's last one
+        self._heartbeats: dict[str, float] = {}   # wall time of each watched node's last one
+        self._down: dict[str, str] = {}            # watched nodes taken for dead: the reason
         self._controller_gids: set[bytes] = set()  # its status publishers seen
         self.refused_messages = 0
         self._held = False
@@ -250,14 +258,28 @@ class SequencerNode(UarmNode):
         self.update_hold()
 
     # ------------------------------------------------------------ the controller's heartbeat
+    @property
+    def _watched(self) -> tuple[str, ...]:
+        return (self.p.controller_node, *self.p.servo_nodes)
+
+    @property
+    def _heartbeat(self) -> float | None:
+        """Wall time of the controller's last heartbeat (None: not seen yet)."""
+        return self._heartbeats.get(self.p.controller_node)
+
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        if not any(st.name == self.p.controller_node for st in msg.status):
-            return
-        self._heartbeat = time.monotonic()
-        if self.robot.controller_down:
-            self.robot.controller_back()
-            self.get_logger().info(f"the controller ({self.p.controller_node}) is back: "
-                                   "commands are accepted again")
+        watched = self._watched
+        for st in msg.status:
+            if st.name not in watched:
+                continue
+            self._heartbeats[st.name] = time.monotonic()
+            if self._down.pop(st.name, None) is not None:
+                self.get_logger().info(f"node '{st.name}' is back" + (
+                    "" if self._down else ": commands are accepted again"))
+                if self._down:
+                    self.robot.controller_down = next(iter(self._down.values()))
+                else:
+                    self.robot.controller_back()
 
     def _controller_restarted(self) -> bool:
         """A new controller: a publisher of ``/uarm/controller/status`` (the controller's
@@ -271,33 +293,35 @@ class SequencerNode(UarmNode):
         return bool(new) and len(self._controller_gids) > len(new)
 
     def _check_controller(self) -> None:
-        seen = self._heartbeat
-        if self._stopped or seen is None:
+        if self._stopped:
             return
-        if self._controller_restarted():
+        if self._heartbeat is not None and self._controller_restarted():
             reason = (f"the controller restarted (a new publisher of {CONTROLLER_STATUS}): the "
                       "goal it was running is lost; send the command again")
             self.get_logger().error(reason)
             self.robot.controller_lost(reason)
             self.robot.controller_back()
             self._step()
-        if self.robot.controller_down:
-            if self.lockstep and self.command_in.pending:
-                # the run waits for the dead controller: no cycle applies the commands, so
-                # they are answered here (refused while it is down; only in this fault)
-                self.command_in.apply()
-                self._step()
-            return
-        age = time.monotonic() - seen
-        if age <= self.p.controller_timeout_s:
-            return
-        reason = (f"the controller stopped: no heartbeat from node '{self.p.controller_node}' "
-                  f"on {DIAGNOSTICS} for {age:.1f} s (controller_timeout_s = "
-                  f"{self.p.controller_timeout_s:g} s); start it again, then send the command "
-                  "again")
-        self.get_logger().error(reason)
-        self.robot.controller_lost(reason)
-        self._step()                    # in lockstep the run may be stalled on it: no cycle
+        now = time.monotonic()
+        for name in self._watched:
+            last = self._heartbeats.get(name)
+            if last is None or name in self._down or now - last <= self.p.controller_timeout_s:
+                continue
+            what = "controller" if name == self.p.controller_node else name
+            reason = (f"the {what} stopped: no heartbeat from node '{name}' on {DIAGNOSTICS} "
+                      f"for {now - last:.1f} s (controller_timeout_s = "
+                      f"{self.p.controller_timeout_s:g} s); start it again, then send the "
+                      "command again")
+            self._down[name] = reason
+            self.get_logger().error(reason)
+            controller_alive = self.p.controller_node not in self._down
+            self.robot.controller_lost(reason, hold=controller_alive)
+            self._step()                # in lockstep the run may be stalled on it: no cycle
+        if self.robot.controller_down and self.lockstep and self.command_in.pending:
+            # the run waits for the dead node: no cycle applies the commands, so they are
+            # answered here (refused while it is down; only in this fault)
+            self.command_in.apply()
+            self._step()
 
     # ------------------------------------------------------------ planning
     def _plan(self, q0: np.ndarray, goal: np.ndarray) -> PlanJob:
@@ -371,6 +395,7 @@ class SequencerNode(UarmNode):
         return {"running": self.commands.running if self.commands.running is not None
                 else "none", "queued": len(self.commands.queued),
                 "status_events": self.events_out, "held": self._held,
-                "controller": "down" if self.robot.controller_down else (
+                "controller": "down" if self.p.controller_node in self._down else (
                     "alive" if self._heartbeat is not None else "not seen yet"),
+                "down": ",".join(self._down) or "none",
                 "refused_messages": self.refused_messages}

@@ -272,10 +272,11 @@ class GraphRobot:
                    for r in self.records.values())
 
     # ------------------------------------------------------------ the controller's heartbeat
-    def controller_lost(self, reason: str) -> None:
-        """The controller is taken for dead: every motion that needs it fails with ``reason``,
-        and new motions, brakes and settings are refused with it until
-        :meth:`controller_back`."""
+    def controller_lost(self, reason: str, hold: bool = False) -> None:
+        """The controller, or a node of the servo chain it needs (``hold``: the controller
+        itself is alive and is told to hold the arm on its brakes), is taken for dead: every
+        motion that needs it fails with ``reason``, and new motions, brakes and settings are
+        refused with it until :meth:`controller_back`."""
         self.controller_down = reason
         for rec in self.records.values():
             if rec.state is MotionState.RUNNING and (rec.kind != "reset" or rec.phase == "hold"):
@@ -283,6 +284,11 @@ class GraphRobot:
                     rec.future.cancel()
                     rec.future = None
                 self._end(rec, MotionState.FAILED, reason)
+        if hold:
+            gid = self._id()
+            self._motion_id = gid
+            self.motion = self.roles.motion(controlled=self.roles.active)
+            self._send_goal(ControllerGoal(gid, "hold").to_json())
 
     def controller_back(self) -> None:
         """The controller's heartbeat came back."""

@@ -66,6 +66,7 @@ class GoalRunner:
         self.ctx = ctx
         self.on_slip = on_slip
         self.stale_after = float(stale_after)
+        self.stale_hint = ""                # said after a stale state's reason (which source)
         self._active = np.asarray(ctx.roles.active, dtype=np.intp)
         self.power_range: Array | None = None
         if power_range is not None:
@@ -178,7 +179,7 @@ class GoalRunner:
         if age > self.stale_after:
             if not self.stale:
                 why = (f"joint state {age:.3f} s old, limit {self.stale_after:.3f} s: holding "
-                       "on the brakes")
+                       f"on the brakes{self.stale_hint}")
                 self.fault(Failure.STALE, why, t, q, kind=EventKind.STALE)
                 self.stale = True
             return GoalCommand(ctx.zero_tau, ctx.all_brakes, math.nan, None, 0, ())
