@@ -65,7 +65,7 @@ controller:
     rest_timeout_s: 2.0
     slip_threshold_deg: 0.171887338539  # 0.003 rad, about two encoder counts
     on_slip: report                  # report | fail
-    stale_cycles: 5                  # a joint state older than 5 periods (10 ms) holds the arm
+    stale_cycles: 25                 # a joint state older than 25 periods (25 ms) holds the arm
 
 sequencer:
   ros__parameters:

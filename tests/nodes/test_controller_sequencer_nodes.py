@@ -249,8 +249,9 @@ def test_a_stale_joint_state_holds_the_arm_on_its_brakes_until_fresh_ones_arrive
     """Issue 13 through the node: the age of the joint state is its arrival on the node's
     clock against the cycle's time; 40 ms old at 1 kHz with stale_cycles = 5 (limit 5 ms),
     the running ptp fails with the reason, every brake engaged and zero torque, a new goal is
-    refused; the next fresh state rests the arm and a new goal runs."""
-    c = controller(make)
+    refused; the next fresh state rests the arm and a new goal runs. A cycle that comes more
+    than half the limit after the previous one (the node stalled) first defers: nothing."""
+    c = controller(make, stale_cycles=5)
     c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     arrival = c.joints._latest_arrival
 
@@ -262,6 +263,10 @@ def test_a_stale_joint_state_holds_the_arm_on_its_brakes_until_fresh_ones_arrive
     c.goal_in.receive(String(data=ControllerGoal(7, "ptp", target=(0.5,) * 3).to_json()))
     c.run_cycle(at(0.001))
     assert actuation(c).tau[0] != 0.0 and statuses(c)[-1].state == "running"
+    before = c.actuation.last
+    c.run_cycle(at(0.039))                                        # 38 ms after its last cycle
+    assert statuses(c)[-1].state == "running" and not c.runner.stale   # deferred
+    assert c.actuation.last is before                             # nothing published
     c.run_cycle(at(0.040))
     st = statuses(c)[-1]
     assert (st.id, st.state, st.failure) == (7, "failed", "stale")

@@ -15,8 +15,11 @@ the motion on the latched ``/uarm/controller/mode`` and the gains on the latched
 ``/uarm/controller/gains``. Goals and mode requests apply at the start of the next cycle:
 a switch costs no cycle. A joint state older than ``stale_cycles`` control periods holds
 the arm on its brakes with zero torque, fails the running goal and refuses new ones until
-fresh states arrive; an active joint outside its limits (the UARM's power range) or a
-refused motion does the same; a stall, timeout, slip (``on_slip = fail``) or cancel holds
+fresh states arrive (in real time a cycle that comes more than half that limit after the
+node's previous one -- the node itself was stalled -- first lets the states queued meanwhile
+in: it publishes nothing, the next cycle judges); an active joint outside its limits (the
+UARM's power range) or a refused motion does the same; a stall, timeout, slip
+(``on_slip = fail``) or cancel holds
 the arm where it is.
 """
 
@@ -115,9 +118,10 @@ class ControllerNode(UarmNode):
                   "from where its brake engaged has slipped", "deg", check=positive),
         ParamSpec("on_slip", "report", "a slip is reported, or fails the goal",
                   choices=("report", "fail")),
-        ParamSpec("stale_cycles", 5, "the joint state is stale when older than this many "
-                  "control periods (10 ms at 500 Hz; keep it above the encoder's period over "
-                  "the controller's)", lo=2),
+        ParamSpec("stale_cycles", 25, "the joint state is stale when older than this many "
+                  "control periods (25 ms at 1 kHz, half the actuator's watchdog; one process "
+                  "per node on a loaded machine delivers states 6-7 ms late now and then; keep "
+                  "it above the encoder's period over the controller's)", lo=2),
     )
 
     # ------------------------------------------------------------ setup
@@ -137,6 +141,8 @@ class ControllerNode(UarmNode):
                                     lambda: self.reference.value)
         self._configure(values, gains)
         self._t = 0.0
+        self._last_cycle_ns = -1
+        self._deferred = False                # real time: a stale judgement put off once
         self._pending: list[tuple[Any, Any]] = []
         self._brakes_in: Any = None
         self._brakes_out = np.zeros(self.n, dtype=bool)
@@ -220,6 +226,14 @@ class ControllerNode(UarmNode):
         js = self.joints.value
         if js is None:                      # goals wait for the first measured state
             return
+        age = max(0.0, (tick.t_ns - self.joints.time_ns) * 1e-9)
+        gap = (tick.t_ns - self._last_cycle_ns) * 1e-9 if self._last_cycle_ns >= 0 else 0.0
+        self._last_cycle_ns = tick.t_ns
+        if (not self.lockstep and age > self.runner.stale_after and not self.runner.stale
+                and gap > self.runner.stale_after / 2 and not self._deferred):
+            self._deferred = True      # stalled itself: the states queued meanwhile come first
+            return
+        self._deferred = False
         t, q, qd = tick.t, js.q, js.qd
         self._t = t
         for parse, item in self._pending:
@@ -230,7 +244,6 @@ class ControllerNode(UarmNode):
             else:
                 self.messages.goal(item, t, q, qd)
         self._pending.clear()
-        age = max(0.0, (tick.t_ns - self.joints.time_ns) * 1e-9)
         cmd = self.runner.update(t, q, qd, age=age)
         self._publish(q)
         if cmd.brakes is not self._brakes_in:

@@ -145,6 +145,7 @@ class PlantNode(UarmNode):
         self.actuation_timeout_at_ns = -1       # node clock of the last trip
         self._last_cycle_ns = -1
         self._deferred = False
+        self.safe_since_ns = 0                  # node clock since which the drive is safe
 
         self.actuation = self.state_input(ACTUATOR_ACTUATION, JointState, self._convert,
                                           delay=0)
@@ -278,6 +279,15 @@ class PlantNode(UarmNode):
         self._deferred = False
         return None
 
+    def _note_safe(self, t_ns: int) -> None:
+        """Keep when the applied command became safe (every brake, no torque; -1: it is not)."""
+        tau, brakes = self._split
+        if (tau == 0).all() and brakes.all():
+            if self.safe_since_ns < 0:
+                self.safe_since_ns = t_ns
+        else:
+            self.safe_since_ns = -1
+
     def diagnostics(self) -> dict[str, Any]:
         lat = sorted(self.latency_ns)
         cmd = self.command
@@ -293,7 +303,8 @@ class PlantNode(UarmNode):
                 "actuation_age_s": round(age, 6) if age < 1e9 else "none",
                 "actuation_timeouts": self.actuation_timeouts,
                 "actuation_timeout_at_ns": self.actuation_timeout_at_ns,
-                "actuation_timeout_s": self.actuation_timeout_s})
+                "actuation_timeout_s": self.actuation_timeout_s,
+                "drive_safe_since_ns": self.safe_since_ns})
         if lat:
             out["latency_us_p50"] = round(lat[len(lat) // 2] / 1e3, 1)
             out["latency_us_p99"] = round(lat[min(len(lat) - 1, int(0.99 * len(lat)))] / 1e3, 1)
@@ -316,7 +327,9 @@ class PlantNode(UarmNode):
                            "wall clock (counted in overrun_steps)")
             self._rt_steps += lost
             due = self.p.max_catchup_steps
-        self._apply(self._watch_actuation(tick.t_ns), due)
+        cmd = self._watch_actuation(tick.t_ns)
+        self._apply(cmd, due)
+        self._note_safe(tick.t_ns)
         self._rt_steps += due
         self.publish_outputs(tick.t_ns)
 

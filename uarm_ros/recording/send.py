@@ -22,7 +22,9 @@
 
 Exit status: 0 succeeded; 1 failed; 2 rejected (by the sequencer, or here before sending);
 3 aborted; 4 timed out (the command may still run: send ``abort()`` to stop it); 5 no
-sequencer, or no acknowledgement; 130 interrupted (Ctrl-C; the command keeps running).
+sequencer, or no acknowledgement, or the sequencer stopped while the command ran (no
+heartbeat on ``/uarm/diagnostics`` for :data:`SEQUENCER_TIMEOUT_S`); 130 interrupted
+(Ctrl-C; the command keeps running).
 """
 
 from __future__ import annotations
@@ -52,6 +54,9 @@ MATCH_GRACE_S = 2.0
 """After the sequencer matched, how long ``send`` waits for the other command readers."""
 STABLE_S = 0.5
 """... which must all be matched and unchanged for this long."""
+SEQUENCER_TIMEOUT_S = 3.0
+"""While following: no heartbeat (``/uarm/diagnostics``, 1 Hz) of the sequencer for this
+long ends ``send`` (exit 5): the sequencer stopped and can no longer report the command."""
 RETRY_S = (0.25, 0.5, 1.0, 2.0)
 """Waits before each republication of an unacknowledged command (the last one repeats)."""
 
@@ -70,6 +75,17 @@ def sequencer_nodes(node: Any) -> list[str]:
 
     return sorted(names(node.get_publishers_info_by_topic(SEQUENCER_STATUS))
                   & names(node.get_subscriptions_info_by_topic(SEQUENCER_COMMAND)))
+
+
+def _lost(watched: Sequence[str], beats: dict[str, float], now: float
+          ) -> tuple[str, float] | None:
+    """The watched node whose heartbeat, once seen, stopped for SEQUENCER_TIMEOUT_S, and how
+    long ago it came (None: every one alive, or not seen yet)."""
+    for name in watched:
+        last = beats.get(name)
+        if last is not None and now - last > SEQUENCER_TIMEOUT_S:
+            return name, now - last
+    return None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -108,12 +124,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"send: refused before sending: {exc}", file=sys.stderr)
         return EXIT[State.REJECTED]
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import String
 
-    from uarm_msgs_py.qos import COMMAND_QOS, STATUS_QOS
+    from uarm_msgs_py.names import DIAGNOSTICS
+    from uarm_msgs_py.qos import COMMAND_QOS, STATE_LOG_QOS, STATUS_QOS
 
     stop: list[int] = []
 
@@ -136,7 +154,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         if is_tagged(event, client):
             events.append(event)
 
+    beats: dict[str, float] = {}            # node name -> monotonic time of its heartbeat
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        now = time.monotonic()
+        for st in msg.status:
+            beats[st.name] = now
+
     sub = node.create_subscription(String, SEQUENCER_STATUS, on_status, STATUS_QOS)
+    node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diagnostics, STATE_LOG_QOS)
+    watched: list[str] = []                 # the sequencer's node name(s)
     pub = node.create_publisher(String, SEQUENCER_COMMAND, COMMAND_QOS)
     try:
         # -- 1. the sequencer itself, and every reader of the command topic, matched
@@ -153,6 +180,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if count != readers or pub.get_subscription_count() < count:
                     readers, stable_from = count, now
                 if now - stable_from >= STABLE_S or now - seen_at > MATCH_GRACE_S:
+                    watched = [n.rsplit("/", 1)[-1] for n in sequencer_nodes(node)]
                     break
             elif now > deadline:
                 domain = os.environ.get("ROS_DOMAIN_ID") or "0, unset"
@@ -194,6 +222,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print("send: interrupted; the command keeps running (send abort() to stop it)",
                       file=sys.stderr)
                 return EXIT_INTERRUPTED
+            lost = _lost(watched, beats, time.monotonic())
+            if lost:
+                print(f"send: the sequencer stopped: no heartbeat from node '{lost[0]}' on "
+                      f"{DIAGNOSTICS} for {lost[1]:.1f} s while command (client id {client}) "
+                      "ran; a motion it had started is finished or held by the controller; "
+                      "start the sequencer again, then send the command again",
+                      file=sys.stderr)
+                return EXIT_NO_SEQUENCER
             if time.monotonic() > end:
                 last = next((e for e in reversed(events) if e.task is None), None)
                 state = f"; its last status: {format_event(last)}" if last else ""

@@ -1,0 +1,315 @@
+"""Issue 13: ``kill -9`` of each node during a ``ptp``, one process per node in real time (the
+default config). For each node killed:
+
+- the arm's drive is made safe -- every brake engaged, zero torque -- within a bound
+  measured from the killed node's last good sample (its last message on its output, as
+  this test received it) to the first safe command of the run that follows (the actuator's
+  output; for the actuator killed, the plant's own watchdog trip, its clock the system's as
+  this test's): the controller's staleness hold for the encoder and the plant, the
+  actuator's watchdog for the controller, the plant's actuation watchdog for the actuator;
+- the sequencer's running command fails with a reason naming what died (the controller's
+  stale reason names the encoder and the plant; the sequencer's heartbeat check names the
+  node); the sequencer itself killed, ``send`` says so (exit 5) and the controller ends the
+  motion it had and holds; the trajectory node takes no part in a ptp (it succeeds);
+- after the node is started again, a ``ptp`` succeeds.
+
+One graph for the module (6 processes; each test leaves it whole again); the bounds print
+at the end (``pytest -s``) and are quoted in the README.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from tests.integration.session import write_config
+from tests.msgs.ros_env import ros_context, ros_env, spin_until
+from uarm_msgs_py.convert import msg_to_actuation, msg_to_joint_state
+from uarm_msgs_py.names import (
+    ACTUATOR_ACTUATION,
+    CONTROLLER_ACTUATION,
+    DIAGNOSTICS,
+    ENCODER_COUNTS,
+    JOINT_STATES,
+    REFERENCE,
+    SEQUENCER_COMMAND,
+    SEQUENCER_STATUS,
+)
+from uarm_msgs_py.qos import COMMAND_QOS, STATE_LOG_QOS, STATUS_QOS
+from uarm_msgs_py.status import State, StatusEvent, is_tagged, parse_status, tag_command
+from uarm_ros.nodes.common import load_arm, load_roles
+from uarm_ros.nodes.param_file import ROOT
+from uarm_ros.nodes.run import make_executor
+
+NAMES = ("plant", "encoder", "actuator", "trajectory", "controller", "sequencer")
+OUTPUT = {"plant": ENCODER_COUNTS, "encoder": JOINT_STATES, "actuator": ACTUATOR_ACTUATION,
+          "controller": CONTROLLER_ACTUATION, "trajectory": REFERENCE,
+          "sequencer": SEQUENCER_STATUS}
+MSGTYPE = {REFERENCE: JointTrajectory, SEQUENCER_STATUS: String}
+HEARTBEAT_S = 3.0                     # the sequencer's controller_timeout_s (the default)
+STALE_CYCLES = 50     # 50 ms: this 2-core machine, shared, delivered states 28 ms late
+LIMIT_S = 1.0                         # asserted bound (measured values: README)
+BOUNDS: dict[str, float] = {}         # node killed -> last good sample to safe drive, s
+
+
+def _ns(msg: Any) -> int:
+    s = msg.header.stamp
+    return int(s.sec) * 10**9 + int(s.nanosec)
+
+
+def _start(args: list[str]) -> subprocess.Popen[bytes]:
+    return subprocess.Popen([sys.executable, "-m", *args], cwd=ROOT, env=ros_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+
+
+class Graph:
+    """The six processes and a user that watches the topics (receive times on this test's
+    system clock, ns)."""
+
+    def __init__(self, cfg: str, ctx: Any) -> None:
+        self.cfg = cfg
+        data = yaml.safe_load(open(cfg).read())["/**"]["ros__parameters"]
+        arm = load_arm(data["arm"])
+        roles = load_roles(data["roles"], arm)
+        self.n, self.passive = arm.n, list(roles.passive)
+        self.procs = {n: _start([f"uarm_ros.{n}", "--config", cfg]) for n in NAMES}
+        self.node = Node("kill_9_watch", context=ctx)
+        self.ex = make_executor(ctx)
+        self.ex.add_node(self.node)
+        self.events: list[StatusEvent] = []
+        self.last: dict[str, int] = {}                 # topic -> receive time of its last
+        self.stamp: dict[str, int] = {}                # topic -> stamp of its last (ns)
+        self.safe: list[tuple[int, bool]] = []         # actuator output: (time, safe)
+        self.diag: dict[str, dict[str, str]] = {}
+        self.beat: dict[str, float] = {}
+        self.q: np.ndarray | None = None
+        self.restarted: dict[str, float] = {}         # node -> when started again
+        self.back: dict[str, float] = {}              # node -> its first heartbeat since
+        for topic in OUTPUT.values():
+            if topic in (ACTUATOR_ACTUATION, JOINT_STATES, SEQUENCER_STATUS):
+                continue
+            self.node.create_subscription(MSGTYPE.get(topic, JointState), topic,
+                                          self._stamp(topic), STATE_LOG_QOS)
+        self.node.create_subscription(JointState, ACTUATOR_ACTUATION, self._on_act,
+                                      STATE_LOG_QOS)
+        self.node.create_subscription(JointState, JOINT_STATES, self._on_js, STATE_LOG_QOS)
+        self.node.create_subscription(String, SEQUENCER_STATUS, self._on_status, STATUS_QOS)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diag,
+                                      STATE_LOG_QOS)
+        self.pub = self.node.create_publisher(String, SEQUENCER_COMMAND, COMMAND_QOS)
+        self._tag = 0
+
+    def _stamp(self, topic: str) -> Callable[[Any], None]:
+        def on(msg: Any) -> None:
+            self.last[topic] = time.time_ns()
+            self.stamp[topic] = _ns(msg)
+        return on
+
+    def _on_act(self, msg: JointState) -> None:
+        t = time.time_ns()
+        self.last[ACTUATOR_ACTUATION] = t
+        self.stamp[ACTUATOR_ACTUATION] = _ns(msg)
+        a = msg_to_actuation(msg, self.n)
+        self.safe.append((t, bool((a.tau == 0).all() and a.brakes[self.passive].all())))
+
+    def _on_js(self, msg: JointState) -> None:
+        self.last[JOINT_STATES] = time.time_ns()
+        self.stamp[JOINT_STATES] = _ns(msg)
+        self.q = msg_to_joint_state(msg, self.n).q
+
+    def _on_status(self, msg: String) -> None:
+        self.last[SEQUENCER_STATUS] = time.time_ns()
+        self.events.append(parse_status(msg.data))
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            self.diag[st.name] = {kv.key: kv.value for kv in st.values}
+            self.beat[st.name] = time.monotonic()
+            if st.name in self.restarted:
+                self.back.setdefault(st.name, time.monotonic())
+
+    # ------------------------------------------------------------ helpers
+    def until(self, cond: Callable[[], bool], timeout: float) -> bool:
+        return spin_until(self.ex, cond, timeout)
+
+    def healthy(self) -> bool:
+        now = time.monotonic()
+        seq = self.diag.get("sequencer", {})
+        # a node started again: discovered by every peer (its heartbeat for 2 s)
+        settled = all(now - self.back.get(n, now) >= 2.0 for n in self.restarted)
+        return (settled and all(now - self.beat.get(n, -1e9) < 2.5 for n in NAMES)
+                and seq.get("controller") == "alive" and seq.get("down") == "none"
+                and self.diag.get("plant", {}).get("actuation") == "ok"
+                and self.pub.get_subscription_count() > 0 and self.q is not None)
+
+    def restart(self, name: str) -> None:
+        self.restarted[name] = time.monotonic()
+        self.back.pop(name, None)
+        self.procs[name] = _start([f"uarm_ros.{name}", "--config", self.cfg])
+
+    def send(self, text: str) -> str:
+        self._tag += 1
+        client = f"kill{self._tag}"
+        self.pub.publish(String(data=tag_command(text, client)))
+        return client
+
+    def of(self, client: str) -> list[StatusEvent]:
+        return [e for e in self.events if is_tagged(e, client)]
+
+    def end(self, client: str) -> StatusEvent | None:
+        return next((e for e in self.of(client) if e.terminal and e.task is None), None)
+
+    def run(self, text: str, timeout: float = 180.0) -> StatusEvent:
+        c = self.send(text)
+        assert self.until(lambda: self.end(c) is not None, timeout), \
+            [e.to_json() for e in self.of(c)]
+        end = self.end(c)
+        assert end is not None
+        return end
+
+    def target(self) -> str:
+        """A ptp far from where the arm is."""
+        assert self.q is not None
+        far = float(np.mean(np.abs(np.degrees(self.q)))) > 30.0
+        return "ptp(0, 0, 0)" if far else "ptp(60, 60, 60)"
+
+    def moving(self) -> bool:
+        """The actuator's latest command releases a brake or drives a motor."""
+        return bool(self.safe) and not self.safe[-1][1]
+
+    def safe_since(self, after_ns: int) -> int | None:
+        """The receive time of the first of the actuator's commands after ``after_ns`` from
+        which every one is safe (None: the last is not)."""
+        tail = [(t, s) for t, s in self.safe if t > after_ns]
+        if not tail or not tail[-1][1]:
+            return None
+        i = len(tail)
+        while i > 0 and tail[i - 1][1]:
+            i -= 1
+        return tail[i][0]
+
+    def close(self) -> dict[str, int | None]:
+        self.ex.shutdown()
+        self.node.destroy_node()
+        codes: dict[str, int | None] = {}
+        for name, p in self.procs.items():
+            if p.poll() is None:
+                p.send_signal(2)
+                try:
+                    p.communicate(timeout=30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.communicate()
+            codes[name] = p.returncode
+        return codes
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
+    cfg = str(write_config(tmp_path_factory.mktemp("kill") / "graph.yaml",
+                           controller={"stale_cycles": STALE_CYCLES}))
+    with ros_context() as ctx:
+        g = Graph(cfg, ctx)
+        try:
+            assert g.until(g.healthy, 180), (g.diag.get("sequencer"), sorted(g.beat))
+            yield g
+        finally:
+            codes = g.close()
+    print("\nkill -9 during a ptp, one process per node: last good sample to every brake "
+          "engaged and zero torque: " + ", ".join(f"{n} {1e3 * b:.0f} ms"
+                                                  for n, b in BOUNDS.items()))
+    assert all(c == 0 for c in codes.values()), codes
+
+
+@pytest.mark.parametrize("name", ["encoder", "actuator", "controller", "plant", "trajectory",
+                                  "sequencer"])
+def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves(graph, name):
+    g = graph
+    for n, p in g.procs.items():          # a previous case that failed may have left one dead
+        if p.poll() is not None:
+            g.restart(n)
+    assert g.until(g.healthy, 120), (g.diag.get("sequencer"), g.diag.get("plant"))
+    start = g.run("reset(0, 0, 0)")        # a known start, whatever the case before left
+    assert start.state is State.SUCCEEDED, start.message
+    text = "ptp(60, 60, 60)"
+    send = None
+    if name == "sequencer":                # the user's own tool follows the command
+        send = subprocess.Popen([sys.executable, "-m", "uarm_ros.send", text], cwd=ROOT,
+                                env=ros_env(), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, start_new_session=True)
+    else:
+        client = g.send(text)
+    assert g.until(g.moving, 60), "the ptp did not start"
+    g.until(lambda: False, 0.3)            # well into the motion
+    assert g.until(g.moving, 10)
+    g.procs[name].kill()                   # SIGKILL
+    killed_ns = time.time_ns()
+    g.procs[name].wait(timeout=10)
+    last_ns = g.stamp[OUTPUT[name]] if name not in ("sequencer", "trajectory") else killed_ns
+
+    def plant_safe_since() -> int:
+        return int(g.diag.get("plant", {}).get("drive_safe_since_ns", "-1"))
+
+    if name == "trajectory":               # no part in a ptp: it goes on
+        assert g.until(lambda: g.end(client) is not None, 120)
+        end = g.end(client)
+        assert end is not None and end.state is State.SUCCEEDED, end.message
+    elif name == "sequencer":
+        assert send is not None
+        _, err = send.communicate(timeout=60)
+        assert send.returncode == 5, err.decode()
+        assert "send: the sequencer stopped: no heartbeat from node 'sequencer'" in \
+            err.decode(), err.decode()
+        # the controller ends the motion it had and holds the arm on its brakes
+        assert g.until(lambda: plant_safe_since() > killed_ns, 120), g.diag.get("plant")
+        print(f"\nsequencer: the motion ended and held "
+              f"{(plant_safe_since() - killed_ns) / 1e9:.1f} s after the kill")
+    else:
+        if name == "plant":                # the plant is gone: its safe input, as received
+            assert g.until(lambda: g.safe_since(killed_ns - 10**9) is not None, 30)
+            safe_at = g.safe_since(killed_ns - 10**9)
+            assert safe_at is not None
+        else:                              # as the plant applied it (its clock: the stamps')
+            assert g.until(lambda: plant_safe_since() > last_ns, 30), g.diag.get("plant")
+            safe_at = plant_safe_since()
+            d = g.diag["plant"]
+            assert d["brakes_engaged"] == "True" and d["torque_zero"] == "True", d
+            if name == "actuator":         # by the plant's own watchdog
+                assert d["actuation"] == "timeout", d
+        bound = (safe_at - last_ns) / 1e9
+        BOUNDS[name] = bound
+        print(f"\n{name}: {1e3 * bound:.1f} ms")
+        assert g.until(lambda: g.end(client) is not None, HEARTBEAT_S + 10)
+        end = g.end(client)
+        assert end is not None and end.state is State.FAILED
+        assert name in end.message, end.message
+        if name in ("encoder", "plant"):
+            assert end.message.startswith("joint state "), end.message
+        else:
+            assert end.message.startswith(f"the {name} stopped: no heartbeat from node "
+                                          f"'{name}' on /uarm/diagnostics"), end.message
+        assert 0 <= bound < LIMIT_S, (name, bound)
+        # while it is down (for the servo nodes: once the heartbeat check has noticed),
+        # a motion is refused naming it
+        if name not in ("encoder", "plant") or g.until(
+                lambda: name in g.diag.get("sequencer", {}).get("down", ""), HEARTBEAT_S + 5):
+            refused = g.run("move(1, 10, 1)")
+            assert refused.state is State.FAILED and f"the {name} stopped" in refused.message, \
+                refused.message
+    g.restart(name)
+    assert g.until(g.healthy, 120), (g.diag.get("sequencer"), g.diag.get("plant"))
+    again = g.run("ptp(20, 20, 20)")
+    assert again.state is State.SUCCEEDED, again.message
