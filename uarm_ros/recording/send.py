@@ -79,8 +79,8 @@ def sequencer_nodes(node: Any) -> list[str]:
 
 def _lost(watched: Sequence[str], beats: dict[str, float], now: float
           ) -> tuple[str, float] | None:
-    """The watched node whose heartbeat, once seen, stopped for SEQUENCER_TIMEOUT_S, and how
-    long ago it came (None: every one alive, or not seen yet)."""
+    """The watched node whose heartbeat stopped for SEQUENCER_TIMEOUT_S, and how long ago it
+    came (None: every one alive)."""
     for name in watched:
         last = beats.get(name)
         if last is not None and now - last > SEQUENCER_TIMEOUT_S:
@@ -192,6 +192,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # -- 2. publish until acknowledged, then follow
         msg = String(data=text)
         first = time.monotonic()
+        for name in watched:                # a heartbeat not seen yet is owed from now on
+            beats.setdefault(name, first)
         end = first + args.timeout
         ack_deadline = first + args.connect_timeout
         published, next_retry = 0, first
