@@ -416,6 +416,39 @@ def test_a_member_that_leaves_is_taken_out_at_the_next_boundary_the_master_sees(
     assert nodes["actuator"].tick_signal_wanted        # no delay-0 producer of its input now
 
 
+def test_a_stall_is_said_once_and_again_only_when_what_it_waits_for_changes():
+    """Issue 13: the plant logged "no progress" every lockstep_resend_s while the sequencer
+    held an idle run. Now: once, again when the reason changes, and once when it steps."""
+    net = Net()
+    nodes = servo_graph(net, controller_events=False)
+    plant = start(net, nodes)
+    run_until(net, plant, 10)
+    nodes["sequencer"].member.hold(True)
+    net.run()
+    plant.master.advance(1)
+    net.run()
+    k = plant.master.k
+    for second in range(1, 31):                          # 30 s held, checked every second
+        plant.master.check_stall(float(second), 1.0)
+        net.run()
+    stalls = [line for line in plant.logs if "no progress" in line]
+    assert len(stalls) == 1, stalls
+    assert f"no progress at tick {k} for 1.0 s" in stalls[0] and "hold ['sequencer']" in stalls[0]
+    nodes["sequencer"].member.hold(False)
+    net.run()
+    run_until(net, plant, k + 5)
+    plant.master.check_stall(31.0, 1.0)
+    assert plant.logs[-1] == f"lockstep: progress again (tick {plant.master.k})"
+    nodes["sequencer"].member.hold(True)                 # held again: said again
+    net.run()
+    plant.master.advance(1)
+    net.run()
+    for second in range(32, 40):
+        plant.master.check_stall(float(second), 1.0)
+        net.run()
+    assert len([line for line in plant.logs if "no progress" in line]) == 2
+
+
 def test_a_restarted_member_gets_the_tick_resent():
     """The encoder comes back with a new session: the master resends the epoch and the
     tick's outputs, and the new encoder runs from the tick the run waited at."""

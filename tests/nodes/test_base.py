@@ -295,3 +295,60 @@ def test_every_range_is_checked_at_run_time_as_at_start(make, ctx, name):
         checked.append(spec.name)
     rate_fixed = next(s for s in cls.PARAMS if s.name == "rate_hz").read_only    # the plant's
     assert checked and ("rate_hz" in checked or rate_fixed)
+
+
+class Stops(UarmNode):
+    """Records its on_stop; its setup raises when asked (``fail``)."""
+
+    NAME = "stops"
+    PARAMS = (rate_spec(100.0), ParamSpec("fail", False, "raise in setup"))
+    stopped_calls: list[str] = []
+
+    def setup(self) -> None:
+        if self.p.fail:
+            raise RuntimeError("setup failed on purpose")
+
+    def cycle(self, tick: Tick) -> None:
+        return
+
+    def on_stop(self) -> None:
+        Stops.stopped_calls.append(self.get_name())
+
+
+def test_stop_skips_on_stop_when_setup_never_finished(ctx):
+    """Issue 13: on_stop ran on a node whose setup had raised (the plant's on_stop then
+    failed on attributes setup never made, a traceback after the one-line error)."""
+    Stops.stopped_calls.clear()
+    node = Stops.__new__(Stops)
+    with pytest.raises(RuntimeError, match="setup failed on purpose"):
+        Stops.__init__(node, context=ctx, overrides={"fail": True})
+    node.stop()
+    assert Stops.stopped_calls == [] and node.stopped
+    node.destroy_node()
+    ok = Stops(context=ctx)
+    ok.stop()
+    assert Stops.stopped_calls == ["stops"]
+    ok.destroy_node()
+    assert Stops.stopped_calls == ["stops"]                # once (stop is idempotent)
+
+
+def test_graph_remove_without_stop_runs_no_on_stop(ctx, tmp_path):
+    """Issue 13: Graph.remove(name, stop=False) still ran on_stop (through destroy_node), so
+    a test of a SIGKILL got the actuator's last safe command all the same."""
+    from tests.integration.session import write_config
+    from uarm_ros.nodes.bringup import Graph
+
+    with Graph(["actuator"], config=str(write_config(tmp_path / "g.yaml")), lockstep=False,
+               context=ctx) as g:
+        act = g["actuator"]
+        calls: list[str] = []
+        act.on_stop = lambda: calls.append("on_stop")
+        sent = act.actuation.count
+        g.remove("actuator", stop=False)
+        assert calls == [] and act.stopped
+        assert act.actuation.count == sent                 # no last command either
+        g.add("actuator")
+        act2 = g["actuator"]
+        act2.on_stop = lambda: calls.append("on_stop 2")
+        g.remove("actuator")
+        assert calls == ["on_stop 2"]

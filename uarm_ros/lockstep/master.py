@@ -73,6 +73,7 @@ class LockstepMaster:
         self._events_dirty = False
         self._published = -1
         self._progress = (0.0, -1)
+        self._stall_said = ""            # what the last stall warning said ("": none)
         self.schedule = Schedule(self._epoch(0))
 
     # ------------------------------------------------------------ epochs
@@ -253,10 +254,15 @@ class LockstepMaster:
 
     def check_stall(self, now_s: float, resend_s: float) -> None:
         """Called now and then (wall time ``now_s``): after ``resend_s`` without a step,
-        say what the run waits for and :meth:`resend`."""
+        :meth:`resend`, and say what the run waits for -- once, and again only when that
+        changes (a sequencer holding an idle run for minutes is said once, not every
+        ``resend_s``); the run stepping again is said once too."""
         last_time, last_k = self._progress
         if self.k != last_k:
             self._progress = (now_s, self.k)
+            if self._stall_said:
+                self._stall_said = ""
+                self.port.info(f"lockstep: progress again (tick {self.k})")
         elif self.started and now_s - last_time > resend_s:
             self._progress = (now_s, self.k)
             waiting = sorted(n for n in self.schedule.waits_for(self.k)
@@ -264,10 +270,13 @@ class LockstepMaster:
             unacked = sorted(n for n in self.members
                              if n != MASTER and self.acks.get(n, 0) < self.version)
             inputs = [i.topic for i in self.inputs if not self._input_in(i)]
-            self.port.warning(
-                f"lockstep: no progress at tick {self.k} for {resend_s} s (waiting for done "
-                f"{waiting}, ack {unacked}, hold {sorted(self.holds)}, inputs {inputs}); "
-                "resending")
+            why = (f"waiting for done {waiting}, ack {unacked}, hold {sorted(self.holds)}, "
+                   f"inputs {inputs}")
+            if why != self._stall_said:
+                self._stall_said = why
+                self.port.warning(f"lockstep: no progress at tick {self.k} for {resend_s} s "
+                                  f"({why}); resending every {resend_s} s until it steps (said "
+                                  "again only when this changes)")
             self.resend()
 
     def _input_in(self, inp: Input) -> bool:

@@ -674,6 +674,14 @@ class UarmNode(Node):
             if driver is not None:
                 driver.stop()
 
+    def abandon(self) -> None:
+        """Stop cycling without :meth:`on_stop`, as a SIGKILL leaves a node (no last safe
+        command, no final status): what a fault test simulates in one process."""
+        self._stopped = True
+        driver = getattr(self, "driver", None)
+        if driver is not None:
+            driver.stop()
+
     def destroy_node(self) -> None:
         self.stop()
         bus = self.bus

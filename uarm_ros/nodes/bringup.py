@@ -169,10 +169,13 @@ class Graph:
         return node
 
     def remove(self, name: str, stop: bool = True) -> None:
-        """Destroy node ``name`` (``stop``: run its on_stop first)."""
+        """Destroy node ``name``: stopped first (its on_stop: the actuator's safe command),
+        or with ``stop=False`` as a SIGKILL leaves it (:meth:`UarmNode.abandon`: no on_stop)."""
         node = self.nodes.pop(name)
         if stop:
             node.stop()
+        elif hasattr(node, "abandon"):
+            node.abandon()
         self.executor.remove_node(node)
         node.destroy_node()
 
