@@ -449,6 +449,43 @@ def test_a_stall_is_said_once_and_again_only_when_what_it_waits_for_changes():
     assert len([line for line in plant.logs if "no progress" in line]) == 2
 
 
+def test_a_restarted_event_publisher_leaves_no_drift_in_its_readers_counts():
+    """Issue 13: a publisher killed between publishing an event and reporting it in a Done
+    (its last status) left its reader one event ahead of the counts for good: every later
+    event was applied one event late. The master tells the readers that the topic's
+    publisher restarted; they take what they received as counted, and the next event of the
+    new session is applied at its own tick."""
+    net = Net()
+    nodes = servo_graph(net)
+    plant = start(net, nodes)
+    run_until(net, plant, 12)
+    seq = nodes["sequencer"]
+    old = nodes["controller"]
+    old.publish_event(STATUS, "last words")        # sent, never counted: it is killed
+    net.run()
+    net.members.pop("controller")
+    for table in (net.readers, net.event_readers):
+        for topic, readers in table.items():
+            table[topic] = [(r, m) for r, m in readers if m is not old.member]
+    k_new = [0]
+
+    def works(node: Node, k: int) -> None:
+        if k == k_new[0]:
+            node.publish_event(STATUS, f"new at {k}")
+
+    again = Node(net, "controller", 1, {JS: 0}, (CMD,), (STATUS,), (GOAL,), work=works)
+    again.member.session = "controller-s2"
+    again.member.join()
+    net.run()
+    k = plant.master.k
+    k_new[0] = k + 10
+    run_until(net, plant, k + 60)
+    assert plant.master.schedule.epoch.restarts == {STATUS: 1}
+    first = next(t for t in seq.ran if t > k_new[0])   # its first cycle after the event
+    assert seq.events[STATUS].seen == ["status at 5", "last words", f"new at {k_new[0]}"]
+    assert seq.events[STATUS].pending == 0 and first <= k + 40
+
+
 def test_a_restarted_member_gets_the_tick_resent():
     """The encoder comes back with a new session: the master resends the epoch and the
     tick's outputs, and the new encoder runs from the tick the run waited at."""

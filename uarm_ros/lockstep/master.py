@@ -71,6 +71,7 @@ class LockstepMaster:
         self._event_counts: dict[str, dict[str, int]] = {}
         self._event_base: dict[str, dict[str, int]] = {}   # counts of earlier sessions
         self._events_dirty = False
+        self._restarts: dict[str, int] = {}    # event topic -> restarts of its publishers
         self._published = -1
         self._progress = (0.0, -1)
         self._stall_said = ""            # what the last stall warning said ("": none)
@@ -79,7 +80,7 @@ class LockstepMaster:
     # ------------------------------------------------------------ epochs
     def _epoch(self, version: int, resend: bool = False) -> Epoch:
         return Epoch(version, self.k, self.k, self.dt_ns, dict(self.members),
-                     self._event_totals(), resend, dict(self.refused))
+                     self._event_totals(), resend, dict(self.refused), dict(self._restarts))
 
     def _event_totals(self) -> dict[str, int]:
         totals: dict[str, int] = {}
@@ -109,6 +110,8 @@ class LockstepMaster:
             for topic, c in self._event_counts.pop(join.node, {}).items():
                 base[topic] = base.get(topic, 0) + c
             self._events_dirty = True
+            for topic in self.members[join.node].events_out:
+                self._restarts[topic] = self._restarts.get(topic, 0) + 1
             self.sessions[join.node] = join.session
             self.done[join.node] = -1
             self.holds.discard(join.node)

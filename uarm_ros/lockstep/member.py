@@ -144,6 +144,7 @@ class LockstepMember:
         self._left = False
         self._dt_ns = 0
         self._baseline: dict[str, int] = {}      # event counts before this member's first epoch
+        self._restarts: dict[str, int] = {}      # the epochs' restarts per event topic, seen
 
     # ------------------------------------------------------------ the node asks
     @property
@@ -188,6 +189,15 @@ class LockstepMember:
         if not self._views or epoch.version > self._views[-1].schedule.epoch.version:
             if not self._views:
                 self._baseline = {e.topic: epoch.events.get(e.topic, 0) for e in self.events}
+                self._restarts = dict(epoch.restarts)
+            for ev in self.events:
+                restarts = epoch.restarts.get(ev.topic, 0)
+                if restarts > self._restarts.get(ev.topic, 0):
+                    # a publisher came back: every event received so far counts as counted
+                    # (its killed session's last ones may never have been, or never sent)
+                    self._restarts[ev.topic] = restarts
+                    self._baseline[ev.topic] = (epoch.events.get(ev.topic, 0) - ev.applied
+                                                - ev.pending)
             self._views.append(self._view(Schedule(epoch)))
             del self._views[:-4]
         sch = self._views[-1].schedule

@@ -168,7 +168,10 @@ class Epoch:
     ``tick``: the master's current tick when this was published (a tick signal: tick
     ``tick`` has started or is about to); ``events``: cumulative count of events published
     by members on each event topic in ticks < ``from_tick``; ``resend``: a request to
-    re-publish the outputs of the current tick; ``refused``: joins not admitted, with why."""
+    re-publish the outputs of the current tick; ``refused``: joins not admitted, with why;
+    ``restarts``: per event topic, how many times one of its publishers came back with a
+    new session (its readers then take every event received so far as counted: a killed
+    publisher's last events may never have been counted, or counted and never sent)."""
 
     version: int
     from_tick: int
@@ -178,13 +181,14 @@ class Epoch:
     events: Mapping[str, int] = field(default_factory=dict)
     resend: bool = False
     refused: Mapping[str, str] = field(default_factory=dict)
+    restarts: Mapping[str, int] = field(default_factory=dict)
 
     def to_json(self) -> str:
         return _dumps({"version": self.version, "from_tick": self.from_tick, "tick": self.tick,
                        "dt_ns": self.dt_ns,
                        "members": {n: m.to_dict() for n, m in self.members.items()},
                        "events": dict(self.events), "resend": self.resend,
-                       "refused": dict(self.refused)})
+                       "refused": dict(self.refused), "restarts": dict(self.restarts)})
 
     @classmethod
     def from_json(cls, text: str) -> Epoch:
@@ -197,7 +201,8 @@ class Epoch:
                        for n, m in d["members"].items()}
             return cls(int(d["version"]), int(d["from_tick"]), int(d["tick"]), int(d["dt_ns"]),
                        members, {str(k): int(v) for k, v in d.get("events", {}).items()},
-                       bool(d.get("resend", False)), dict(d.get("refused", {})))
+                       bool(d.get("resend", False)), dict(d.get("refused", {})),
+                       {str(k): int(v) for k, v in d.get("restarts", {}).items()})
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise MessageError(f"lockstep epoch: {exc!r}") from None
 
