@@ -300,7 +300,7 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
                 g.diag.get("plant", {}).get("brakes_engaged") == "True"
         assert g.until(held, 120), (g.diag.get("controller"), g.diag.get("plant"))
         print(f"\nsequencer: the motion ended and held {(time.time_ns() - killed_ns) / 1e9:.1f}"
-              " s after the kill (within a heartbeat)")
+              " s after the kill (to the 1 s diagnostics period)")
     else:
         if name == "plant":                # the plant is gone: the actuator's output safe
             assert g.until(lambda: g.safe_since(killed_ns - 10**9) is not None, 30)
