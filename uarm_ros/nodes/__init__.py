@@ -31,6 +31,7 @@ sequencer)::
     | plant | `encoder_seed` | int | `-1` |  | seed of the encoder noise (-1: the preset's) | >= -1; read-only (at start) |
     | plant | `publish_true_state` | bool | `True` |  | publish /uarm/plant/true_state (diagnostics) |  |
     | plant | `max_catchup_steps` | int | `10` |  | real time: most steps one late callback takes to catch up with the wall clock | >= 1 |
+    | plant | `actuation_timeout_cycles` | int | `100` |  | real time: steps (periods of rate_hz) without a fresh actuation after which the plant, as a motor driver's own watchdog, cuts every torque and engages every brake (twice the actuator's 50-cycle watchdog: a living actuator sends its safe command first) | >= 2 |
     | plant | `lockstep_expect` | str | `''` |  | lockstep: the nodes to wait for before tick 0, comma-separated | comma-separated node names; read-only (at start) |
     | plant | `lockstep_resend_s` | float | `1.0` | s | lockstep: wall time without progress after which the tick is published again | > 0 |
     | encoder | `rate_hz` | float | `1000.0` | Hz | cycle rate of the node | <= 2000; > 0 |
