@@ -322,7 +322,10 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
         else:
             bound = (safe_at - last_ns) / 1e9
         BOUNDS[name] = bound
-        print(f"\n{name}: {1e3 * bound:.1f} ms")
+        held_age = re.match(r"joint state ([0-9.]+) s old", end.message)
+        print(f"\n{name}: {1e3 * bound:.1f} ms" + (
+            f" (the controller held at its state's age {held_age.group(1)} s)"
+            if held_age else ""))
         assert name in end.message, end.message
         if name in ("encoder", "plant"):
             assert end.message.startswith("joint state "), end.message
