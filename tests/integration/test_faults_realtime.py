@@ -96,7 +96,7 @@ def test_planning_runs_in_the_worker_process_and_the_graph_goes_on(ctx, tmp_path
     ms idle (the worker takes a core of two), their largest gap 8-48 ms alone and once 120
     ms in a loaded full run, as large as the idle graph's own hiccups (76 ms seen). Asserted:
     the p99 within 3 times the idle one or 10 ms (5 periods), no gap of a second. The plan is
-    aborted once made: its execution is not the point."""
+    aborted once made: its execution is not the point; a ptp runs after it."""
     cfg = write_config(tmp_path / "g.yaml", sequencer={"plan_timeout_s": 600.0})
     with Graph(NODES, config=str(cfg), context=ctx) as g:
         w = Watch(g)
@@ -120,6 +120,9 @@ def test_planning_runs_in_the_worker_process_and_the_graph_goes_on(ctx, tmp_path
         assert worker is not None and worker.pid is not None
         w.send("abort()", "stop")
         assert g.spin_until(lambda: w.end("plan") is not None, timeout=60)
+        w.send("ptp(5, 0, 0)", "after")              # and the graph runs a ptp after it
+        assert g.spin_until(lambda: w.end("after") is not None, timeout=120)
+        assert w.end("after").state is State.SUCCEEDED, w.end("after").message
         w.node.destroy_node()
     print(f"\nplanning: {t2 - t1:.1f} s in the worker process; progress messages "
           f"{len(progress)}; the graph's peak RSS grew {grown_mb:.0f} MB; joint-state "
