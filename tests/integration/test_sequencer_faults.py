@@ -106,9 +106,7 @@ def test_a_dead_controller_fails_the_running_command_and_is_taken_back(ctx, tmp_
         assert s.graph.spin_until(lambda: seq._heartbeat is not None, 30)
         cid = s.send("ptp(60, 60, 60)")
         assert s.graph.spin_until(lambda: s.t >= 0.5, timeout=60)
-        # as a SIGKILL leaves it: no on_stop, no last status (destroy_node would run
-        # on_stop, whose final status the lockstep protocol would never count)
-        s.graph["controller"]._stopped = True
+        # as a SIGKILL leaves it: no on_stop, no last status (UarmNode.abandon)
         s.graph.remove("controller", stop=False)
         t0 = time.monotonic()
         end = s.wait(cid, timeout=30)
@@ -138,8 +136,7 @@ def test_a_controller_restarted_within_the_timeout_fails_the_running_command(ctx
         assert s.graph.spin_until(lambda: bool(seq._controller_gids), timeout=60)
         cid = s.send("ptp(60, 60, 60)")
         assert s.graph.spin_until(lambda: s.t >= 0.5, timeout=60)
-        s.graph["controller"]._stopped = True          # as a SIGKILL leaves it
-        s.graph.remove("controller", stop=False)
+        s.graph.remove("controller", stop=False)       # as a SIGKILL leaves it
         s.graph.add("controller")
         end = s.wait(cid, timeout=60)
         assert end.state is State.FAILED
