@@ -40,6 +40,7 @@ from tests.msgs.ros_env import ros_context, ros_env, spin_until
 from uarm_msgs_py.convert import msg_to_actuation, msg_to_joint_state
 from uarm_msgs_py.names import (
     ACTUATOR_ACTUATION,
+    ACTUATOR_STATUS,
     CONTROLLER_ACTUATION,
     DIAGNOSTICS,
     ENCODER_COUNTS,
@@ -117,6 +118,9 @@ class Graph:
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diag,
                                       STATE_LOG_QOS)
         self.pub = self.node.create_publisher(String, SEQUENCER_COMMAND, COMMAND_QOS)
+        self.actuator_says: list[str] = []
+        self.node.create_subscription(String, ACTUATOR_STATUS,
+                                      lambda m: self.actuator_says.append(m.data), STATUS_QOS)
         self._tag = 0
 
     def _stamp(self, topic: str) -> Callable[[Any], None]:
@@ -322,9 +326,11 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
         else:
             bound = (safe_at - last_ns) / 1e9
         BOUNDS[name] = bound
-        held_age = re.match(r"joint state ([0-9.]+) s old", end.message)
+        held_age = re.match(r"joint state ([0-9.]+) s old", end.message) or (
+            re.search(r"no command for ([0-9.]+) s", " ".join(g.actuator_says[-3:]))
+            if name == "controller" else None)
         print(f"\n{name}: {1e3 * bound:.1f} ms" + (
-            f" (the controller held at its state's age {held_age.group(1)} s)"
+            f" (held at its input's age {held_age.group(1)} s)"
             if held_age else ""))
         assert name in end.message, end.message
         if name in ("encoder", "plant"):
