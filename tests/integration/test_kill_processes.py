@@ -23,6 +23,7 @@ import re
 import subprocess
 import sys
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -119,6 +120,8 @@ class Graph:
                                       STATE_LOG_QOS)
         self.pub = self.node.create_publisher(String, SEQUENCER_COMMAND, COMMAND_QOS)
         self.actuator_says: list[str] = []
+        self.js_lag: deque[int] = deque(maxlen=500)   # receive time - stamp of joint states
+        self.act_lag: deque[int] = deque(maxlen=500)  # ... of the actuator's commands
         self.node.create_subscription(String, ACTUATOR_STATUS,
                                       lambda m: self.actuator_says.append(m.data), STATUS_QOS)
         self._tag = 0
@@ -133,12 +136,14 @@ class Graph:
         t = time.time_ns()
         self.last[ACTUATOR_ACTUATION] = t
         self.stamp[ACTUATOR_ACTUATION] = _ns(msg)
+        self.act_lag.append(t - self.stamp[ACTUATOR_ACTUATION])
         a = msg_to_actuation(msg, self.n)
         self.safe.append((t, bool((a.tau == 0).all() and a.brakes[self.passive].all())))
 
     def _on_js(self, msg: JointState) -> None:
         self.last[JOINT_STATES] = time.time_ns()
         self.stamp[JOINT_STATES] = _ns(msg)
+        self.js_lag.append(self.last[JOINT_STATES] - self.stamp[JOINT_STATES])
         self.q = msg_to_joint_state(msg, self.n).q
 
     def _on_status(self, msg: String) -> None:
@@ -193,13 +198,19 @@ class Graph:
 
     def reset(self) -> None:
         """``reset(0, 0, 0)``, again while the sequencer has not matched the plant's reset
-        topic yet (a process started again is discovered endpoint by endpoint)."""
+        topic yet (a process started again is discovered endpoint by endpoint), and once
+        more after a reset whose measured state was not at rest in 5 s (seen once just
+        after a controller's restart: joint 2 read 0.35 deg; not explained yet)."""
         deadline = time.monotonic() + 60
+        retried = False
         while True:
             end = self.run("reset(0, 0, 0)")
-            if end.state is State.SUCCEEDED or "no simulated plant listens" not in \
-                    end.message or time.monotonic() > deadline:
+            if end.state is State.SUCCEEDED or time.monotonic() > deadline:
                 break
+            if "no simulated plant listens" not in end.message:
+                if retried or "the measured joint state is not at" not in end.message:
+                    break
+                retried = True
             self.until(lambda: False, 0.5)
         assert end.state is State.SUCCEEDED, end.message
 
@@ -277,6 +288,11 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
     assert g.until(g.moving, 60), "the ptp did not start"
     g.until(lambda: False, 0.3)            # well into the motion
     assert g.until(g.moving, 10)
+    lag = sorted(g.js_lag)
+    act = sorted(g.act_lag)
+    print(f"\n{name}: joint states reach this test {lag[len(lag) // 2] / 1e6:.1f} ms after "
+          f"their stamp, the actuator's commands {act[len(act) // 2] / 1e6:.1f} ms after theirs "
+          f"(medians of the last {len(lag)}, {len(act)})")
     g.procs[name].kill()                   # SIGKILL
     killed_ns = time.time_ns()
     g.procs[name].wait(timeout=10)
@@ -326,6 +342,10 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
         else:
             bound = (safe_at - last_ns) / 1e9
         BOUNDS[name] = bound
+        seen_safe = g.safe_since(killed_ns - 10**9)
+        if seen_safe is not None:
+            print(f"\n{name}: the actuator's safe command reached this test "
+                  f"{(seen_safe - last_ns) / 1e6:.1f} ms after the last good sample")
         held_age = re.match(r"joint state ([0-9.]+) s old", end.message) or (
             re.search(r"no command for ([0-9.]+) s", " ".join(g.actuator_says[-3:]))
             if name == "controller" else None)
