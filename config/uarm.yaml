@@ -22,6 +22,7 @@ plant:
     encoder_seed: -1
     publish_true_state: true
     max_catchup_steps: 10
+    actuation_timeout_cycles: 100    # no actuation for 100 ms: every brake, no torque
     lockstep_resend_s: 1.0
 
 # Servo rates: 1 kHz, each servo node cycling on the arrival of its input (trigger: input;
@@ -67,7 +68,7 @@ controller:
     rest_timeout_s: 2.0
     slip_threshold_deg: 0.171887338539  # 0.003 rad, about two encoder counts
     on_slip: report                  # report | fail
-    stale_cycles: 5                  # a joint state older than 5 periods (10 ms) holds the arm
+    stale_cycles: 25                 # a joint state older than 25 periods (25 ms) holds the arm
 
 sequencer:
   ros__parameters:
@@ -83,6 +84,7 @@ sequencer:
     plan_memory_mb: 4096.0           # the planner process's memory bound beyond its footprint
     ack_timeout_s: 1.0
     controller_timeout_s: 3.0        # wall s without the controller's 1 Hz heartbeat: lost
+    servo_nodes: [plant, encoder, actuator]   # watched the same way once seen
     hold_when_idle: true             # lockstep: the run waits while nothing is to do
     definitions: [config/commands/examples.def]  # composite commands; set again to reload
 

@@ -71,14 +71,16 @@ class LockstepMaster:
         self._event_counts: dict[str, dict[str, int]] = {}
         self._event_base: dict[str, dict[str, int]] = {}   # counts of earlier sessions
         self._events_dirty = False
+        self._restarts: dict[str, int] = {}    # event topic -> restarts of its publishers
         self._published = -1
         self._progress = (0.0, -1)
+        self._stall_said = ""            # what the last stall warning said ("": none)
         self.schedule = Schedule(self._epoch(0))
 
     # ------------------------------------------------------------ epochs
     def _epoch(self, version: int, resend: bool = False) -> Epoch:
         return Epoch(version, self.k, self.k, self.dt_ns, dict(self.members),
-                     self._event_totals(), resend, dict(self.refused))
+                     self._event_totals(), resend, dict(self.refused), dict(self._restarts))
 
     def _event_totals(self) -> dict[str, int]:
         totals: dict[str, int] = {}
@@ -108,6 +110,8 @@ class LockstepMaster:
             for topic, c in self._event_counts.pop(join.node, {}).items():
                 base[topic] = base.get(topic, 0) + c
             self._events_dirty = True
+            for topic in self.members[join.node].events_out:
+                self._restarts[topic] = self._restarts.get(topic, 0) + 1
             self.sessions[join.node] = join.session
             self.done[join.node] = -1
             self.holds.discard(join.node)
@@ -253,11 +257,16 @@ class LockstepMaster:
 
     def check_stall(self, now_s: float, resend_s: float) -> None:
         """Called now and then (wall time ``now_s``): after ``resend_s`` without a step,
-        say what the run waits for and :meth:`resend` -- unless it waits only for members
-        that hold it (nothing to recover)."""
+        say what the run waits for and :meth:`resend` -- once, and again only when that
+        changes (a sequencer holding an idle run for minutes is said once, not every
+        ``resend_s``); the run stepping again is said once too. A run waiting only for
+        members that hold it is not resent (nothing to recover)."""
         last_time, last_k = self._progress
         if self.k != last_k:
             self._progress = (now_s, self.k)
+            if self._stall_said:
+                self._stall_said = ""
+                self.port.info(f"lockstep: progress again (tick {self.k})")
         elif self.started and now_s - last_time > resend_s:
             self._progress = (now_s, self.k)
             waiting = sorted(n for n in self.schedule.waits_for(self.k)
@@ -270,10 +279,13 @@ class LockstepMaster:
                 # resend would publish the tick's outputs twice (a duplicate joint state that
                 # makes two runs of one command differ); the holder releases with its Done
                 return
-            self.port.warning(
-                f"lockstep: no progress at tick {self.k} for {resend_s} s (waiting for done "
-                f"{waiting}, ack {unacked}, hold {sorted(self.holds)}, inputs {inputs}); "
-                "resending")
+            why = (f"waiting for done {waiting}, ack {unacked}, hold {sorted(self.holds)}, "
+                   f"inputs {inputs}")
+            if why != self._stall_said:
+                self._stall_said = why
+                self.port.warning(f"lockstep: no progress at tick {self.k} for {resend_s} s "
+                                  f"({why}); resending every {resend_s} s until it steps (said "
+                                  "again only when this changes)")
             self.resend()
 
     def _input_in(self, inp: Input) -> bool:
