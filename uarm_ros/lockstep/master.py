@@ -260,7 +260,7 @@ class LockstepMaster:
         say what the run waits for and :meth:`resend` -- once, and again only when that
         changes (a sequencer holding an idle run for minutes is said once, not every
         ``resend_s``); the run stepping again is said once too. A run waiting only for
-        members that hold it is not resent (nothing to recover)."""
+        members that hold it is said but not resent (nothing to recover)."""
         last_time, last_k = self._progress
         if self.k != last_k:
             self._progress = (now_s, self.k)
@@ -274,19 +274,20 @@ class LockstepMaster:
             unacked = sorted(n for n in self.members
                              if n != MASTER and self.acks.get(n, 0) < self.version)
             inputs = [i.topic for i in self.inputs if not self._input_in(i)]
-            if self.holds and not (waiting or unacked or inputs):
-                # only held (a member planning or guarding a motion): nothing was lost, and a
-                # resend would publish the tick's outputs twice (a duplicate joint state that
-                # makes two runs of one command differ); the holder releases with its Done
-                return
+            # only held (a member planning or guarding a motion): nothing was lost, and a
+            # resend would publish the tick's outputs twice (a duplicate joint state that
+            # makes two runs of one command differ); the holder releases with its Done
+            held_only = bool(self.holds) and not (waiting or unacked or inputs)
             why = (f"waiting for done {waiting}, ack {unacked}, hold {sorted(self.holds)}, "
                    f"inputs {inputs}")
             if why != self._stall_said:
                 self._stall_said = why
+                then = ("held only: not resending, the holder releases it" if held_only else
+                        f"resending every {resend_s} s until it steps")
                 self.port.warning(f"lockstep: no progress at tick {self.k} for {resend_s} s "
-                                  f"({why}); resending every {resend_s} s until it steps (said "
-                                  "again only when this changes)")
-            self.resend()
+                                  f"({why}); {then} (said again only when this changes)")
+            if not held_only:
+                self.resend()
 
     def _input_in(self, inp: Input) -> bool:
         j = self.schedule.required_tick(inp.topic, self.k, inp.delay or 0)
