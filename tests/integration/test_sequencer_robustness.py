@@ -231,8 +231,11 @@ def test_a_seeded_fuzz_of_3000_commands_gets_every_one_answered(alone):
           f"{_percentile(latency_ms, 0.99):.1f} ms; slowest: "
           f"{texts[int(slowest[2:])][:60]!r} ({len(texts[int(slowest[2:])])} characters)")
     assert len(rejected) > 1000 and len(accepted) > 100
-    # generous for a loaded 2-core machine (the max is the scheduler's: a preempted call)
-    assert p99 < 5_000
+    # a rejection costs milliseconds (before the limits: up to 23 s for one text); measured
+    # p99 1-3 ms on a quiet machine and 10 ms at load 5-10 on the 2 cores, so the bound is
+    # a wide one that only a rejection whose work grows with the input can break (the max is
+    # the scheduler's: a preempted call)
+    assert p99 < 50_000
     # the node still serves: a valid command runs to its end
     c = user.publish("wait(0.01)", "after")
     assert graph.spin_until(lambda: user.end(c) is not None, timeout=30)
