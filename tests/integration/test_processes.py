@@ -91,7 +91,8 @@ def test_kill_9_of_the_controller_fails_the_running_command_and_a_restart_serves
     from std_msgs.msg import String
 
     from tests.integration.session import write_config
-    from uarm_msgs_py.names import DIAGNOSTICS, SEQUENCER_COMMAND, SEQUENCER_STATUS
+    from uarm_msgs_py.controller_msgs import parse_controller_status
+    from uarm_msgs_py.names import CONTROLLER_STATUS, DIAGNOSTICS, SEQUENCER_COMMAND, SEQUENCER_STATUS
     from uarm_msgs_py.qos import COMMAND_QOS, STATUS_QOS
     from uarm_msgs_py.status import State, is_tagged, parse_status, tag_command
 
@@ -112,6 +113,10 @@ def test_kill_9_of_the_controller_fails_the_running_command_and_a_restart_serves
             node.create_subscription(String, SEQUENCER_STATUS,
                                      lambda m: events.append(parse_status(m.data)), STATUS_QOS)
             node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, STATE_LOG_QOS)
+            controller: list = []
+            node.create_subscription(String, CONTROLLER_STATUS,
+                                     lambda m: controller.append(parse_controller_status(m.data)),
+                                     STATUS_QOS)
             pub = node.create_publisher(String, SEQUENCER_COMMAND, COMMAND_QOS)
             ex = make_executor(ctx)
             ex.add_node(node)
@@ -130,6 +135,10 @@ def test_kill_9_of_the_controller_fails_the_running_command_and_a_restart_serves
             pub.publish(String(data=tag_command("ptp(60, 60, 60)", "long")))
             assert spin_until(ex, lambda: any(is_tagged(e, "long") and e.task
                                               for e in events), timeout=60)
+            # the guard predicts the motion first (in the planning worker): the controller is
+            # killed once it runs the ptp goal, not before the goal is sent
+            assert spin_until(ex, lambda: any(c.kind == "ptp" and not c.terminal
+                                              for c in controller), timeout=60)
             procs["controller"].kill()                  # SIGKILL
             killed_at = time.monotonic()
             assert spin_until(ex, lambda: end("long") is not None, timeout=30)

@@ -259,14 +259,19 @@ def test_a_command_becomes_goals_and_statuses(make):
 
 def test_a_guarded_ptp_waits_for_the_controller_s_gains(make):
     """The guard predicts with the controller's gains (its latched table): a ptp waits for
-    them up to ack_timeout_s (1 s), then fails with the reason; nothing is sent."""
+    them up to ack_timeout_s (1 s of wall time: a lockstep run is held meanwhile), then fails
+    with the reason; nothing is sent."""
     s = sequencer(make)
+    wall = [0.0]
+    s.robot._wall = lambda: wall[0]
     s.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     s.command_in.receive(String(data="ptp(90, 90, 90)"))
     s.run_cycle(0.0)
-    s.run_cycle(0.98)
+    wall[0] = 0.98
+    s.run_cycle(5.0)                     # the node's time does not count: the wall's does
     assert parse_status(s.status_out.pub.msgs[-1].data).state.value == "running"
-    s.run_cycle(1.02)
+    wall[0] = 1.02
+    s.run_cycle(5.001)
     end = parse_status(s.status_out.pub.msgs[-1].data)
     assert end.state.value == "failed"
     assert end.message == ("refused before moving: the guard needs the controller's gains, and "

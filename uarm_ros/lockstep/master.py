@@ -284,8 +284,9 @@ class LockstepMaster:
                 self._stall_said = why
                 then = ("held only: not resending, the holder releases it" if held_only else
                         f"resending every {resend_s} s until it steps")
-                self.port.warning(f"lockstep: no progress at tick {self.k} for {resend_s} s "
-                                  f"({why}); {then} (said again only when this changes)")
+                say = self.port.info if held_only else self.port.warning  # held: by design
+                say(f"lockstep: no progress at tick {self.k} for {resend_s} s ({why}); {then} "
+                    "(said again only when this changes)")
             if not held_only:
                 self.resend()
 

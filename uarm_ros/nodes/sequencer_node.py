@@ -382,11 +382,7 @@ class SequencerNode(UarmNode):
         """A plan or a guard job in the worker process (never on this node's thread)."""
         if self._planner is None:
             self._planner = PlannerProcess(self.p.plan_memory_mb, self.p.plan_timeout_s)
-        job = self._planner.submit(request)
-        if self.lockstep and self._plan_timer is None:
-            self._plan_timer = self.create_timer(PLAN_POLL_S, self._on_plan_poll,
-                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
-        return job
+        return self._planner.submit(request)
 
     def _on_plan_poll(self) -> None:
         """Lockstep, while the run is held for the planner: its progress, and the release."""
@@ -425,6 +421,9 @@ class SequencerNode(UarmNode):
         planning = self.robot.planning and not planning_done
         idle = self.commands.idle and self.command_in.pending == 0 and self._quiet
         hold = planning or self.robot.awaiting_plant or (self.p.hold_when_idle and idle)
+        if planning and self._plan_timer is None:      # polled on the wall clock meanwhile
+            self._plan_timer = self.create_timer(PLAN_POLL_S, self._on_plan_poll,
+                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
         if hold != self._held:
             self._held = hold
             self.lockstep_hold(hold)

@@ -390,7 +390,7 @@ class GraphRobot:
             if rec.phase == "gains":
                 if self.gains is not None:
                     self._submit_ptp_guard(rec)
-                elif now - rec.sent_at > self.ack_timeout:
+                elif self._wall() - rec.wall_at > self.ack_timeout:
                     self._end(rec, MotionState.FAILED, f"refused before moving: the guard needs "
                               f"the controller's gains, and its latched /uarm/controller/gains "
                               f"did not come within {self.ack_timeout:g} s: is it running?")
@@ -407,8 +407,10 @@ class GraphRobot:
 
     @property
     def planning(self) -> bool:
-        """A plan is being computed (the node holds the lockstep meanwhile)."""
-        return any(r.state is MotionState.RUNNING and r.future is not None
+        """A plan or a guard is being computed, or a guarded ptp waits for the controller's
+        latched gains (the node holds the lockstep meanwhile: when the motion starts must
+        not depend on how long the worker or the gains take in wall time)."""
+        return any(r.state is MotionState.RUNNING and (r.future is not None or r.phase == "gains")
                    for r in self.records.values())
 
     # ------------------------------------------------------------ sending
@@ -486,8 +488,8 @@ class GraphRobot:
         assert g is not None and rec.goal_q is not None and rec.guard_q is not None
         gains = self._guard_gains("ptp")
         if gains is None:
-            if rec.phase != "gains":
-                rec.phase, rec.sent_at = "gains", self._clock()
+            if rec.phase != "gains":      # a wall-time wait: a lockstep run is held meanwhile
+                rec.phase, rec.wall_at = "gains", self._wall()
             return
         q, goal = rec.guard_q, rec.goal_q
         rec.phase = "guard"
