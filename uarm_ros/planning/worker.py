@@ -161,7 +161,7 @@ class PlanJob:
         self._taken: tuple[float, str] | None = None
         self._cancelled = False
 
-    def _settle(self, result: Any = None, error: Exception | None = None) -> None:
+    def _resolve(self, result: Any = None, error: Exception | None = None) -> None:
         if self._result is None and self._error is None:
             self._result, self._error = result, error
 
@@ -253,13 +253,13 @@ class PlannerProcess:
                 if kind == "progress":
                     job._progress = payload
                 elif kind == "done":
-                    job._settle(result=payload)
+                    job._resolve(result=payload)
                 elif kind == "error":
                     name, message = payload
-                    job._settle(error=PlanningError(message) if name == "PlanningError"
+                    job._resolve(error=PlanningError(message) if name == "PlanningError"
                                 else _planner_error(name, message))
                 elif kind == "memory":
-                    job._settle(error=PlanningLimitError(
+                    job._resolve(error=PlanningLimitError(
                         f"planning needed more memory than its bound of {self.memory_mb:g} MB "
                         "(plan_memory_mb); try a coarser plan_resolution_deg"))
                 if job._result is not None or job._error is not None:
@@ -280,7 +280,7 @@ class PlannerProcess:
 
     def _fail_all(self, reason: str) -> None:
         for job in self._jobs.values():
-            job._settle(error=PlanningLimitError(reason))
+            job._resolve(error=PlanningLimitError(reason))
         self._jobs.clear()
         self._discard()
 
