@@ -77,14 +77,18 @@ def test_the_graph_selects_it_by_name_and_reaches_a_set_point(ctx, tmp_path, ins
         [verdict] = [c for c in s.controller if c.kind == "follow" and c.terminal][-1:]
         assert verdict.state == "succeeded", verdict.message
         assert abs(s.graph.plant_node.state.q[0] - math.radians(30.0)) <= 2 * COUNT
-        # a name the library does not know is refused by the controller, with the names it
-        # knows; the law in force stays
+        # a name the library does not know fails the command, with the names it knows,
+        # before any request goes to the controller; the law in force stays
+        modes = len([c for c in s.controller if c.kind == "mode"])
         cid, end = s.run("controller(no_such_law)")
-        assert s.graph.spin_until(lambda: [c for c in s.controller if c.kind == "mode"][-1]
-                                  .state == "failed", timeout=30)
-        refused = [c for c in s.controller if c.kind == "mode"][-1]
-        assert "no_such_law: no control law of that name; known: vsc, pid, " in refused.message
-        assert NAME in refused.message and ctl.messages.kind == NAME
+        assert end.state is State.FAILED
+        assert "controller: no_such_law: no control law of that name; known: vsc, pid, " \
+            in end.message and NAME in end.message
+        assert len([c for c in s.controller if c.kind == "mode"]) == modes
+        assert ctl.messages.kind == NAME
+        cid, end = s.run("controller(pid, torque_limiter(limit=-1))")     # out of its range
+        assert end.state is State.FAILED and "limit" in end.message, end.message
+        assert ctl.messages.kind == NAME
 
 
 def test_the_robustness_study_runs_the_plug_in_law_by_name(installed):

@@ -129,6 +129,24 @@ def test_brake_commands_are_mode_requests_from_the_current_motion(w3):
     assert r.motion.controlled == (0,)
 
 
+def test_a_control_object_the_library_does_not_know_or_takes_no_such_value_is_refused(w3):
+    """The sequencer checks a chain's names and parameters with the library before the mode
+    request goes (the command fails; nothing is sent), as it checks trajectory names."""
+    from uarm_msgs_py.mode import ObjectItem
+
+    r = w3.robot
+    with pytest.raises(RobotError, match=r"^controller: no_such_law: no control law of that "
+                       r"name; known: vsc, pid"):
+        r.set_controller("no_such_law")
+    with pytest.raises(RobotError, match=r"^controller: .*limit"):
+        r.set_controller("pid", elements=(ObjectItem("torque_limiter", (("limit", -1.0),)),))
+    with pytest.raises(RobotError, match=r"^trajectory: spline: no trajectory"):
+        r.set_trajectory("spline")
+    assert w3.modes == []
+    r.set_controller("pid", elements=(ObjectItem("torque_limiter", (("limit", 2.0),)),))
+    assert w3.modes[-1].controller == "pid"
+
+
 def test_settings(w3):
     r = w3.robot
     r.set_controller("pid")

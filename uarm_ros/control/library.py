@@ -215,6 +215,13 @@ class Library:
                                f"{type(exc).__name__}: {exc}") from None
 
     # ------------------------------------------------------------ what the controller uses
+    def check_chain(self, law: ObjectItem, elements: Sequence[ObjectItem], n_a: int) -> None:
+        """Every name and parameter of a chain (the law, then the elements after it) known and
+        in range (LibraryError, ValueError); nothing is built."""
+        self.spec("control_laws", law.name).values(law, _width(law))
+        for item in elements:
+            self.spec("chain", item.name).values(item, n_a)
+
     def law_source(self, item: ObjectItem, gains: GainsTable | None = None) -> GainSet:
         """The laws of ``item`` for every motion: the gains table's for vsc and pid (which
         take no parameters here; ``gains`` required), else a :class:`PluginLaws` of the
@@ -414,8 +421,6 @@ def parse_chain(items: Sequence[str], lib: Library, n_a: int
     if not parsed:
         raise LibraryError("chain: empty; give the control law first, then the elements after it")
     law, rest = parsed[0], tuple(parsed[1:])
-    lib.spec("control_laws", law.name).values(law, _width(law))
-    for item in rest:
-        lib.spec("chain", item.name).values(item, n_a)
+    lib.check_chain(law, rest, n_a)
     return law, rest
 

@@ -76,6 +76,7 @@ from uarm_ros.control.errors import GainsError
 from uarm_ros.control.gains import GainSet, GainsTable
 from uarm_ros.control.goals import RestCriterion
 from uarm_ros.control.guard import GuardedPtp, GuardMargins, GuardRequest, MotionRefused
+from uarm_ros.control.library import Library, LibraryError
 from uarm_ros.control.motions import brake_motion, move_motion
 from uarm_ros.model import Arm, JointRoles, JointRolesError, Motion
 from uarm_ros.model.arm import Friction
@@ -207,6 +208,7 @@ class GraphRobot:
         self._send_goal, self._send_mode, self._send_traj = send_goal, send_mode, send_trajectory
         self._send_reset, self._reset_listeners = send_reset, reset_listeners
         self._qd, self._wall = velocity, wall
+        self._lib: Library | None = None
         self._q, self._clock, self._planner = joint_state, clock, planner
         self.ack_timeout = float(ack_timeout)
         self.plan_tol, self.plan_replans = float(plan_tol), int(plan_replans)
@@ -706,12 +708,28 @@ class GraphRobot:
     def unlock(self, joints: Sequence[int]) -> None:
         self._brakes(unlock=joints)
 
+    def _library(self) -> Library:
+        """The control objects this process knows (its entry points read once, on first use):
+        names and parameters are checked here, before the request goes, so that a name the
+        library does not know fails the command instead of only the controller's answer."""
+        if self._lib is None:
+            self._lib = Library()
+        return self._lib
+
     def set_controller(self, kind: str, params: tuple[tuple[str, ParamValue], ...] = (),
                        elements: tuple[ObjectItem, ...] | None = None) -> None:
         self._require_controller("controller")
+        try:
+            self._library().check_chain(ObjectItem(kind, params), elements or (), self.roles.n_a)
+        except (LibraryError, ValueError) as exc:
+            raise RobotError(f"controller: {exc}") from None
         self._mode(controller=kind, params=params or None, elements=elements)
 
     def set_trajectory(self, kind: str) -> None:
+        try:
+            self._library().spec("trajectories", kind)
+        except LibraryError as exc:
+            raise RobotError(f"trajectory: {exc}") from None
         self._mode(trajectory=kind)
 
     def set_gains(self, strategy: str, gains: dict[str, GainValue]) -> None:
