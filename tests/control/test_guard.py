@@ -178,6 +178,19 @@ def test_the_allowed_space_keeps_the_margins_but_not_from_the_motions_own_ends()
         GuardMargins(power_range=-1)
 
 
+def test_a_diverged_prediction_is_never_allowed_and_says_so():
+    """A rollout that goes non-finite (NaN compares false with every bound) is refused,
+    naming the joint and when, instead of passing the bounds or quoting "nan deg"."""
+    space = AllowedSpace(UARM3, ROLES, GuardMargins())
+    t = np.array([0.0, 1.0, 2.0])
+    q = D([[0.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 0.0, 0.0]])
+    q[2, 2] = np.nan
+    v = space.check(Prediction("x", None, t, q, np.array([0, 0, 1]), True, motions=("P", "A")))
+    assert v is not None and v.joint == 3 and v.phase == 1 and v.excess == math.inf
+    assert v.message == "the predicted motion diverges: joint 3 is not finite from t = 2.00 s " \
+        "in phase 2 (A)"
+
+
 def _joint_ranges_kept(run) -> bool:
     if run.ptp is not None:
         assert run.ptp.trace is not None

@@ -163,6 +163,8 @@ class Violation:
         """rad beyond the allowed bound (0 for an obstacle)."""
         if self.kind == "obstacle":
             return 0.0
+        if not math.isfinite(self.extreme):          # a diverged prediction: beyond any bound
+            return math.inf
         return abs(self.extreme - self.allowed)
 
 
@@ -271,6 +273,18 @@ class AllowedSpace:
         """The worst violation of the path ``p`` (the largest excursion beyond a bound; an
         obstacle contact if there is none), or None."""
         q, lo, hi, motions = p.q, self.bounds[:, 0], self.bounds[:, 1], p.motions
+        bad_rows = ~np.isfinite(q).all(axis=1)
+        if bad_rows.any():                  # the rollout diverged: never an allowed path
+            i = int(np.argmax(bad_rows))
+            j = int(np.argmax(~np.isfinite(q[i])))
+            ph = int(p.phase[i])
+            where = f" ({motions[ph]})" if ph < len(motions) else ""
+            side = 1
+            return Violation("power range" if j in self.roles.active else "limits", j + 1,
+                             float(self.limit[j, side]), float(self.bounds[j, side]), math.nan,
+                             float(p.t[i]), ph, f"the predicted motion diverges: joint {j + 1} "
+                             f"is not finite from t = {float(p.t[i]):.2f} s in phase {ph + 1}"
+                             f"{where}")
         worst: Violation | None = None
         for j in range(self.arm.n):
             for side, bad in ((0, q[:, j] < lo[j] - 1e-12), (1, q[:, j] > hi[j] + 1e-12)):
