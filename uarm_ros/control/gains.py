@@ -258,6 +258,12 @@ DEFAULT_PID = {"kp": 100.0, "kd": 20.0, "ki": 0.0}
 """Our PID default for every strategy: u = qdd_d + 20 e' + 100 e (critically damped, 10 rad/s)."""
 
 
+def default_pid_gains() -> GainSet:
+    """:data:`DEFAULT_PID` for the strategies A, P and AP, as a gains set."""
+    return gains_from_dict({"gains": {k: dict(DEFAULT_PID) for k in ("A", "P", "AP")}},
+                           "default PID (kp 100, kd 20, ki 0)")
+
+
 def _as_value(v: Any) -> float | tuple[float, ...]:
     return tuple(float(x) for x in v) if isinstance(v, list | tuple) else float(v)
 
@@ -289,8 +295,7 @@ class GainsTable:
             files.append(load_gains(pid_file))
             source += f" + {pid_file}"
         else:
-            files.append(gains_from_dict({"gains": {k: dict(DEFAULT_PID) for k in
-                                                    ("A", "P", "AP")}}, "default PID"))
+            files.append(default_pid_gains())
             source += " + default PID (kp 100, kd 20, ki 0)"
         entries: dict[str, dict[str, dict[str, Any]]] = {k: {} for k in GAIN_KINDS}
         for gs in files:

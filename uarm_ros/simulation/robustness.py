@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.mode import GAIN_NAMES, parse_object
 from uarm_ros.control.errors import ControlError, GainsError
-from uarm_ros.control.gains import DEFAULT_PID, GAIN_KINDS, GainSet, gains_from_dict, kind_of, load_gains
+from uarm_ros.control.gains import GAIN_KINDS, GainSet, default_pid_gains, kind_of, load_gains
 from uarm_ros.control.goals import GoalState
 from uarm_ros.model import Arm, ArmConfigError, JointRoles
 from uarm_ros.plant import PlantError
@@ -157,8 +157,7 @@ def law_gains(name: str, ex: Example, path: str | None = None) -> GainSet:
         except GainsError as exc:
             raise RobustnessError(str(exc)) from None
     elif name == "pid":
-        gains = gains_from_dict({"gains": {k: dict(DEFAULT_PID) for k in ("A", "P", "AP")}},
-                                "default PID (kp 100, kd 20, ki 0)")
+        gains = default_pid_gains()
     else:
         gains = ex.gains
     wrong = sorted(k for k, g in gains.entries.items() if kind_of(g) != name)
