@@ -232,6 +232,107 @@ def test_a_ptp_goal_whose_joint_left_its_band_settles_outside_and_says_by_how_mu
     assert isinstance(r.goal, RestGoal)
 
 
+def test_the_strict_judgement_is_the_ideal_simulators_only():
+    """Appendix B judges at the end of the window (the tables' errors are those of that
+    instant): strict on the frictionless plant read exactly; with encoders or dry friction a
+    controlled joint outside its band there has until the rest timeout to come back."""
+    assert RestCriterion.for_sensor("true").strict
+    assert not RestCriterion.for_sensor("encoder").strict
+    assert not RestCriterion.for_sensor("true", dry_friction=True).strict
+    with pytest.raises(ValueError, match="strict: 1; must be True or False"):
+        RestCriterion(strict=1)  # type: ignore[arg-type]
+
+
+def test_a_non_strict_ptp_goal_waits_for_its_active_joint_to_come_back_into_its_band():
+    crit = RestCriterion(tol=TOL, hold=0.02, strict=False)
+    r = runner(criterion=crit)
+    goal = PtpGoal(GOAL2, sequence="2,1", id=3)
+    r.start(goal, 0.0, Z2, Z2)
+    drive(r, 0.0, Z2)
+    drive(r, 0.1, [0.0, GOAL2[1]])
+    drive(r, 0.2, GOAL2 + [0.5 * TOL, 0.0])                 # joint 1 "reached"
+    out = GOAL2 - [3 * TOL, 0.0]
+    for t in np.arange(0.3, 0.8, 0.01):                      # stopped 3 TOL past it ...
+        drive(r, float(t), out)
+    assert goal.state is GoalState.RUNNING
+    for t in np.arange(0.8, 0.9, 0.01):                      # ... and brought back
+        drive(r, float(t), GOAL2)
+    assert goal.state is GoalState.SUCCEEDED
+    assert re.search(r"joint\(s\) 1 outside the band at the end of the settle window, back "
+                     r"in it 0\.3[0-9]{2} s later", goal.result.message), goal.result.message
+
+
+def test_a_non_strict_ptp_goal_settles_outside_at_the_rest_timeout_or_once_a_braked_joint_rests():
+    crit = RestCriterion(tol=TOL, hold=0.02, rest_timeout=1.0, strict=False)
+    r = runner(criterion=crit)
+    goal = PtpGoal(GOAL2, sequence="2,1", id=3)
+    r.start(goal, 0.0, Z2, Z2)
+    drive(r, 0.0, Z2)
+    drive(r, 0.1, [0.0, GOAL2[1]])
+    drive(r, 0.2, GOAL2 + [0.5 * TOL, 0.0])
+    for t in np.arange(0.3, 1.49, 0.01):                     # the active joint stays out
+        drive(r, float(t), GOAL2 - [3 * TOL, 0.0])
+    assert goal.state is GoalState.RUNNING
+    drive(r, 1.5, GOAL2 - [3 * TOL, 0.0])                    # 1 s after the window's end
+    assert goal.state is GoalState.SETTLED_OUTSIDE
+    assert "1 s after the 0.3 s settle window: joint 1 reached at 0.200 s" in goal.result.message
+    r = runner(criterion=crit)                                # the braked passive joint 2
+    goal = PtpGoal(GOAL2, sequence="2,1", id=4)
+    r.start(goal, 0.0, Z2, Z2)
+    drive(r, 0.0, Z2)
+    drive(r, 0.1, [0.0, GOAL2[1]])
+    drive(r, 0.2, GOAL2)
+    drive(r, 0.5, GOAL2 - [0.0, 3 * TOL])                    # slipped out: cannot come back
+    drive(r, 0.52, GOAL2 - [0.0, 3 * TOL])
+    assert goal.state is GoalState.SETTLED_OUTSIDE
+
+
+def test_on_the_testbed_plant_a_joint_knocked_out_of_its_band_in_the_window_is_brought_back():
+    """Closed loop, the "uarm" plant (dry friction) read by the 4096-count encoders, Table
+    4.11's gains, ptp(5, 0, 0) of the 3-link UARM: 20 ms before the end of the settle window
+    joint 1 is moved 3 counts past its set-point, at rest (the graph under load saw it 1.1
+    counts out there). The strict judgement settles it outside; the default one lets the
+    controller bring it back, and the goal succeeds at rest within a count."""
+    from uarm_ros.plant import Plant
+    from uarm_ros.sensing import Encoder
+    from uarm_ros.simulation.run import criterion_for, goal_context, plant_config
+
+    cfg = plant_config("uarm", 1e-3)
+    count = 2 * math.pi / cfg.counts_per_rev
+    target = np.radians([5.0, 0.0, 0.0])
+
+    def run(strict: bool) -> PtpGoal:
+        crit = criterion_for(cfg, "encoder").replace(strict=strict)
+        r = GoalRunner(goal_context(UARM3, ROLES3, G411, crit))
+        plant = Plant(UARM3, ROLES3, cfg)
+        state = plant.reset(Z3, 0.0, np.ones(2, dtype=bool))
+        enc = Encoder(3)
+        goal = PtpGoal(target, id=1)
+        knocked = False
+        for _ in range(10000):
+            q, qd = enc.update(plant.counts(), state.t)
+            if goal.state is GoalState.IDLE:
+                r.start(goal, state.t, q, qd)
+            cmd = r.update(state.t, q, qd, state.slipped)
+            if goal.terminal:
+                break
+            if not knocked and goal.settle is not None and \
+                    state.t >= goal.settle.t_from - 0.02:
+                knocked = True
+                qk = state.q.copy()
+                qk[0] = target[0] + 3 * count
+                state = plant.reset(qk, 0.0, cmd.brakes, t=state.t)
+            state = plant.step(cmd.tau[:1], cmd.brakes)
+        assert knocked and goal.terminal
+        return goal
+
+    assert run(True).state is GoalState.SETTLED_OUTSIDE
+    goal = run(False)
+    assert goal.state is GoalState.SUCCEEDED, goal.result.message
+    assert "joint(s) 1 outside the band at the end of the settle window" in goal.result.message
+    assert abs(goal.result.q_end[0] - target[0]) <= count + 1e-12
+
+
 def test_a_ptp_goal_is_rejected_before_anything_moves():
     r = runner(arm=UARM3, roles=ROLES3, gains=G411)
     drive(r, 0.0, Z3)                                         # resting

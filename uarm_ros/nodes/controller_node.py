@@ -79,7 +79,8 @@ def _criterion(v: dict[str, Any]) -> RestCriterion:
     return RestCriterion(lock_tol=lock, tol=max(lock, math.radians(v["rest_tol_deg"])),
                          velocity=math.radians(v["rest_velocity_deg_s"]), hold=v["rest_hold_s"],
                          resolution=2 * math.pi / v["counts_per_rev"], settle=v["settle_s"],
-                         lock_timeout=v["lock_timeout_s"], rest_timeout=v["rest_timeout_s"])
+                         lock_timeout=v["lock_timeout_s"], rest_timeout=v["rest_timeout_s"],
+                         strict=v["settle_strict"])
 
 
 class ControllerNode(UarmNode):
@@ -111,6 +112,10 @@ class ControllerNode(UarmNode):
                   "filter: no joint creeping faster than 0.74 deg/s is at rest)", "s", lo=0.0),
         ParamSpec("settle_s", _REST.settle, "ptp and Cartesian set-point goals are judged this "
                   "long after every joint reached (Appendix B)", "s", lo=0.0),
+        ParamSpec("settle_strict", _REST.strict, "true: a joint outside its band at the end of "
+                  "the settle window settles the goal outside at once (Appendix B's judgement); "
+                  "false: a controlled joint has until rest_timeout_s to come back (the "
+                  "breakaway integral against dry friction)"),
         ParamSpec("ptp_timeout_s", 60.0, "a ptp goal fails when not every joint reached its "
                   "set-point this long after its start", "s", check=positive),
         ParamSpec("lock_timeout_s", _REST.lock_timeout, "follow goals: lock a passive joint "

@@ -17,6 +17,16 @@ goal is judged (its settle window), with one set of defaults.
   (Appendix B's simulator runs 0.3 s more). ``lock_timeout`` (s): a follow goal locks a
   passive joint where it is this long after its reference ended. ``rest_timeout`` (s): how
   long a goal waits for rest once it is judged.
+- ``strict`` (the point-to-point goal's judgement): True, a joint outside its band at the
+  end of the settle window settles the goal outside at once (Appendix B: the tables print the
+  errors at that instant); False, the joint still controlled there has until
+  ``rest_timeout`` to come back into its band, and the goal settles outside only if it has
+  not. On a plant with dry friction an active joint that passed its set-point at speed (it
+  "reached" on the way) can stop a count past it; the breakaway integral
+  (:mod:`uarm_ros.control.breakaway`) brings it back, but needs a window (0.25 s) to see it
+  still and more to ramp its torque past the friction: longer than the 0.3 s window. A braked
+  joint outside its band cannot come back and settles the goal outside as soon as the arm
+  rests.
 
 Defaults (:meth:`RestCriterion.for_sensor`, the only place they depend on the plant and
 the sensor):
@@ -36,6 +46,10 @@ the sensor):
   0.02 deg nor reliably within half a count (section 5.3's plan on the "uarm" plant locks
   its joints only after the lock timeout at half a count, and drifts 2.7 deg off its
   surfaces instead of 0.65).
+- ``strict`` only on the text's frictionless simulator read exactly: with encoders or dry
+  friction a joint that stopped a count outside its band is brought back, not judged at
+  once (a real-time run on the graph under load ended "settled outside" 1.1 counts out,
+  with the breakaway integral about to act).
 - ``velocity`` 1 deg/s everywhere: five times the VSC's sliding-mode speed Gamma * 0.02 deg
   = 0.2 deg/s at the edge of the tables' band (so it never delays their runs), above what
   an encoder reads between counts (0), and the value the controller node has always used.
@@ -86,6 +100,7 @@ class RestCriterion:
     settle: float = 0.3
     lock_timeout: float = 0.5
     rest_timeout: float = 2.0
+    strict: bool = True
 
     def __post_init__(self) -> None:
         for name in ("lock_tol", "velocity", "lock_timeout", "rest_timeout"):
@@ -96,6 +111,8 @@ class RestCriterion:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"rest criterion {name}: {v!r}; must be a finite number >= 0")
+        if not isinstance(self.strict, bool):
+            raise ValueError(f"rest criterion strict: {self.strict!r}; must be True or False")
         if not self.lock_velocity > 0:
             raise ValueError(f"rest criterion lock_velocity: {self.lock_velocity!r} rad/s; "
                              "must be > 0 (inf for no bound)")
@@ -129,9 +146,9 @@ class RestCriterion:
             raise ValueError(f"counts_per_rev: {counts_per_rev!r}; must be an integer > 0")
         count = 2.0 * math.pi / counts_per_rev
         if sensor == "encoder":
-            return cls(lock_tol=count / 2, tol=count, hold=0.1, resolution=count)
+            return cls(lock_tol=count / 2, tol=count, hold=0.1, resolution=count, strict=False)
         if dry_friction:
-            return cls(lock_tol=count, tol=count)
+            return cls(lock_tol=count, tol=count, strict=False)
         return cls()
 
 
@@ -152,6 +169,9 @@ class Settle:
         self._hi: Array | None = None
         self.hunting = False                    # judged at rest by its angles, not its speeds
         self.outside: list[int] = []          # positions (in the judged errors) outside
+        self.came_back: list[int] = []        # outside when first judged, within at the verdict
+        self._first_outside: list[int] | None = None
+        self.first_judged: float | None = None
 
     def watch(self, t: float, qd: Array) -> None:
         """Track rest by the speeds (every cycle, also before the judgement begins)."""
@@ -182,6 +202,9 @@ class Settle:
         still = self._still(q)
         band = self.criterion.band
         self.outside = [i for i, e in enumerate(errors) if abs(e) > band]
+        if self._first_outside is None:
+            self._first_outside, self.first_judged = list(self.outside), t
+        self.came_back = [i for i in self._first_outside if i not in self.outside]
         late = t >= self.deadline - 1e-12
         if self.outside and (self.strict or late):
             return GoalState.SETTLED_OUTSIDE, None

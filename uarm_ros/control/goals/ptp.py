@@ -176,14 +176,15 @@ class PtpGoal(Goal):
         crit = r.criterion
         if r.done:
             if self.settle is None:
-                self.settle = Settle(crit, t + crit.settle, strict=True)
+                self.settle = Settle(crit, t + crit.settle, strict=crit.strict)
             qs = self._seen(q)
             errors = (self.q_goal - qs).tolist()
-            verdict = self.settle.update(t, errors, qs, qd)
+            assert self.ctx is not None           # braked once done: they cannot come back
+            verdict = self.settle.update(t, errors, qs, qd, fixed=self.ctx.roles.passive)
             if verdict is None:
                 return None
             state, failure = verdict
-            return self.terminate(state, failure, self._message(state, errors, qd, r), t, q)
+            return self.terminate(state, failure, self._message(state, errors, qd, r, t), t, q)
         if t - self.t_start >= self.timeout - 1e-12:
             errs = {j + 1: float(self.q_goal[j] - v) for j, v in enumerate(self._seen(q))
                     if j not in r.reach_times}
@@ -195,13 +196,23 @@ class PtpGoal(Goal):
                 "counts?)", t, q)
         return None
 
+    def _came_back(self, t: float) -> str:
+        """What a success adds when a joint was outside its band at the end of the settle
+        window and the controller brought it back (a non-strict criterion)."""
+        s = self.settle
+        if s is None or not s.came_back or s.first_judged is None:
+            return ""
+        joints = ", ".join(str(i + 1) for i in s.came_back)
+        return (f"; joint(s) {joints} outside the band at the end of the settle window, back "
+                f"in it {t - s.first_judged:.3f} s later")
+
     def _message(self, state: GoalState, errors: list[float], qd: Array,
-                 r: PointToPoint) -> str:
+                 r: PointToPoint, t: float) -> str:
         crit = r.criterion
         times = ", ".join(f"{j}: {v:.3f}" for j, v in sorted(self.reach_times.items()))
         if state is GoalState.SUCCEEDED:
             return f"every joint reached its set-point and is at rest{_hunting(self.settle, qd)}" \
-                   f": times to set-point {{{times}}} s"
+                   f": times to set-point {{{times}}} s{self._came_back(t)}"
         if state is GoalState.SETTLED_OUTSIDE:
             assert self.settle is not None
             band = math.degrees(crit.band)
@@ -212,8 +223,9 @@ class PtpGoal(Goal):
                              f" s (error {math.degrees(r.reach_errors.get(j, math.nan)):+.4f} "
                              f"deg), then left its band by {abs(e) - band:.4f} deg (error "
                              f"{e:+.4f} deg, band +-{band:.4f} deg)")
-            return f"settled outside its band at the end of the {crit.settle:g} s settle " \
-                   f"window: " + "; ".join(parts)
+            when = f"at the end of the {crit.settle:g} s settle window" if self.settle.strict \
+                else f"{crit.rest_timeout:g} s after the {crit.settle:g} s settle window"
+            return f"settled outside its band {when}: " + "; ".join(parts)
         speed = math.degrees(float(np.max(np.abs(qd))))
         return (f"every joint reached its set-point and is within its band, but not at rest "
                 f"{crit.rest_timeout:g} s after the settle window: largest speed "
