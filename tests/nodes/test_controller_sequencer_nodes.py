@@ -116,6 +116,35 @@ def test_a_ptp_goal_starts_in_the_cycle_it_arrives(make):
         rho_tau(c.ctx.arm, np.zeros(3), (0,), (2,)), rel=1e-9)
 
 
+def test_a_resent_goal_is_applied_once_and_a_new_one_with_its_id_later_is_not_a_resend(make):
+    """The sequencer resends a goal it has no answer to (graph_robot.RESEND_S): the same id
+    and content within DUPLICATE_WINDOW_S start nothing new; the same id with another target
+    (a restarted sequencer counts from 1 again) is a new goal."""
+    from uarm_ros.control.goals.messages import DUPLICATE_WINDOW_S
+
+    c = controller(make)
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    goal = String(data=ControllerGoal(7, "ptp", target=(math.pi / 2,) * 3).to_json())
+    for k in range(1, 4):                                   # sent, then twice again
+        c.goal_in.receive(goal)
+        c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.25 * k))
+        c.run_cycle(0.25 * k)
+    starts = [s for s in statuses(c) if s.id == 7 and s.message.startswith("ptp to")]
+    assert len(starts) == 1, [s.message for s in statuses(c)]
+    assert c.runner.goal is not None and c.runner.goal.id == 7
+    other = String(data=ControllerGoal(7, "ptp", target=(0.5,) * 3).to_json())
+    c.goal_in.receive(other)
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 1.0))
+    c.run_cycle(1.0)
+    assert c.runner.goal.q_goal.tolist() == [0.5] * 3
+    t = 1.0 + DUPLICATE_WINDOW_S + 0.01                     # the first again, long after
+    c.goal_in.receive(goal)
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], t))
+    c.run_cycle(t)
+    assert c.runner.goal.q_goal.tolist() == [math.pi / 2] * 3
+
+
 def test_the_control_object_switches_in_the_same_cycle(make):
     c = controller(make)
     c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))

@@ -80,6 +80,24 @@ def test_a_goal_the_controller_does_not_answer_fails(w3):
     assert st.state is MotionState.FAILED and "did not answer goal 1 within 1 s" in st.message
 
 
+def test_an_unanswered_goal_is_sent_again_every_quarter_second_until_answered(w3):
+    """A controller started again can beat before its goal reader matched: a goal published
+    then is lost. The same goal (same id, same content) goes again until a status answers."""
+    from uarm_ros.sequencing.graph_robot import RESEND_S
+
+    h = w3.robot.start_ptp([0.0] * 3, None)
+    first = w3.goals[0]
+    for k in range(1, 8):
+        w3.t = 0.1 * k
+        w3.robot.update()
+    assert w3.goals == [first] * (1 + int(0.7 / RESEND_S))      # at 0, 0.3 and 0.6 s
+    w3.status(first.id, "running", "phase 1 starts", "ptp")
+    for k in range(8, 20):
+        w3.t = 0.1 * k
+        w3.robot.update()
+    assert len(w3.goals) == 3 and w3.robot.motion_status(h).state is MotionState.RUNNING
+
+
 def test_move_sends_the_motion_as_a_follow_goal_and_a_trajectory_from_where_the_arm_is(w3):
     w3.q = np.array([0.5, 0.1, -0.2])
     w3.robot.start_move(1, 0.7, 2.0, "cubic")

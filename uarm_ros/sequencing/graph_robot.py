@@ -41,7 +41,10 @@ counter numbers every goal and request, so that the controller's status ids neve
   from the controller's latched gains table (refused when it cannot be), sent whole.
 
 A motion whose controller goal gets no status within ``ack_timeout`` s of the node's clock
-fails ("is the controller running?"). The controller's verdicts map to the executor's: a
+fails ("is the controller running?"); until then the goal is sent again every ``RESEND_S``
+(a controller started again is discovered endpoint by endpoint: its heartbeat can arrive
+before its goal reader has matched, and a goal published then is lost; the controller
+applies a resend once). The controller's verdicts map to the executor's: a
 goal that ``succeeded`` succeeds; one that ``settled_outside`` (reached, then left its band),
 ``failed`` or was ``rejected`` fails with the controller's message, which says what
 happened. A plan step that came to rest outside its band (or is still moving within it)
@@ -101,6 +104,8 @@ RESET_REST = math.radians(0.5)
 RESET_SETTLE_S = 5.0
 """... within this time of the plant's answer (else it fails)."""
 _COUNT = 2 * math.pi / 4096
+RESEND_S = 0.25
+"""s: an unanswered controller goal is sent again this often, until ``ack_timeout``."""
 
 
 class PlanJob(Protocol):
@@ -161,6 +166,8 @@ class _Record:
     goal: int | None = None            # the controller goal it waits for
     sent_at: float = 0.0
     acked: bool = False
+    goal_text: str = ""                 # the goal as sent, resent until answered
+    resent_at: float = 0.0
     # plans
     future: PlanJob | None = None
     shown_at: float = -math.inf        # wall time of the last progress message
@@ -402,10 +409,13 @@ class GraphRobot:
                 self._advance_plan(rec)
             elif rec.kind == "reset" and rec.phase in ("plant", "settle"):
                 self._advance_reset(rec)
-            if (rec.state is MotionState.RUNNING and rec.goal is not None and not rec.acked
-                    and now - rec.sent_at > self.ack_timeout):
-                self._end(rec, MotionState.FAILED, f"the controller did not answer goal "
-                          f"{rec.goal} within {self.ack_timeout:g} s: is it running?")
+            if rec.state is MotionState.RUNNING and rec.goal is not None and not rec.acked:
+                if now - rec.sent_at > self.ack_timeout:
+                    self._end(rec, MotionState.FAILED, f"the controller did not answer goal "
+                              f"{rec.goal} within {self.ack_timeout:g} s: is it running?")
+                elif now - rec.resent_at >= RESEND_S:
+                    rec.resent_at = now              # it may have gone out unmatched
+                    self._send_goal(rec.goal_text)
 
     @property
     def planning(self) -> bool:
@@ -420,8 +430,9 @@ class GraphRobot:
         if rec.goal is not None:
             self._by_goal.pop(rec.goal, None)
         rec.goal, rec.sent_at, rec.acked = goal.id, self._clock(), False
+        rec.resent_at, rec.goal_text = rec.sent_at, goal.to_json()
         self._by_goal[goal.id] = rec.handle
-        self._send_goal(goal.to_json())
+        self._send_goal(rec.goal_text)
 
     def _new(self, kind: str, label: str) -> tuple[int, _Record]:
         h = self._next_handle

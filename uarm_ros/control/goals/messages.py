@@ -24,6 +24,7 @@ and true when the simulator's true state is known.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -119,6 +120,12 @@ def mode_motion(roles: JointRoles, mode: Mode,
     return motion
 
 
+DUPLICATE_WINDOW_S = 5.0
+"""s: a request equal to one received this recently is a resend (the sequencer resends for at
+most its ack timeout, 1 s by default; a restarted sequencer, whose ids start again at 1, takes
+longer than this to start and send again)."""
+
+
 class MessageDriver:
     """The controller's messages on ``runner`` (module docstring). ``arm``: the nominal arm;
     ``gains``: the run-time gains table; ``library``: the control objects; ``law`` and
@@ -145,6 +152,16 @@ class MessageDriver:
         self._t = 0.0
         self._out: list[ControllerStatus | Report] = []     # in the order they happened
         self._mode_seen: Any = None
+        self._recent: deque[tuple[float, ControllerGoal]] = deque(maxlen=32)
+
+    def duplicate(self, g: ControllerGoal, t: float) -> bool:
+        """``g`` is a resend of a request seen within :data:`DUPLICATE_WINDOW_S` (the same
+        id and content: the sequencer repeats a request not answered yet, in case it went out
+        before this node's reader matched; it is applied once). Records ``g`` otherwise."""
+        if any(seen == g and t - at <= DUPLICATE_WINDOW_S for at, seen in self._recent):
+            return True
+        self._recent.append((t, g))
+        return False
 
     def set_gains(self, gains: GainsTable) -> None:
         """A new table (the gains files changed): used from the next motion on."""
@@ -161,7 +178,10 @@ class MessageDriver:
                                               **extra))
 
     def goal(self, g: ControllerGoal, t: float, q: Any, qd: Any) -> None:
-        """Apply one goal message at the start of the cycle at ``t`` (measured q, qd)."""
+        """Apply one goal message at the start of the cycle at ``t`` (measured q, qd); a
+        resend of one already applied (:meth:`duplicate`) changes nothing."""
+        if self.duplicate(g, t):
+            return
         self._t = t
         runner, k = self.runner, g.kind
         if k == "gains":
