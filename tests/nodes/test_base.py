@@ -99,6 +99,36 @@ def test_an_exception_in_a_cycle_is_logged_once_counted_and_the_node_goes_on(ctx
         node.destroy_node()
 
 
+def test_a_cycling_node_beats_when_its_diagnostics_timer_is_late(ctx, executor):
+    """The heartbeat (diagnostics, 1 Hz timer) also comes from the cycle once the timer has
+    not published for DIAGNOSTICS_LATE_S: a live node is never taken for dead because its
+    timer lags (here the timer is cancelled outright)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from uarm_msgs_py.names import DIAGNOSTICS
+    from uarm_ros.nodes.base import DIAGNOSTICS_LATE_S
+
+    t0 = time.monotonic()
+    node = Faulty(context=ctx)
+    node._diag_timer.cancel()
+    listener = Node("beats", context=ctx)
+    beats: list[float] = []
+    listener.create_subscription(DiagnosticArray, DIAGNOSTICS, lambda m: beats.extend(
+        time.monotonic() for st in m.status if st.name == "faulty"), STATE_LOG_QOS)
+    executor.add_node(node)
+    executor.add_node(listener)
+    try:
+        assert spin_until(executor, lambda: len(beats) >= 2, timeout=10)
+        assert node.stats.cycles > 0
+        assert beats[0] - t0 >= DIAGNOSTICS_LATE_S              # not from the timer
+        assert beats[1] - beats[0] == pytest.approx(DIAGNOSTICS_LATE_S, abs=0.5)
+    finally:
+        executor.remove_node(node)
+        executor.remove_node(listener)
+        node.destroy_node()
+        listener.destroy_node()
+
+
 def test_event_handlers_and_subscriptions_are_contained_message_by_message(ctx, executor):
     node = Faulty(context=ctx)
     user = Node("faulty_user", context=ctx)

@@ -104,6 +104,11 @@ _PTYPE = {"bool": ParameterType.PARAMETER_BOOL, "int": ParameterType.PARAMETER_I
           "str[]": ParameterType.PARAMETER_STRING_ARRAY}
 USE_SIM_TIME = "use_sim_time"
 FAULT_TEXT_CHARS = 300
+DIAGNOSTICS_LATE_S = 1.5
+"""s: a cycle publishes the diagnostics (the node's heartbeat) when the 1 Hz timer has not for
+this long. Seen once in a loaded full test run: the sequencer took the live encoder, busy with
+its input-triggered 1 kHz cycle, for dead (no heartbeat for 3 s); the cause was not
+confirmed, so whatever delays the timer, a node that cycles keeps beating."""
 """Most characters of an exception's message quoted in a fault's log line."""
 
 
@@ -447,6 +452,7 @@ class UarmNode(Node):
         self.p = Params(current)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, Q.STATE_QOS)
+        self._diag_at = time.perf_counter()
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=self.steady)
         self.driver: Driver = make_driver(self)
         self._set_up = False
@@ -655,6 +661,8 @@ class UarmNode(Node):
             self.contained("on_cycle_error", self.on_cycle_error)()
         w1 = time.perf_counter()
         self.stats.record(w1, w1 - w0)
+        if w1 - self._diag_at > DIAGNOSTICS_LATE_S:
+            self.contained("diagnostics", self._publish_diagnostics)()   # the timer is late
 
     @property
     def stopped(self) -> bool:
@@ -704,7 +712,7 @@ class UarmNode(Node):
 
     # ------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:
-        now = time.perf_counter()
+        now = self._diag_at = time.perf_counter()
         values = {"rate_hz": self.p.rate_hz, "achieved_hz": round(self.stats.achieved_hz(now), 2),
                   "cycles": self.stats.cycles, "late": self.stats.late,
                   "cycle_us_p50": round(self.stats.percentile_us(0.5), 1),
