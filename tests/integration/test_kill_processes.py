@@ -19,6 +19,7 @@ at the end (``pytest -s``) and are quoted in the README.
 
 from __future__ import annotations
 
+import math
 import re
 import subprocess
 import sys
@@ -277,6 +278,8 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
             g.restart(n)
     assert g.until(g.healthy, 120), (g.diag.get("sequencer"), g.diag.get("plant"))
     g.reset()                              # a known start, whatever the case before left
+    assert g.q is not None
+    q0 = g.q.copy()
     text = "ptp(60, 60, 60)"
     send = None
     if name == "sequencer":                # the user's own tool follows the command
@@ -285,7 +288,12 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
                                 stderr=subprocess.PIPE, start_new_session=True)
     else:
         client = g.send(text)
-    assert g.until(g.moving, 60), "the ptp did not start"
+    # started: a joint moved by a degree (the actuator's commands are no sign: holding at the
+    # reset's configuration drives the motor too, and under load the guard and `send`'s
+    # discovery take seconds; a kill before the command reached the sequencer tested nothing)
+    assert g.until(lambda: g.q is not None and
+                   float(np.max(np.abs(g.q - q0))) > math.radians(1.0), 60), \
+        "the ptp did not start"
     g.until(lambda: False, 0.3)            # well into the motion
     assert g.until(g.moving, 10)
     lag = sorted(g.js_lag)

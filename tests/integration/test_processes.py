@@ -134,19 +134,25 @@ def test_kill_9_of_the_controller_fails_the_running_command_and_a_restart_serves
                               and pub.get_subscription_count() > 0, timeout=120), seq_says
             pub.publish(String(data=tag_command("ptp(60, 60, 60)", "long")))
             assert spin_until(ex, lambda: any(is_tagged(e, "long") and e.task
-                                              for e in events), timeout=60)
+                                              for e in events), timeout=60), \
+                ([e.to_json() for e in events if is_tagged(e, "long")], seq_says)
             # the guard predicts the motion first (in the planning worker): the controller is
             # killed once it runs the ptp goal, not before the goal is sent
             assert spin_until(ex, lambda: any(c.kind == "ptp" and not c.terminal
-                                              for c in controller), timeout=60)
+                                              for c in controller), timeout=60), \
+                ([e.to_json() for e in events if is_tagged(e, "long")], seq_says)
             procs["controller"].kill()                  # SIGKILL
             killed_at = time.monotonic()
             assert spin_until(ex, lambda: end("long") is not None, timeout=30)
             lost_after = time.monotonic() - killed_at
             first = end("long")
             assert first.state is State.FAILED
-            assert first.message.startswith("the controller stopped: no heartbeat from node "
-                                            "'controller' on /uarm/diagnostics for ")
+            # the heartbeat's timeout names the dead node; on a starved machine (two CPU hogs
+            # on the 2 cores) the goal's answer can reach the sequencer later than its 1 s
+            # ack timeout, which then fails the command first, as rightly
+            assert first.message.startswith((
+                "the controller stopped: no heartbeat from node 'controller' on "
+                "/uarm/diagnostics for ", "the controller did not answer goal ")), first.message
             assert lost_after < 3.0 + 1.0 + 3.0, lost_after   # timeout, period, margin
             refused = run("move(1, 10, 1)", "while_down")
             assert refused.state is State.FAILED and "the controller stopped" in refused.message
