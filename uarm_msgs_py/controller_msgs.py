@@ -54,7 +54,9 @@ Gains table (latched, on every change)::
 
     {"vsc": {"A": {"gamma": g, "p": p, "eps": e}, "P1": {...}, ...},
      "pid": {"A": {"kp": kp, "kd": kd, "ki": ki}, ...},
-     "source": str}                   # where the table came from (files, later changes)
+     "source": str,                   # where the table came from (files, later changes)
+     "breakaway": {...},              # optional: the VSC's breakaway integral (gains units)
+     "du": [m, l, lc, I]}             # optional: the controller's model is arm.scaled(du)
 
 Gain values are a number (every controlled joint) or a list (one per controlled joint).
 Inside Python joints are 0-based; on the wire 1-based.
@@ -365,14 +367,19 @@ def parse_controller_status(text: str) -> ControllerStatus:
 
 # ------------------------------------------------------------------ gains table
 def gains_table_to_json(table: dict[str, dict[str, dict[str, Any]]], source: str,
-                        breakaway: dict[str, float] | None = None) -> str:
+                        breakaway: dict[str, float] | None = None,
+                        du: tuple[float, ...] | None = None) -> str:
     """The latched gains table (module docstring); ``breakaway``: the VSC file's breakaway
-    integral in the gains file's units (None: plain VSC), so that a node predicting the
-    controller's motions (the sequencer's guard) runs the same laws."""
+    integral in the gains file's units (None: plain VSC), and ``du``: the four factors
+    (m, l, lc, I) of the controller's estimate arm.scaled(du) (B.1; None: not said), so
+    that a node predicting the controller's motions (the sequencer's guard) runs the same
+    laws on the same model."""
     out: dict[str, Any] = {"vsc": table.get("vsc", {}), "pid": table.get("pid", {}),
                            "source": source}
     if breakaway is not None:
         out["breakaway"] = dict(breakaway)
+    if du is not None:
+        out["du"] = [float(v) for v in du]
     return json.dumps(out, separators=(", ", ": "))
 
 
@@ -387,6 +394,20 @@ def parse_gains_table(text: str) -> tuple[dict[str, dict[str, dict[str, Any]]], 
         table[kind] = {str(k): check_gain_entry(kind, v, f"gains table {kind}.{k}")
                        for k, v in entries.items()}
     return table, str(d.get("source", ""))
+
+
+def parse_gains_du(text: str) -> tuple[float, float, float, float] | None:
+    """The controller's model uncertainty du = (m, l, lc, I) of the latched gains JSON, or
+    None when it does not say."""
+    raw = _object(text, "gains table").get("du")
+    if raw is None:
+        return None
+    if not (isinstance(raw, list) and len(raw) == 4 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            and v > 0 for v in raw)):
+        raise MessageError(f"gains table du: {raw!r}; expected four finite factors > 0 "
+                           "(m, l, lc, I)")
+    return (float(raw[0]), float(raw[1]), float(raw[2]), float(raw[3]))
 
 
 def parse_gains_breakaway(text: str) -> dict[str, float] | None:

@@ -87,6 +87,23 @@ def test_controller_parameters_are_validated(make):
     assert not r.successful and r.reason == "stale_cycles: 1; must be >= 2"
 
 
+def test_the_latched_gains_say_the_controllers_du_and_follow_a_change(make):
+    """The sequencer's guard predicts on the controller's model: the gains topic carries du."""
+    from uarm_msgs_py.controller_msgs import parse_gains_du
+
+    c = controller(make, du=[0.5, 1.0, 1.0, 2.0])
+    c.gains_out.pub = Capture()
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    c.publish_gains()
+    assert parse_gains_du(c.gains_out.pub.msgs[-1].data) == (0.5, 1.0, 1.0, 2.0)
+    [r] = c.set_parameters([Parameter("du", value=[0.8])])
+    assert r.successful
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.001))
+    c.run_cycle(0.001)                                       # a change is published at once
+    assert parse_gains_du(c.gains_out.pub.msgs[-1].data) == (0.8, 0.8, 0.8, 0.8)
+
+
 def test_at_rest_the_passive_joints_are_braked_and_nothing_moves(make):
     c = controller(make)
     c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))

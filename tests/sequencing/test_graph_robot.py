@@ -5,6 +5,7 @@ plan executed step by step with a re-plan when the arm ends off the goal."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 from uarm_msgs_py.controller_msgs import ControllerStatus, parse_controller_goal
+from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.mode import Mode, parse_mode
 from uarm_msgs_py.trajectory_goal import parse_goal
 from uarm_ros.control.gains import GainsTable
@@ -499,6 +501,38 @@ def test_a_guarded_ptp_sends_the_sequence_the_guard_chose_after_its_answer():
     assert "guard: sequence {2,3,1}, chosen among the sequences whose predicted motion stays " \
            "inside the allowed space; predicted {2,3,1}: inside the allowed space (joint 1 " \
            "[-28." in st.message
+
+
+def test_the_guard_predicts_on_the_controllers_model_arm_scaled_by_its_du():
+    """The controller's latched gains carry its du (B.1); the guard's rollout runs on
+    arm.scaled(du), with the plant's limits, as simulate's guard does."""
+    from uarm_msgs_py.controller_msgs import (
+        gains_table_to_json,
+        parse_gains_du,
+        parse_gains_table,
+    )
+
+    w = guarded_wire()
+    seen: list = []
+
+    class Job(_DoneJob):
+        def __init__(self, req):
+            seen.append(req)
+            super().__init__(req)
+
+    w.robot.guard = dataclasses.replace(w.robot.guard, submit=Job)
+    table = GainsTable.from_files("config/gains/table4_11.yaml")
+    text = gains_table_to_json(table.to_json_table(), table.source, None, (0.5, 1.0, 1.0, 2.0))
+    w.robot.on_gains(*parse_gains_table(text), None, parse_gains_du(text))
+    w.robot.start_ptp(np.radians([0.0, 30.0, 0.0]).tolist(), None)
+    (req,) = seen
+    assert [k.mass for k in req.arm.links] == pytest.approx([0.5 * k.mass for k in ARM3.links])
+    assert [k.inertia for k in req.arm.links] == pytest.approx(
+        [2.0 * k.inertia for k in ARM3.links])
+    assert req.arm.limits == w.robot.guard.arm.limits                # the plant's limits kept
+    with pytest.raises(MessageError, match="expected four finite factors > 0"):
+        parse_gains_du(text.replace("[0.5, 1.0, 1.0, 2.0]", "[0.5, -1.0, 1.0, 2.0]"))
+    assert parse_gains_du(gains_table_to_json(table.to_json_table(), table.source)) is None
 
 
 def test_a_refused_move_and_ptp_fail_before_anything_is_sent():

@@ -192,6 +192,7 @@ class ControllerNode(UarmNode):
         d.set_gains(gains if gains is not None else _gains_table(v))
         du = tuple(float(x) for x in per_joint(v["du"], 4, "du", "uncertainty factor (m, l, lc, I)"))
         ctx.arm = self.arm if du == (1.0,) * 4 else self.arm.scaled(du)
+        self._du = du
         ctx.criterion = _criterion(v)
         ctx.slips.threshold = math.radians(v["slip_threshold_deg"])
         self.runner.on_slip = v["on_slip"]
@@ -247,7 +248,7 @@ class ControllerNode(UarmNode):
         table = self.messages.gains
         brk = None if table.breakaway is None else breakaway_to_dict(table.breakaway)
         self.gains_out.publish(String(data=cm.gains_table_to_json(table.to_json_table(),
-                                                                  table.source, brk)))
+                                                                  table.source, brk, self._du)))
 
     # ------------------------------------------------------------ the cycle
     def cycle(self, tick: Tick) -> None:

@@ -67,6 +67,7 @@ from uarm_msgs_py import qos as Q
 from uarm_msgs_py.controller_msgs import (
     parse_controller_status,
     parse_gains_breakaway,
+    parse_gains_du,
     parse_gains_table,
 )
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state
@@ -296,7 +297,8 @@ class SequencerNode(UarmNode):
     def _on_gains(self, msg: String) -> None:
         self._contained(CONTROLLER_GAINS,
                         lambda: self.robot.on_gains(*parse_gains_table(msg.data),
-                                                    parse_gains_breakaway(msg.data)))
+                                                    parse_gains_breakaway(msg.data),
+                                                    parse_gains_du(msg.data)))
 
     def _on_plant(self, msg: String) -> None:
         self._contained(PLANT_STATUS,

@@ -222,6 +222,7 @@ class GraphRobot:
         self._log = log or (lambda line: None)
         self.guard = guard
         self._breakaway: dict[str, float] | None = None
+        self.du: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
         self._next_id = 1
         self._next_handle = 1
         self.records: dict[int, _Record] = {}
@@ -256,13 +257,22 @@ class GraphRobot:
             return
 
     def on_gains(self, table: dict[str, dict[str, dict[str, Any]]], source: str,
-                 breakaway: dict[str, float] | None = None) -> None:
+                 breakaway: dict[str, float] | None = None,
+                 du: tuple[float, float, float, float] | None = None) -> None:
         """The controller's latched gains table (with its breakaway integral, the gains
-        file's units: the guard predicts with the controller's own laws)."""
+        file's units, and its model's uncertainty ``du``: the guard predicts with the
+        controller's own laws on the controller's own model, arm.scaled(du), as simulate
+        does)."""
         brk = None if breakaway is None else breakaway_from_dict(breakaway, f"{source}: "
                                                                  "breakaway")
         self._breakaway = breakaway
         self.gains = GainsTable(table, source, brk)
+        self.du = du if du is not None else (1.0, 1.0, 1.0, 1.0)
+
+    def _guard_arm(self, g: GraphGuard) -> Arm:
+        """The model the guard predicts on: the controller's, arm.scaled(du), with the
+        limits of the graph's plant."""
+        return g.arm if self.du == (1.0, 1.0, 1.0, 1.0) else g.arm.scaled(self.du)
 
     def _guard_gains(self, what: str) -> GainSet | None:
         """The controller's VSC gains for the guard (None: its latched table has not come)."""
@@ -508,7 +518,7 @@ class GraphRobot:
         rec.phase = "guard"
         rec.news.append(f"guard: predicting the motion from {_deg(q)} to {_deg(goal)}")
         rec.future = g.submit(GuardRequest(
-            "ptp", g.arm, self.roles, q, gains, goal,
+            "ptp", self._guard_arm(g), self.roles, q, gains, goal,
             "auto" if rec.sequence is None else tuple(j + 1 for j in rec.sequence),
             criterion=g.criterion, margins=g.margins, obstacles=g.obstacles,
             friction=g.friction))
@@ -574,7 +584,8 @@ class GraphRobot:
         rec.phase, rec.follow = "guard", follow
         rec.news.append(f"guard: predicting where joint(s) {uncontrolled} go while joint "
                         f"{joint + 1} moves (uncontrolled in this {motion.strategy.value} motion)")
-        rec.future = g.submit(GuardRequest("steps", g.arm, self.roles, q, steps=(step,),
+        rec.future = g.submit(GuardRequest("steps", self._guard_arm(g), self.roles, q,
+                                           steps=(step,),
                                            margins=g.margins, obstacles=g.obstacles,
                                            friction=g.friction, what=f"move joint {joint + 1}"))
         return h
@@ -786,7 +797,7 @@ class GraphRobot:
                 g = self.guard
                 rec.phase = "guard"
                 rec.future = g.submit(GuardRequest(
-                    "steps", g.arm, self.roles, self._measured("plan"), steps=steps,
+                    "steps", self._guard_arm(g), self.roles, self._measured("plan"), steps=steps,
                     margins=GuardMargins(clearance=0.0), obstacles=g.obstacles,
                     friction=g.friction, what="the plan"))
                 return
