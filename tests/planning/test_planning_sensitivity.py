@@ -89,6 +89,48 @@ def test_ideal_p_motion_matches_an_independent_integration(arm2, roles2):
     assert run.q[-1, 1] == pytest.approx(D, abs=1e-15)
 
 
+def test_an_ideal_motion_on_any_reference_is_the_quintics_for_the_quintic(arm3):
+    """simulate_ideal_reference with the rest-to-rest quintic is simulate_ideal_p_motion
+    (1e-9 rad): joint 2 of the 3-link UARM moved 40 deg in 1.5 s, joint 3 unlocked free."""
+    from uarm_ros.control.trajectories import QuinticTrajectory
+    from uarm_ros.planning.sensitivity import simulate_ideal_reference
+
+    roles = JointRoles.parse("3APP")
+    motion = roles.motion((1,))                       # P motion of joint 2, joint 3 locked
+    q0 = deg(10, 0, 20)
+    a = simulate_ideal_p_motion(arm3, motion, q0, deg(40), 1.5)
+    b = simulate_ideal_reference(arm3, motion, q0, QuinticTrajectory(deg(0), deg(40), 2.0, 3.5))
+    assert np.max(np.abs(a.t - b.t)) < 1e-12
+    assert np.max(np.abs(a.q - b.q)) < 1e-9 and np.max(np.abs(a.qd - b.qd)) < 1e-8
+
+
+def test_an_ideal_motion_through_via_points_matches_an_independent_integration(arm2, roles2):
+    """A clamped cubic spline through via points (move(2, [30, -10, 20], [1s, 2s, 3s])):
+    qdd_1 = -(M22 qdd_2 + b_2)/M21 with Pinocchio's M and b, by DOP853, against our RK4 on the
+    fitted field: 1e-8 rad. Its joint 1 differs from the straight quintic's."""
+    from uarm_ros.control.trajectories import CubicSplineTrajectory
+    from uarm_ros.planning.sensitivity import simulate_ideal_reference
+
+    spline = CubicSplineTrajectory([0.0, 1.0, 2.0, 3.0], deg(0, 30, -10, 20)[:, None])
+
+    def f(t, y):
+        s = spline.sample(float(t))
+        q = np.array([y[0], s.q[0]])
+        qd = np.array([y[1], s.qd[0]])
+        M, b = arm2.inertia(q), arm2.bias(q, qd)
+        return [y[1], -(M[1, 1] * s.qdd[0] + b[1]) / M[1, 0]]
+
+    sol = solve_ivp(f, (0.0, 3.0), [0.0, 0.0], method="DOP853", rtol=1e-12, atol=1e-13,
+                    dense_output=True)
+    run = simulate_ideal_reference(arm2, roles2.motion((1,)), [0.0, 0.0], spline, steps=600)
+    ref = sol.sol(run.t)
+    assert np.max(np.abs(run.q[:, 0] - ref[0])) < 1e-8, np.max(np.abs(run.q[:, 0] - ref[0]))
+    assert run.q[-1, 1] == pytest.approx(deg(20)[0], abs=1e-12)
+    straight = simulate_ideal_p_motion(arm2, roles2.motion((1,)), [0.0, 0.0], deg(20), 3.0)
+    assert abs(straight.q[-1, 0] - run.q[-1, 0]) > np.radians(1.0)
+    assert run.t[-1] == pytest.approx(3.0)
+
+
 @given(st.floats(2.0, 60.0), st.floats(2.0, 40.0), st.floats(1.5, 4.0))
 @settings(max_examples=6, deadline=None)
 def test_max_s_scales_with_the_square_of_the_speed(arm2, roles2, disp_deg, speed_deg, factor):

@@ -561,6 +561,28 @@ def test_a_refused_move_and_ptp_fail_before_anything_is_sent():
     assert goal.kind == "follow" and goal.controlled == (0,)        # joint 1 turns first
 
 
+def test_a_move_through_via_points_is_guarded_along_its_spline_not_the_straight_step():
+    """move(2, [100, 0], [2s, 4s]) from [-100, 0, 0]: joint 2 goes out to 100 deg and back, and
+    joint 1 (uncontrolled) swings past its power range on the way. Its straight step (0 deg to
+    0 deg) predicts no motion at all; the guard predicts the trajectory node's cubic spline
+    through the via point, and refuses before anything is sent."""
+    w = guarded_wire()
+    w.q = np.radians([-100.0, 0.0, 0.0])
+    h = w.robot.start_move(1, 0.0, 4.0, None, via=[math.radians(100.0)], via_times=[2.0])
+    assert "moves along the cubic spline through 1 via point(s)" in \
+        w.robot.motion_status(h).message
+    w.robot.update()
+    st = w.robot.motion_status(h)
+    assert st.state is MotionState.FAILED and not w.goals and not w.traj, st.message
+    assert st.message.startswith("refused before moving: move joint 2: joint 1 would reach "
+                                 "-17"), st.message
+    w = guarded_wire()                                   # the same without the via point
+    w.q = np.radians([-100.0, 0.0, 0.0])
+    h = w.robot.start_move(1, math.radians(20.0), 2.0, None)
+    w.robot.update()
+    assert w.robot.motion_status(h).state is MotionState.RUNNING and len(w.goals) == 1
+
+
 def test_a_plan_whose_steps_leave_the_power_range_is_refused_before_its_first_step():
     """plan(...)'s steps are guarded too: from [-100, 0, 0], steps that turn joint 2 to 100 deg
     in 10 deg P steps (joint 1 uncontrolled; here a planner's plan whose steps were replaced

@@ -13,8 +13,9 @@ for each :class:`ExecutionStep`, starting from rest,
   unlocked ones;
 * drive the controlled joints ``step.motion.controlled`` (0-based, in that order)
   from where they are to ``step.q_c_target`` (rad) on a fifth-order polynomial of
-  ``step.duration`` s (zero velocity and acceleration at both ends), with the
-  strategy ``step.motion.strategy``;
+  ``step.duration`` s (zero velocity and acceleration at both ends), or along
+  ``step.reference`` when it has one (a move's via points), with the strategy
+  ``step.motion.strategy``;
 * bring the arm to rest (lock the unlocked joints once they stop; stop the remaining
   active joints where they are), then report the sampled configurations (N, n) rad.
 
@@ -38,6 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uarm_ros.control.trajectories import Trajectory
 from uarm_ros.model import Arm, Motion, Strategy
 from uarm_ros.planning.obstacles import Obstacles, configurations_collide, link_clearance
 from uarm_ros.planning.planner import Plan
@@ -47,6 +49,7 @@ from uarm_ros.planning.sensitivity import (
     fastest_speed,
     quintic,
     simulate_ideal_p_motion,
+    simulate_ideal_reference,
 )
 from uarm_ros.planning.surfaces import GainStepper
 from uarm_ros.units import rad_to_deg
@@ -65,6 +68,9 @@ class ExecutionStep:
     start_q: Array        # planned configuration at the start (rad)
     end_q: Array          # planned configuration at the end, on the planned surface (rad)
     max_abs_s: float      # predicted max |S| of the ideal closed loop (N m); 0 for A steps
+    # what the controlled joints follow when it is not the quintic (a move's via points or
+    # profile: q_c from t = 0 at its start to its end, absolute, rad); None: the quintic
+    reference: Trajectory | None = None
 
     @property
     def strategy(self) -> Strategy:
@@ -167,6 +173,9 @@ def ideal_runner(arm: Arm, samples_per_step: int = 200) -> StepRunner:
 
     def run(step: ExecutionStep, q_now: Array) -> MotionSamples:
         c = list(step.motion.controlled)
+        if step.reference is not None:
+            return simulate_ideal_reference(arm, step.motion, q_now, step.reference,
+                                            steps=samples_per_step)
         if step.strategy is Strategy.A:
             tau = np.linspace(0.0, 1.0, samples_per_step + 1)
             p, dp, _ = quintic(tau)

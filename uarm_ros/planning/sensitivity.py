@@ -33,7 +33,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uarm_ros.control.trajectories import quintic_profile
+from uarm_ros.control.trajectories import Trajectory, quintic_profile
 from uarm_ros.model import Arm, Motion
 from uarm_ros.planning.errors import PlanningError, SingularGainError
 from uarm_ros.planning.inertia_field import InertiaField
@@ -187,6 +187,77 @@ def simulate_ideal_p_motion(arm: Arm, motion: Motion, q0: ArrayLike, q_c_target:
     d = np.asarray(q_c_target, dtype=float).reshape(-1) - q0a[list(motion.controlled)]
     t, q, qd = simulate_ideal_batch(arm, motion, q0a[None, :], d[None, :], [duration], steps)
     return MotionSamples(t=t[0], q=q[0], qd=qd[0])
+
+
+def simulate_ideal_reference(arm: Arm, motion: Motion, q0: ArrayLike, reference: Trajectory,
+                             steps: int = 200) -> MotionSamples:
+    """One ideal motion whose controlled joints follow ``reference`` exactly (any trajectory
+    object: a cubic spline through via points, a linear interpolation, ...; its coordinates
+    are q_c in ``motion.controlled`` order, absolute, rad) from ``reference.t_start`` to
+    ``t_end``, from rest at ``q0`` for the remaining joints: the unlocked rows of (3.7) as in
+    :func:`simulate_ideal_batch` (which is this for the rest-to-rest quintic), RK4 in time.
+    Samples from t = 0 at the reference's start. A motion with no remaining joint (an A
+    motion) is the reference itself."""
+    require_gravity_free(arm)
+    if steps < 2:
+        raise ValueError(f"steps: {steps}; at least 2")
+    c = np.asarray(motion.controlled, dtype=np.intp)
+    r = np.asarray(motion.remaining, dtype=np.intp)
+    u = np.asarray(motion.unlocked, dtype=np.intp)
+    if reference.dim != len(c):
+        raise ValueError(f"reference: {reference.dim} coordinates for the {len(c)} controlled "
+                         f"joints {motion.controlled_joints}")
+    t0, t1 = float(reference.t_start), float(reference.t_end)
+    if not t1 > t0:
+        raise ValueError(f"reference: from {t0} s to {t1} s; it must last > 0 s")
+    field = InertiaField.of(arm)
+    friction = not (arm.friction is None or arm.friction.is_zero)
+    base = np.asarray(q0, dtype=float).copy()
+    ts = np.linspace(t0, t1, steps + 1)
+    h = (t1 - t0) / steps
+    q = np.repeat(base[None, :], steps + 1, axis=0)
+    qd = np.zeros_like(q)
+
+    def ref(t: float) -> tuple[Array, Array, Array]:
+        s = reference.sample(t)
+        return (np.asarray(s.q, dtype=float), np.asarray(s.qd, dtype=float),
+                np.asarray(s.qdd, dtype=float))
+
+    def accel(t: float, qr: Array, vr: Array) -> Array:
+        qc, vc, ac = ref(t)
+        Q, QD = base.copy(), np.zeros_like(base)
+        Q[c], QD[c], Q[r], QD[r] = qc, vc, qr, vr
+        M = field.inertia(Q[None, :])[0]
+        b_u = field.coriolis_vector(Q[None, :], QD[None, :])[0][u]
+        if friction:
+            b_u = b_u + _friction_u(arm, u, QD[u])
+        m_ur = M[np.ix_(u, r)]
+        if abs(float(np.linalg.det(m_ur))) < 1e-12:
+            raise SingularGainError(f"M_ur is singular at q = "
+                                    f"{np.round(np.degrees(Q), 3).tolist()} deg during the ideal "
+                                    f"{motion.describe()}")
+        return -np.linalg.solve(m_ur, M[np.ix_(u, c)] @ ac + b_u)
+
+    for k, t in enumerate(ts):
+        qc, vc, _ = ref(float(t))
+        q[k, c], qd[k, c] = qc, vc
+    if len(r) == 0:
+        return MotionSamples(t=ts - t0, q=q, qd=qd)
+    qr, vr = base[r].copy(), np.zeros(len(r))
+    for k in range(steps):
+        t = float(ts[k])
+        a1 = accel(t, qr, vr)
+        x2, v2 = qr + 0.5 * h * vr, vr + 0.5 * h * a1
+        a2 = accel(t + 0.5 * h, x2, v2)
+        x3, v3 = qr + 0.5 * h * v2, vr + 0.5 * h * a2
+        a3 = accel(t + 0.5 * h, x3, v3)
+        x4, v4 = qr + h * v3, vr + h * a3
+        a4 = accel(t + h, x4, v4)
+        qr = qr + h / 6.0 * (vr + 2 * v2 + 2 * v3 + v4)
+        vr = vr + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        q[k + 1, r] = qr
+        qd[k + 1, r] = vr
+    return MotionSamples(t=ts - t0, q=q, qd=qd)
 
 
 # ------------------------------------------------------------------ Figure 5.1

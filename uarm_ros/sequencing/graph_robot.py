@@ -81,6 +81,7 @@ from uarm_ros.control.goals import RestCriterion
 from uarm_ros.control.guard import GuardedPtp, GuardMargins, GuardRequest, MotionRefused
 from uarm_ros.control.library import Library, LibraryError
 from uarm_ros.control.motions import brake_motion, move_motion
+from uarm_ros.control.trajectories import CubicSplineTrajectory
 from uarm_ros.model import Arm, JointRoles, JointRolesError, Motion
 from uarm_ros.model.arm import Friction
 from uarm_ros.model.errors import UnreachableError
@@ -578,12 +579,23 @@ class GraphRobot:
         g = self.guard
         end = q.copy()
         end[joint] = float(target)
-        # the guard predicts the straight step to the target (via points bend the reference
-        # of the controlled joint, not where the motion ends)
-        step = ExecutionStep(0, motion, tgt, float(duration), q.copy(), end, 0.0)
+        # the guard predicts along the reference the trajectory node will make: the cubic
+        # spline through the via points; the quintic (the node's default profile) otherwise
+        reference, how = None, ""
+        if profile == "cubic":
+            reference = CubicSplineTrajectory(
+                [0.0, *(float(t) for t in via_times), float(duration)],
+                np.array([q[c], *points, tgt], dtype=float))
+            how = f" along the cubic spline through {len(points)} via point(s)" if points \
+                else " on its cubic"
+        elif profile not in (None, "quintic", "setpoint"):
+            how = (f" (its {profile} reference predicted as the quintic to its target: the "
+                   "guard models smooth references, the quintic and the cubic spline)")
+        step = ExecutionStep(0, motion, tgt, float(duration), q.copy(), end, 0.0, reference)
         rec.phase, rec.follow = "guard", follow
         rec.news.append(f"guard: predicting where joint(s) {uncontrolled} go while joint "
-                        f"{joint + 1} moves (uncontrolled in this {motion.strategy.value} motion)")
+                        f"{joint + 1} moves{how} (uncontrolled in this "
+                        f"{motion.strategy.value} motion)")
         rec.future = g.submit(GuardRequest("steps", self._guard_arm(g), self.roles, q,
                                            steps=(step,),
                                            margins=g.margins, obstacles=g.obstacles,
