@@ -131,6 +131,7 @@ def test_kill_9_of_the_controller_fails_the_running_command_and_a_restart_serves
                 return end(c)
 
             assert spin_until(ex, lambda: seq_says.get("controller") == "alive"
+                              and seq_says.get("joint_state") == "yes"
                               and pub.get_subscription_count() > 0, timeout=120), seq_says
             pub.publish(String(data=tag_command("ptp(60, 60, 60)", "long")))
             assert spin_until(ex, lambda: any(is_tagged(e, "long") and e.task
@@ -154,6 +155,8 @@ def test_kill_9_of_the_controller_fails_the_running_command_and_a_restart_serves
                 "the controller stopped: no heartbeat from node 'controller' on "
                 "/uarm/diagnostics for ", "the controller did not answer goal ")), first.message
             assert lost_after < 3.0 + 1.0 + 3.0, lost_after   # timeout, period, margin
+            # taken for dead (the ack timeout can end the command before the heartbeat's)
+            assert spin_until(ex, lambda: seq_says.get("controller") == "down", timeout=30)
             refused = run("move(1, 10, 1)", "while_down")
             assert refused.state is State.FAILED and "the controller stopped" in refused.message
             assert run("wait(0.2)", "wait").state is State.SUCCEEDED   # needs no controller
@@ -166,5 +169,6 @@ def test_kill_9_of_the_controller_fails_the_running_command_and_a_restart_serves
             node.destroy_node()
     finally:
         codes = {n: stop(p) for n, p in procs.items()}
-    print(f"\nkill -9 of the controller: the running ptp failed {lost_after:.2f} s later")
+    print(f"\nkill -9 of the controller: the running ptp failed {lost_after:.2f} s later: "
+          f"{first.message}")
     assert all(rc == 0 for rc, _ in codes.values()), {n: c for n, (c, _) in codes.items()}

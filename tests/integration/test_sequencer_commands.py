@@ -115,10 +115,9 @@ def test_the_control_object_and_the_brakes_switch_at_run_time(uarm3):
     assert abs(uarm3.graph.plant_node.state.q[0] - math.radians(-20.0)) <= 2 * COUNT
     before = len([c for c in uarm3.controller if c.kind == "mode"])
     cid, end = uarm3.run("controller(vsc); unlock(2); lock(2)")
-    assert end.state is State.SUCCEEDED, end.message    # sent (mode requests end at once) ...
-    assert uarm3.graph.spin_until(lambda: len([c for c in uarm3.controller
-                                               if c.kind == "mode"]) >= before + 3, timeout=30)
-    modes = [c for c in uarm3.controller if c.kind == "mode"]     # ... and applied
+    assert end.state is State.SUCCEEDED, end.message    # each ended with the controller's answer
+    modes = [c for c in uarm3.controller if c.kind == "mode"]
+    assert len(modes) == before + 3
     assert [c.state for c in modes[-3:]] == ["succeeded"] * 3 and ctl.messages.kind == "vsc"
     cid, end = uarm3.run("move(2, 20, 1)")
     [verdict] = [c for c in uarm3.controller if c.kind == "follow" and c.terminal][-1:]
@@ -156,3 +155,4 @@ def test_the_trajectory_node_restarted_mid_move_fails_the_move_and_the_next_one_
     assert "was the trajectory node restarted?" in end.message
     cid, end = uarm3.run("move(1, 0, 1)")
     assert end.state is State.SUCCEEDED, end.message
+

@@ -41,6 +41,7 @@ from uarm_msgs_py.names import (
 from uarm_msgs_py.status import State, parse_status
 from uarm_ros.control import GainSet, gains_from_dict, load_gains
 from uarm_ros.control.gains import DEFAULT_PID
+from uarm_ros.control.goals import RestCriterion
 from uarm_ros.model import Arm
 from uarm_ros.recording.bagfile import typestore
 from uarm_ros.simulation import simulate_ptp
@@ -177,18 +178,22 @@ def test_example_4_3_at_the_simulations_rate_equals_it_within_a_cycle(ctx, tmp_p
 def test_delta_0_5_settles_outside_its_band_through_the_graph(ctx, tmp_path, kind, counts, left):
     """Table 4.5's third row on the graph (the ideal plant, the encoders, du = 0.5 in the
     controller, 1 kHz), with the VSC of Table 4.4 and with the PID (our default gains): joint 1
-    crosses its band at speed and is 7 (42) counts off when judged. The controller's status
+    crosses its band at speed and is 7 (42) counts off when judged. Judged as the text judges
+    (``settle_strict``, at the end of the settle window; by default on encoders the joint has
+    until the rest timeout to come back, tests/control/test_goals.py), the controller's status
     says settled_outside, the sequencer's command fails with the same words; the simulation
     of the same loop agrees."""
     cfg = write_config(tmp_path / "graph.yaml", arm=UARM2, roles="2AP", servo_hz=1000.0,
-                       controller={"gains": TABLE_4_4, "du": [0.5], "chain": [kind, "torque_limiter"]},
+                       controller={"gains": TABLE_4_4, "du": [0.5], "chain": [kind, "torque_limiter"],
+                                   "settle_strict": True},
                        plant={"preset": "ideal"})
     with Session(ctx, cfg) as s:
         cid, end = s.run("ptp(90, 90)")
         result = ptp_result(s)
     gains = TABLE_4_4 if kind == "vsc" else gains_from_dict(
         {"gains": {k: dict(DEFAULT_PID) for k in ("P", "AP", "A")}})
-    sim = simulated(UARM2, "2AP", [90.0, 90.0], gains, plant="ideal", du=0.5)
+    strict = RestCriterion.for_sensor("encoder").replace(strict=True)
+    sim = simulated(UARM2, "2AP", [90.0, 90.0], gains, plant="ideal", du=0.5, criterion=strict)
     assert sim.status.value == "settled_outside"
     assert_same_verdict(result, sim)
     assert result.failure is None and result.error_counts[1] == counts

@@ -241,6 +241,39 @@ def sequencer(make, **overrides):
     return node
 
 
+def test_a_new_status_publisher_of_a_controller_that_came_back_is_not_a_second_restart(
+        make, monkeypatch):
+    """A controller taken for dead beats again: it is taken back once its heartbeat says its
+    joint state is fresh (a goal before would wait for it and miss the ack timeout); its status
+    publisher, discovered after its heartbeat (endpoint by endpoint, seen under load after it
+    had answered a goal), is that controller's, not a restart that lost a goal. Without the
+    return it is a restart."""
+    from types import SimpleNamespace
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from uarm_ros.sequencing import RobotError
+
+    seq = make(SequencerNode)
+    pubs = [SimpleNamespace(endpoint_gid=b"old")]
+    monkeypatch.setattr(seq, "get_publishers_info_by_topic", lambda topic: list(pubs))
+    assert not seq._controller_restarted()               # the first one seen
+    pubs[:] = [SimpleNamespace(endpoint_gid=b"new")]
+    assert seq._controller_restarted()                   # a restart faster than the timeout
+    seq._down["controller"] = "the controller stopped: no heartbeat"
+    seq._on_diagnostics(DiagnosticArray(status=[DiagnosticStatus(name="controller", values=[
+        KeyValue(key="joint_state", value="none yet")])]))
+    assert seq._down["controller"].startswith("the controller is back but has no fresh "
+                                              "/uarm/joint_states yet")   # not ready: still out
+    with pytest.raises(RobotError, match="the controller is back but has no fresh"):
+        seq.robot.start_move(0, 0.1, 1.0, None)
+    seq._on_diagnostics(DiagnosticArray(status=[DiagnosticStatus(name="controller", values=[
+        KeyValue(key="joint_state", value="fresh")])]))
+    assert "controller" not in seq._down and not seq.robot.controller_down
+    pubs[:] = [SimpleNamespace(endpoint_gid=b"newer")]
+    assert not seq._controller_restarted()               # the controller that came back
+
+
 def test_sequencer_parameters_are_validated(make):
     with pytest.raises(ConfigError, match=r"obstacles: .*none.yaml: no such file"):
         make(SequencerNode, obstacles="config/obstacles/none.yaml")

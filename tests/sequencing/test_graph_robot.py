@@ -186,6 +186,43 @@ def test_settings(w3):
         r.set_gains("P", {"gamma": 5.0})
 
 
+def test_a_setting_ends_with_the_controllers_answer_to_its_request(w3):
+    """controller(...), trajectory(...), gains(...), lock/unlock: a handle polled until the
+    controller answers the request: succeeded, or failed with its reason (a control object
+    that raises in its first update is refused there, not in the sequencer), or failed when
+    no answer comes within the ack timeout. A gains request is resent meanwhile; a mode
+    request is not (it is not idempotent)."""
+    r = w3.robot
+    h = r.set_controller("pid")
+    mid = w3.modes[-1].id
+    assert r.motion_status(h).state is MotionState.RUNNING
+    w3.status(mid, "succeeded", "mode changed", "mode")
+    assert r.motion_status(h).state is MotionState.SUCCEEDED
+    h = r.set_controller("pid")
+    w3.status(w3.modes[-1].id, "failed", "pid: its first update raised ZeroDivisionError",
+              "mode")
+    st = r.motion_status(h)
+    assert st.state is MotionState.FAILED and st.message == \
+        "pid: its first update raised ZeroDivisionError"
+    h = r.lock([1])
+    w3.t = 0.9
+    r.update()
+    assert len(w3.modes) == 3 and r.motion_status(h).state is MotionState.RUNNING
+    w3.t = 1.01
+    r.update()
+    st = r.motion_status(h)
+    assert st.state is MotionState.FAILED and \
+        "did not answer request 3 within 1 s" in st.message, st.message
+    table = GainsTable.from_files("config/gains/table4_11.yaml")
+    r.on_gains(table.to_json_table(), table.source)
+    h = r.set_gains("A", {"gamma": 5.0})
+    w3.t = 1.3
+    r.update()
+    assert len(w3.goals) == 2 and w3.goals[0] == w3.goals[1]          # resent
+    w3.status(w3.goals[0].id, "succeeded", "vsc gains of A set", "gains")
+    assert r.motion_status(h).state is MotionState.SUCCEEDED
+
+
 def test_cancel_and_hold(w3):
     r = w3.robot
     h1 = r.start_ptp([0.0] * 3, None)

@@ -293,7 +293,10 @@ class ControllerNode(UarmNode):
 
     def diagnostics(self) -> dict[str, Any]:
         g, lim = self.runner.goal, self.ctx.limiter
-        return {"task": g.kind if g is not None else "none",
+        age = self.joints.age_s(self.now_ns())
+        return {"joint_state": "none yet" if math.isinf(age) else (
+                    "stale" if age > self.runner.stale_after else "fresh"),
+                "task": g.kind if g is not None else "none",
                 "goal": g.id if g is not None and g.id is not None else "none",
                 "controller": self.messages.kind, "goals_done": self.messages.goals_done,
                 "limited_cycles": lim.count if lim is not None else 0}

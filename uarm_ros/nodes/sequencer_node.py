@@ -112,6 +112,10 @@ from uarm_ros.simulation.guarded import guarded_limits, plant_friction
 PLAN_POLL_S = 0.01
 """Wall-clock period at which a held lockstep run checks whether the planner is done."""
 HEARTBEAT_CHECK_S = 0.25
+RESTART_GRACE_S = 10.0
+"""s: after a controller taken for dead beats again, a new publisher of its status within
+this time is that controller (discovered endpoint by endpoint, its status publisher can show
+after its heartbeat and after a goal it already answered), not a second restart."""
 """Wall-clock period of the check of the controller's heartbeat."""
 
 
@@ -189,6 +193,7 @@ class SequencerNode(UarmNode):
         self._heartbeats: dict[str, float] = {}   # wall time of each watched node's last one
         self._down: dict[str, str] = {}            # watched nodes taken for dead: the reason
         self._controller_gids: set[bytes] = set()  # its status publishers seen
+        self._absorb_until = -math.inf            # see RESTART_GRACE_S
         self.refused_messages = 0
         self._held = False
         self._quiet = True
@@ -321,7 +326,18 @@ class SequencerNode(UarmNode):
             if st.name not in watched:
                 continue
             self._heartbeats[st.name] = time.monotonic()
+            if st.name == self.p.controller_node and st.name in self._down and not any(
+                    kv.key == "joint_state" and kv.value == "fresh" for kv in st.values):
+                # back, but not ready: a goal now would wait for its first joint state (its
+                # subscriptions are matched one by one) and miss the ack timeout
+                self._down[st.name] = (f"the controller is back but has no fresh "
+                                       f"{JOINT_STATES} yet (is the encoder running?); send "
+                                       "the command again in a moment")
+                self.robot.controller_down = self._down[st.name]
+                continue
             if self._down.pop(st.name, None) is not None:
+                if st.name == self.p.controller_node:   # its endpoints come in one by one
+                    self._absorb_until = time.monotonic() + RESTART_GRACE_S
                 self.get_logger().info(f"node '{st.name}' is back" + (
                     "" if self._down else ": commands are accepted again"))
                 if self._down:
@@ -338,6 +354,8 @@ class SequencerNode(UarmNode):
                 for i in self.get_publishers_info_by_topic(CONTROLLER_STATUS)}
         new = gids - self._controller_gids
         self._controller_gids |= gids
+        if time.monotonic() < self._absorb_until:
+            return False                # the controller that came back after it was down
         return bool(new) and len(self._controller_gids) > len(new)
 
     def _check_controller(self) -> None:
@@ -449,4 +467,5 @@ class SequencerNode(UarmNode):
                 "controller": "down" if self.p.controller_node in self._down else (
                     "alive" if self._heartbeat is not None else "not seen yet"),
                 "down": ",".join(self._down) or "none",
+                "joint_state": "yes" if self._q() is not None else "none yet",
                 "refused_messages": self.refused_messages}

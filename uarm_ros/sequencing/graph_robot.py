@@ -321,7 +321,7 @@ class GraphRobot:
             self._end(rec, MotionState.FAILED, st.message)
 
     def _end(self, rec: _Record, state: MotionState, message: str) -> None:
-        if state is MotionState.FAILED and rec.kind != "reset":
+        if state is MotionState.FAILED and rec.kind not in ("reset", "setting"):
             note = self._power_note()
             if note and note not in message:
                 message = f"{message}; {note}"
@@ -422,9 +422,10 @@ class GraphRobot:
                 self._advance_reset(rec)
             if rec.state is MotionState.RUNNING and rec.goal is not None and not rec.acked:
                 if now - rec.sent_at > self.ack_timeout:
-                    self._end(rec, MotionState.FAILED, f"the controller did not answer goal "
+                    what = "request" if rec.kind == "setting" else "goal"
+                    self._end(rec, MotionState.FAILED, f"the controller did not answer {what} "
                               f"{rec.goal} within {self.ack_timeout:g} s: is it running?")
-                elif now - rec.resent_at >= RESEND_S:
+                elif rec.goal_text and now - rec.resent_at >= RESEND_S:
                     rec.resent_at = now              # it may have gone out unmatched
                     self._send_goal(rec.goal_text)
 
@@ -720,11 +721,22 @@ class GraphRobot:
         self.motion = self.roles.motion(controlled=self.roles.active)
         self._send_goal(ControllerGoal(gid, "hold").to_json())
 
-    def _mode(self, **kw: Any) -> None:
-        mid = self._id()
-        self._send_mode(Mode(mid, **kw).to_json())
+    def _setting(self, label: str, gid: int) -> int:
+        """A setting sent as request ``gid``: a record that ends with the controller's answer
+        (or fails at ``ack_timeout``), polled by the command's task."""
+        h, rec = self._new("setting", label)
+        rec.goal, rec.sent_at, rec.acked = gid, self._clock(), False
+        rec.resent_at = rec.sent_at
+        self._by_goal[gid] = h
+        return h
 
-    def _brakes(self, lock: Sequence[int] = (), unlock: Sequence[int] = ()) -> None:
+    def _mode(self, label: str, **kw: Any) -> int:
+        mid = self._id()
+        h = self._setting(label, mid)                # not resent: a mode is not idempotent
+        self._send_mode(Mode(mid, **kw).to_json())
+        return h
+
+    def _brakes(self, lock: Sequence[int] = (), unlock: Sequence[int] = ()) -> int:
         self._require_controller("lock" if lock else "unlock")
         try:
             motion = brake_motion(self.roles, self.motion, lock, unlock)
@@ -733,14 +745,16 @@ class GraphRobot:
         mid = self._id()
         self._motion_id = mid
         self.motion = motion
+        h = self._setting("lock" if lock else "unlock", mid)
         self._send_mode(Mode(mid, strategy=motion.strategy.value, controlled=motion.controlled,
                              locked=motion.locked).to_json())
+        return h
 
-    def lock(self, joints: Sequence[int]) -> None:
-        self._brakes(lock=joints)
+    def lock(self, joints: Sequence[int]) -> int:
+        return self._brakes(lock=joints)
 
-    def unlock(self, joints: Sequence[int]) -> None:
-        self._brakes(unlock=joints)
+    def unlock(self, joints: Sequence[int]) -> int:
+        return self._brakes(unlock=joints)
 
     def _library(self) -> Library:
         """The control objects this process knows (its entry points read once, on first use):
@@ -751,22 +765,23 @@ class GraphRobot:
         return self._lib
 
     def set_controller(self, kind: str, params: tuple[tuple[str, ParamValue], ...] = (),
-                       elements: tuple[ObjectItem, ...] | None = None) -> None:
+                       elements: tuple[ObjectItem, ...] | None = None) -> int:
         self._require_controller("controller")
         try:
             self._library().check_chain(ObjectItem(kind, params), elements or (), self.roles.n_a)
         except (LibraryError, ValueError) as exc:
             raise RobotError(f"controller: {exc}") from None
-        self._mode(controller=kind, params=params or None, elements=elements)
+        return self._mode("controller", controller=kind, params=params or None,
+                          elements=elements)
 
-    def set_trajectory(self, kind: str) -> None:
+    def set_trajectory(self, kind: str) -> int:
         try:
             self._library().spec("trajectories", kind)
         except LibraryError as exc:
             raise RobotError(f"trajectory: {exc}") from None
-        self._mode(trajectory=kind)
+        return self._mode("trajectory", trajectory=kind)
 
-    def set_gains(self, strategy: str, gains: dict[str, GainValue]) -> None:
+    def set_gains(self, strategy: str, gains: dict[str, GainValue]) -> int:
         self._require_controller("gains")
         if self.gains is None:
             raise RobotError("gains: the controller's gains are not known yet (its latched "
@@ -778,8 +793,13 @@ class GraphRobot:
             raise RobotError(str(exc)) from None
         self.gains.set(kind, strategy, entry)
         values = {k: list(v) if isinstance(v, tuple) else v for k, v in entry.items()}
-        self._send_goal(ControllerGoal(self._id(), "gains", controller=kind, strategy=strategy,
-                                       values=values).to_json())
+        gid = self._id()
+        h = self._setting("gains", gid)
+        rec = self.records[h]
+        rec.goal_text = ControllerGoal(gid, "gains", controller=kind, strategy=strategy,
+                                       values=values).to_json()
+        self._send_goal(rec.goal_text)                # resent until answered (idempotent)
+        return h
 
     # ------------------------------------------------------------ plans
     def _advance_plan(self, rec: _Record) -> None:

@@ -81,21 +81,23 @@ class Robot(Protocol):
 
     def cancel(self, handle: MotionHandle) -> None: ...
 
-    def lock(self, joints: Sequence[int]) -> None: ...
+    # Settings: None when done at once, or a handle polled with motion_status until the
+    # setting took effect (succeeded) or was refused (failed, with the reason).
+    def lock(self, joints: Sequence[int]) -> MotionHandle | None: ...
 
-    def unlock(self, joints: Sequence[int]) -> None: ...
+    def unlock(self, joints: Sequence[int]) -> MotionHandle | None: ...
 
     def set_controller(self, kind: str, params: tuple[tuple[str, ParamValue], ...] = (),
-                       elements: tuple[ObjectItem, ...] | None = None) -> None:
+                       elements: tuple[ObjectItem, ...] | None = None) -> MotionHandle | None:
         """The law ``kind`` (vsc, pid or a plug-in) with its ``params``, and the chain
         ``elements`` after it (None: unchanged)."""
         ...
 
-    def set_gains(self, strategy: str, gains: dict[str, GainValue]) -> None:
+    def set_gains(self, strategy: str, gains: dict[str, GainValue]) -> MotionHandle | None:
         """Gains of one strategy key (A, P, AP, P1, ...): ``{"gamma": 10.0, "eps": (0.2,)}``."""
         ...
 
-    def set_trajectory(self, kind: str) -> None:
+    def set_trajectory(self, kind: str) -> MotionHandle | None:
         """``"setpoint"``, ``"linear"``, ``"cubic"`` or ``"quintic"``."""
         ...
 

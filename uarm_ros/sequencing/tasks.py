@@ -156,17 +156,38 @@ class MotionTask(Behaviour):
 
 
 class ActionTask(Behaviour):
-    """An instantaneous robot call (brakes, settings): succeeds on the tick it runs."""
+    """A robot call that changes a setting (brakes, control objects, gains): it succeeds on
+    the tick it runs when the call returns None (done at once), or polls the handle it
+    returns until the robot says the setting took effect or was refused (the graph's
+    controller answers its request: a control object that raises in its first update is
+    refused there, and the command fails with that reason)."""
 
-    def __init__(self, command: Command, action: Callable[[], None], done: str,
+    def __init__(self, command: Command, robot: Robot,
+                 action: Callable[[], MotionHandle | None], done: str,
                  report: Report | None = None) -> None:
         super().__init__(command, report)
-        self._action, self._done = action, done
+        self._robot, self._action, self._done = robot, action, done
+        self._handle: MotionHandle | None = None
+        self._started = False
+
+    def initialise(self) -> None:
+        self._handle, self._started = None, False
 
     def update(self) -> Status:
-        self._action()
-        self.message = self._done
-        return Status.SUCCESS
+        if not self._started:
+            self._started = True
+            self._handle = self._action()
+        if self._handle is None:
+            self.message = self._done
+            return Status.SUCCESS
+        st = self._robot.motion_status(self._handle)
+        if st.state is MotionState.RUNNING:
+            return Status.RUNNING
+        if st.state is MotionState.SUCCEEDED:
+            self.message = self._done
+            return Status.SUCCESS
+        self.message = st.message or "the setting was refused"
+        return Status.FAILURE
 
 
 class WaitTask(Behaviour):
@@ -286,20 +307,20 @@ def build_tree(command: Command, robot: Robot, clock: Callable[[], float],
         if isinstance(cmd, Reset):
             return MotionTask(cmd, robot, lambda: robot.start_reset(cmd.target), rep)
         if isinstance(cmd, Lock):
-            return ActionTask(cmd, lambda: robot.lock(cmd.joints),
+            return ActionTask(cmd, robot, lambda: robot.lock(cmd.joints),
                               f"locked joint(s) {_joints(cmd.joints)}", rep)
         if isinstance(cmd, Unlock):
-            return ActionTask(cmd, lambda: robot.unlock(cmd.joints),
+            return ActionTask(cmd, robot, lambda: robot.unlock(cmd.joints),
                               f"unlocked joint(s) {_joints(cmd.joints)}", rep)
         if isinstance(cmd, SetController):
-            return ActionTask(cmd, lambda: robot.set_controller(cmd.kind, cmd.params,
+            return ActionTask(cmd, robot, lambda: robot.set_controller(cmd.kind, cmd.params,
                                                                 cmd.elements),
                               f"controller {cmd.describe()}", rep)
         if isinstance(cmd, SetGains):
-            return ActionTask(cmd, lambda: robot.set_gains(cmd.strategy, cmd.values),
+            return ActionTask(cmd, robot, lambda: robot.set_gains(cmd.strategy, cmd.values),
                               f"gains of {cmd.strategy} set", rep)
         if isinstance(cmd, SetTrajectory):
-            return ActionTask(cmd, lambda: robot.set_trajectory(cmd.kind),
+            return ActionTask(cmd, robot, lambda: robot.set_trajectory(cmd.kind),
                               f"trajectory {cmd.kind}", rep)
         if isinstance(cmd, Wait):
             return WaitTask(cmd, clock, rep)

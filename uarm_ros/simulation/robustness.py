@@ -10,7 +10,7 @@ joint reached its set-point and was within its band and at rest when judged, App
 0.3 s later). Its *reach time* is the time the last joint reached its set-point; its *final
 error* the largest |q^d - q| over the joints (true state, deg).
 
-Samples run in worker processes (:class:`concurrent.futures.ProcessPoolExecutor`, ``jobs``
+Samples run in worker processes (a :class:`multiprocessing.pool.Pool`, ``jobs``
 of them); each run is a pure function of its inputs, so the results do not depend on
 ``jobs``. Control laws are named as the gains files name them (``vsc``, ``pid``: the keys of
 :data:`~uarm_ros.control.gains.GAIN_KINDS`) or as the control-object library names its
@@ -24,7 +24,6 @@ import multiprocessing
 import os
 import signal
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -407,16 +406,20 @@ def run_study(ex: Example, laws: Mapping[str, GainSet], variation: Variation, sa
     else:
         methods = multiprocessing.get_all_start_methods()
         ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_ignore_sigint)
+        # a Pool, not a ProcessPoolExecutor: on Ctrl-C its workers are terminated at once
+        # (the executor's shutdown waited for them and once hung a loaded test run for 120 s)
+        pool = ctx.Pool(processes=jobs, initializer=_ignore_sigint)
         try:
-            for k, sample in enumerate(pool.map(_run, tasks, chunksize=1)):
+            for k, sample in enumerate(pool.imap(_run, tasks, chunksize=1)):
                 results.append(sample)
                 if progress is not None:
                     progress(k + 1, total)
-        except BaseException:           # Ctrl-C included: drop the queued runs, then stop
-            pool.shutdown(wait=True, cancel_futures=True)
+        except BaseException:           # Ctrl-C included: the runs are dropped, nothing waits
+            pool.terminate()
+            pool.join()
             raise
-        pool.shutdown()
+        pool.close()
+        pool.join()
     by_law: dict[str, tuple[Sample, ...]] = {
         law: tuple(s for s in results if s.law == law) for law in laws}
     crit = criterion_for(plant_config(ex.plant, 1e-3), "true")
