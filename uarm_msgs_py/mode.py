@@ -109,6 +109,19 @@ class ObjectItem:
 _ITEM = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\((.*)\))?\s*", re.S)
 
 
+def profile_name(text: object, what: str = "profile") -> str:
+    """The name of a trajectory object written ``name`` or ``name(key=value, ...)`` (a goal's
+    profile, a mode's trajectory, the trajectory node's ``profile``); MessageError otherwise."""
+    why = (f"{what}: {text!r}; expected a trajectory object's name ({', '.join(PROFILES)} or a "
+           "plug-in), or name(key=value, ...)")
+    if not isinstance(text, str):
+        raise MessageError(why)
+    try:
+        return parse_object(text).name
+    except MessageError:
+        raise MessageError(why) from None
+
+
 def parse_object(text: str) -> ObjectItem:
     """``name`` or ``name(key=value, ...)`` with numbers or ``[lists, of, numbers]``
     (a chain entry in a configuration file); MessageError saying what is wrong."""
@@ -179,10 +192,8 @@ class Mode:
                 for i, e in enumerate(self.elements)))
         if self.strategy is not None:
             _choice(self.strategy, STRATEGIES, "strategy")
-        if self.trajectory is not None and (not isinstance(self.trajectory, str)
-                                            or not OBJECT_NAME.fullmatch(self.trajectory)):
-            raise MessageError(f"mode trajectory: {self.trajectory!r}; expected a trajectory "
-                               f"object's name ({', '.join(PROFILES)} or a plug-in)")
+        if self.trajectory is not None:
+            profile_name(self.trajectory, "mode trajectory")
         for key in ("controlled", "locked"):
             value = getattr(self, key)
             if value is not None:

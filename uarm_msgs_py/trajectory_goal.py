@@ -36,7 +36,7 @@ from typing import Any
 
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.errors import json_object as _object
-from uarm_msgs_py.mode import OBJECT_NAME, PROFILES
+from uarm_msgs_py.mode import profile_name
 from uarm_msgs_py.names import CARTESIAN_NAMES
 
 _KEYS = ("id", "joints", "tip", "target", "duration", "profile", "start", "via", "via_times")
@@ -91,18 +91,15 @@ class Goal:
         if isinstance(d, bool) or not isinstance(d, int | float) or not (math.isfinite(d) and d >= 0):
             raise MessageError(f"goal duration: {d!r}; must be a number of seconds >= 0")
         object.__setattr__(self, "duration", float(d))
-        if self.profile is not None and (not isinstance(self.profile, str)
-                                         or not OBJECT_NAME.fullmatch(self.profile)):
-            raise MessageError(f"goal profile: {self.profile!r}; expected a trajectory object's "
-                               f"name ({', '.join(PROFILES)} or a plug-in)")
-        if self.profile not in (None, "setpoint") and self.duration == 0:
+        name = None if self.profile is None else profile_name(self.profile, "goal profile")
+        if name not in (None, "setpoint") and self.duration == 0:
             raise MessageError(f"goal duration: 0 s with profile {self.profile!r}; a moving "
                                "profile needs a duration > 0 (or use 'setpoint')")
         via = tuple(_floats(p, "via point", k) for p in self.via)
         times = _floats(self.via_times, "via_times")
         if len(times) != len(via):
             raise MessageError(f"goal via_times: {len(times)} times for {len(via)} via points")
-        if via and self.profile not in ("linear", "cubic"):
+        if via and name not in ("linear", "cubic"):
             raise MessageError(f"goal via: via points need profile 'linear' or 'cubic', "
                                f"not {self.profile!r}")
         bounds = (0.0, *times, self.duration)

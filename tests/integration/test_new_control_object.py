@@ -89,6 +89,14 @@ def test_the_graph_selects_it_by_name_and_reaches_a_set_point(ctx, tmp_path, ins
         cid, end = s.run("controller(pid, torque_limiter(limit=-1))")     # out of its range
         assert end.state is State.FAILED and "limit" in end.message, end.message
         assert ctl.messages.kind == NAME
+        # the generated trajectory object, selected with a parameter of its own
+        blend = KINDS["trajectory"]
+        cid, end = s.run(f"controller(vsc); trajectory({blend}(dwell=0.3)); move(1, 0, 2)")
+        assert end.state is State.SUCCEEDED, end.message
+        assert s.graph["trajectory"].profile == f"{blend}(dwell=0.3)"
+        assert abs(s.graph.plant_node.state.q[0]) <= 2 * COUNT
+        cid, end = s.run(f"trajectory({blend}(dwell=-1))")                # out of its range
+        assert end.state is State.FAILED and "dwell" in end.message, end.message
 
 
 def test_the_robustness_study_runs_the_plug_in_law_by_name(installed):

@@ -47,3 +47,29 @@ def test_an_unknown_trajectory_object_is_refused_with_the_names_known(traj):
     assert traj.statuses[-1].message == (
         "spline9: no trajectory object of that name; known: setpoint, linear, cubic, quintic, "
         "offset (plug-ins: entry points of group 'uarm_ros.trajectories')")
+
+
+def test_a_plug_in_trajectory_takes_its_parameters_from_the_mode_and_from_a_goal(traj):
+    """trajectory(offset(offset=0.3)) sends the object's text: the node builds it with that
+    parameter; a goal's profile may carry parameters too; one out of range is refused with its
+    range (a goal rejected, a mode request keeping the profile in force)."""
+    traj.joints.receive(joints([0.2, 0.0, 0.0], 1.0))
+    traj.mode_in.receive(String(data='{"trajectory": "offset(offset=0.3)"}'))
+    traj.goal_in.receive(goal(id=1, joints=[1], target=[1.0], duration=1.0))
+    traj.run_cycle(1.0)
+    assert traj.profile == "offset(offset=0.3)" and traj.statuses[-1].state == "running"
+    traj.run_cycle(1.5)
+    assert msg_to_reference(traj.reference.last).q.tolist() == pytest.approx([0.5], abs=1e-12)
+    traj.goal_in.receive(goal(id=2, joints=[1], target=[1.0], duration=1.0,
+                              profile="offset(offset=-0.2)"))
+    traj.run_cycle(2.0)
+    traj.run_cycle(2.5)
+    assert msg_to_reference(traj.reference.last).q.tolist() == pytest.approx([0.8], abs=1e-12)
+    traj.mode_in.receive(String(data='{"trajectory": "offset(offset=5)"}'))
+    traj.goal_in.receive(goal(id=3, joints=[1], target=[1.0], duration=1.0,
+                              profile="offset(offset=5)"))
+    traj.run_cycle(3.0)
+    assert traj.profile == "offset(offset=0.3)"
+    [st] = [s for s in traj.statuses if s.id == 3]
+    assert st.state == "rejected"
+    assert st.message == "offset: offset: 5 rad is out of range; allowed [-1, 1] rad", st.message

@@ -162,6 +162,8 @@ def test_a_control_object_the_library_does_not_know_or_takes_no_such_value_is_re
         r.set_controller("pid", elements=(ObjectItem("torque_limiter", (("limit", -1.0),)),))
     with pytest.raises(RobotError, match=r"^trajectory: spline: no trajectory"):
         r.set_trajectory("spline")
+    with pytest.raises(RobotError, match=r"^trajectory: cubic: unknown parameter\(s\) \['k'\]"):
+        r.set_trajectory("cubic(k=1)")
     assert w3.modes == []
     r.set_controller("pid", elements=(ObjectItem("torque_limiter", (("limit", 2.0),)),))
     assert w3.modes[-1].controller == "pid"

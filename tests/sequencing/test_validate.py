@@ -83,6 +83,10 @@ def test_every_command_kind_is_built_with_si_values():
     assert compile_command("lock(2, 3)", APP).joints == (1, 2)
     cart = compile_command("cartesian(x, 40cm, 2)", APP)
     assert (cart.axis, cart.target, cart.duration, cart.sinusoid) == ("x", 0.4, 2.0, False)
+    # a trajectory object with parameters: its text goes on (the library checks it)
+    assert compile_command("trajectory(offset(offset=0.25))", APP).kind == "offset(offset=0.25)"
+    assert compile_command("move(1, 10, 1, offset(offset=-0.1))", APP).profile == \
+        "offset(offset=-0.1)"
 
 
 def test_gains_scalars_lists_and_pid_keys():
@@ -198,9 +202,11 @@ def test_ptp_sequence_rule_is_the_control_core_rule():
                              r"name\(key=value, \.\.\.\), got '2'"),
     ("controller(pid, torque_limiter(2))", 1, 32, r"parameters are given by name"),
     ("controller(mylaw(kp=1, kp=2))", 1, 24, r"parameter kp given twice"),
-    ("trajectory(3)", 1, 12, r"trajectory: expected a trajectory object's name \(setpoint, "
-                            r"linear, cubic, quintic or a plug-in\), got '3'"),
-    ("move(1, 10, 1, [2])", 1, 16, r"profile: expected a trajectory object's name"),
+    ("trajectory(3)", 1, 12, r"trajectory: expected a trajectory object \(setpoint, "
+                            r"linear, cubic, quintic or a plug-in, written name or "
+                            r"name\(key=value, \.\.\.\)\), got '3'"),
+    ("trajectory(offset(0.1))", 1, 19, r"parameters are given by name"),
+    ("move(1, 10, 1, [2])", 1, 16, r"profile: expected a trajectory object"),
     ("cartesian(z, 0.1, 1)", 1, 11, r"axis: 'z' is not allowed; allowed: x, y"),
     ("gains(B, gamma=1)", 1, 7, r"strategy: 'B'; allowed: A, P, AP, or P1, P2"),
     # arity

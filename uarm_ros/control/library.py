@@ -262,6 +262,20 @@ class Library:
             out.append(el)
         return tuple(out)
 
+    def trajectory_item(self, text: str) -> ObjectItem:
+        """The trajectory object written ``text`` (``name`` or ``name(key=value, ...)``: a
+        goal's profile, ``trajectory(...)``, the trajectory node's ``profile``), its name known
+        and its parameters in range (LibraryError); nothing is built."""
+        from uarm_msgs_py.errors import MessageError
+        from uarm_msgs_py.mode import parse_object
+
+        try:
+            item = parse_object(text)
+        except MessageError as exc:
+            raise LibraryError(str(exc)) from None
+        self.spec("trajectories", item.name).values(item, _width(item))
+        return item
+
     def trajectory(self, item: ObjectItem, times: Sequence[float], points: Any) -> Trajectory:
         """The trajectory object ``item`` through ``points`` at ``times``."""
         pts = np.asarray(points, dtype=float)

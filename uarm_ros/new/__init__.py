@@ -53,7 +53,9 @@ KINDS = {
     "chain-element": Kind("chain", templates.ELEMENT, templates.ELEMENT_TEST,
                           "controller(vsc, torque_limiter, $name)  // after the law, in order"),
     "trajectory": Kind("trajectories", templates.TRAJECTORY, templates.TRAJECTORY_TEST,
-                       "Library().trajectory(ObjectItem(\"$name\"), times, points)"),
+                       "trajectory($name) or trajectory($name(dwell=0.5))  // in a command; "
+                       "move(1, 30, 2, $name) for one motion; or profile: $name in the "
+                       "trajectory node's section of config/uarm.yaml"),
 }
 
 

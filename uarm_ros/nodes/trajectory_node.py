@@ -105,7 +105,7 @@ class TrajectoryNode(UarmNode):
         if bad:
             return f"controlled: joints {bad}; the arm has joints 1..{self.n}"
         try:
-            self.library.spec("trajectories", values["profile"])
+            self.library.trajectory_item(values["profile"])
         except LibraryError as exc:
             return f"profile: {exc}"
         return None
@@ -125,7 +125,7 @@ class TrajectoryNode(UarmNode):
         mode = parse_mode(msg.data)          # MessageError: reported by the base, dropped
         if mode.trajectory is not None:
             try:
-                self.library.spec("trajectories", mode.trajectory)
+                self.library.trajectory_item(mode.trajectory)
                 self.profile = mode.trajectory
             except LibraryError as exc:
                 self.get_logger().warning(f"trajectory request {mode.id}: {exc}; keeping "
@@ -185,7 +185,11 @@ class TrajectoryNode(UarmNode):
                         f"joint {j + 1} {what} {rad_to_deg(value):.3f} deg is outside its limits "
                         f"[{rad_to_deg(lo):.1f}, {rad_to_deg(hi):.1f}] deg")
         profile = goal.profile or self.profile
-        if profile != "setpoint" and goal.duration <= 0:
+        try:
+            item = self.library.trajectory_item(profile)   # name(key=value, ...) too
+        except LibraryError as exc:
+            raise GoalRejected(str(exc)) from None
+        if item.name != "setpoint" and goal.duration <= 0:
             raise GoalRejected(f"duration {goal.duration} s with profile {profile!r}; a moving "
                                "profile needs a duration > 0")
         if goal.start is not None:
@@ -198,12 +202,12 @@ class TrajectoryNode(UarmNode):
             raise GoalRejected("no joint state yet: cannot start from where the arm is")
         target = np.array(goal.target)
         t0, t1 = tick.t, tick.t + goal.duration
-        if profile == "setpoint" or goal.duration == 0:
-            profile, t1 = "setpoint", t0
+        if item.name == "setpoint" or goal.duration == 0:
+            profile, item, t1 = "setpoint", ObjectItem("setpoint"), t0
         times = [t0, *(t0 + v for v in goal.via_times), t1]
         points = np.array([start, *goal.via, target])
         try:                                 # the library's object (a built-in or a plug-in)
-            traj: Trajectory = self.library.trajectory(ObjectItem(profile), times, points)
+            traj: Trajectory = self.library.trajectory(item, times, points)
         except LibraryError as exc:
             raise GoalRejected(str(exc)) from None
         if isinstance(traj, CubicSplineTrajectory) and not goal.cartesian:

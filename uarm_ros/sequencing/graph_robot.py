@@ -776,7 +776,7 @@ class GraphRobot:
 
     def set_trajectory(self, kind: str) -> int:
         try:
-            self._library().spec("trajectories", kind)
+            self._library().trajectory_item(kind)
         except LibraryError as exc:
             raise RobotError(f"trajectory: {exc}") from None
         return self._mode("trajectory", trajectory=kind)

@@ -405,11 +405,12 @@ def _profile(b: _Bound, name: str) -> str | None:
 
 
 def _trajectory_name(v: Value, what: str) -> str:
-    """A trajectory object's name (built-in or a plug-in: the trajectory node decides)."""
-    if not isinstance(v, Word):
-        raise _err(f"{what}: expected a trajectory object's name ({', '.join(PROFILES)} or a "
-                   f"plug-in), got {_describe(v)}", v.span)
-    return _object(v, what).name
+    """A trajectory object as its text, ``name`` or ``name(key=value, ...)`` (built-in or a
+    plug-in: whether it exists and takes those parameters is the library's to say)."""
+    if not isinstance(v, Word | Call):
+        raise _err(f"{what}: expected a trajectory object ({', '.join(PROFILES)} or a "
+                   f"plug-in, written name or name(key=value, ...)), got {_describe(v)}", v.span)
+    return _object(v, what).text()
 
 
 _USAGE_MOVE = ("move(joint, angle, duration[, profile]) or, through via points, "
