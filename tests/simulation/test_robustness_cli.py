@@ -97,9 +97,13 @@ def test_ctrl_c_stops_the_workers_with_one_line():
     import signal
     import time
 
+    # SIGINT at its default in the child: a test run started in the background (nohup, &)
+    # inherits it ignored, and Python then installs no KeyboardInterrupt (the CLI, rightly,
+    # ran all 200 runs and exited 0)
     p = subprocess.Popen([sys.executable, "-m", "uarm_ros.robustness", "--samples", "200",
                           "--jobs", "2", "--laws", "vsc", "--progress"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert p.stderr is not None
     seen = ""
     deadline = time.monotonic() + 240

@@ -407,7 +407,7 @@ def run_study(ex: Example, laws: Mapping[str, GainSet], variation: Variation, sa
         methods = multiprocessing.get_all_start_methods()
         ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
         # a Pool, not a ProcessPoolExecutor: on Ctrl-C its workers are terminated at once
-        # (the executor's shutdown waited for them and once hung a loaded test run for 120 s)
+        # (the executor's shutdown waits for the runs in progress)
         pool = ctx.Pool(processes=jobs, initializer=_ignore_sigint)
         try:
             for k, sample in enumerate(pool.imap(_run, tasks, chunksize=1)):
