@@ -507,6 +507,10 @@ def test_a_follow_goal_locks_late_joints_where_they_are_and_settles_outside():
     assert EventKind.LOCK_TIMEOUT in [e.kind for e in ev]
     assert goal.state is GoalState.SETTLED_OUTSIDE
     assert "joint 2 5.7096 deg outside (error +5.7296 deg)" in goal.result.message
+    assert goal.result.message.endswith(
+        "; joint(s) [2] braked by the lock timeout (0.5 s after the reference ended): a longer "
+        "one (the controller's lock_timeout_s) gives the controller time to bring a joint in "
+        "against dry friction")
     assert goal.result.reach_times == {2: pytest.approx(0.6)}
 
 

@@ -139,6 +139,7 @@ class FollowGoal(Goal):
         self._targets = None if targets is None else [float(v) for v in targets]
         self.targets_: dict[int, float] = {}
         self.pending = list(motion.unlocked)
+        self.timed_out: set[int] = set()     # passive joints braked by the lock timeout
         self.holding = False
         self.settle: Settle | None = None
         self.hold_ref = SetPoint(np.zeros(len(motion.controlled)))
@@ -231,6 +232,7 @@ class FollowGoal(Goal):
                                             f"joint {j + 1} locked: error "
                                             f"{math.degrees(e):+.4f} deg"))
                 else:
+                    self.timed_out.add(j)
                     events.append(GoalEvent(
                         EventKind.LOCK_TIMEOUT, t, self.phase, j + 1, e,
                         f"joint {j + 1} locked where it is {crit.lock_timeout:g} s after its "
@@ -289,6 +291,12 @@ class FollowGoal(Goal):
                      f"outside (error {math.degrees(errors[i]):+.4f} deg)"
                      for i in self.settle.outside]
             message = f"settled outside its band of +-{band:.4f} deg: " + ", ".join(parts)
+            late = sorted(joints[i] + 1 for i in self.settle.outside if joints[i] in self.timed_out)
+            if late:
+                message += (f"; joint(s) {late} braked by the lock timeout "
+                            f"({crit.lock_timeout:g} s after the reference ended): a longer one "
+                            "(the controller's lock_timeout_s) gives the controller time to "
+                            "bring a joint in against dry friction")
         else:
             speed = math.degrees(float(np.max(np.abs(qd))))
             message = (f"within its band but not at rest {crit.rest_timeout:g} s after the hold "
