@@ -438,12 +438,18 @@ class GraphRobot:
                    for r in self.records.values())
 
     # ------------------------------------------------------------ sending
-    def _goal(self, rec: _Record, goal: ControllerGoal) -> None:
+    def _expect(self, rec: _Record, gid: int, text: str = "") -> None:
+        """``rec`` waits for the controller's answer to request ``gid``, at most
+        ``ack_timeout``; ``text``, a goal, is resent until answered ('' for a mode request:
+        not idempotent, not resent)."""
         if rec.goal is not None:
             self._by_goal.pop(rec.goal, None)
-        rec.goal, rec.sent_at, rec.acked = goal.id, self._clock(), False
-        rec.resent_at, rec.goal_text = rec.sent_at, goal.to_json()
-        self._by_goal[goal.id] = rec.handle
+        rec.goal, rec.sent_at, rec.acked = gid, self._clock(), False
+        rec.resent_at, rec.goal_text = rec.sent_at, text
+        self._by_goal[gid] = rec.handle
+
+    def _goal(self, rec: _Record, goal: ControllerGoal) -> None:
+        self._expect(rec, goal.id, goal.to_json())
         self._send_goal(rec.goal_text)
 
     def _new(self, kind: str, label: str) -> tuple[int, _Record]:
@@ -725,14 +731,12 @@ class GraphRobot:
         """A setting sent as request ``gid``: a record that ends with the controller's answer
         (or fails at ``ack_timeout``), polled by the command's task."""
         h, rec = self._new("setting", label)
-        rec.goal, rec.sent_at, rec.acked = gid, self._clock(), False
-        rec.resent_at = rec.sent_at
-        self._by_goal[gid] = h
+        self._expect(rec, gid)
         return h
 
     def _mode(self, label: str, **kw: Any) -> int:
         mid = self._id()
-        h = self._setting(label, mid)                # not resent: a mode is not idempotent
+        h = self._setting(label, mid)
         self._send_mode(Mode(mid, **kw).to_json())
         return h
 
@@ -793,12 +797,9 @@ class GraphRobot:
             raise RobotError(str(exc)) from None
         self.gains.set(kind, strategy, entry)
         values = {k: list(v) if isinstance(v, tuple) else v for k, v in entry.items()}
-        gid = self._id()
-        h = self._setting("gains", gid)
-        rec = self.records[h]
-        rec.goal_text = ControllerGoal(gid, "gains", controller=kind, strategy=strategy,
-                                       values=values).to_json()
-        self._send_goal(rec.goal_text)                # resent until answered (idempotent)
+        h, rec = self._new("setting", "gains")
+        self._goal(rec, ControllerGoal(self._id(), "gains", controller=kind, strategy=strategy,
+                                       values=values))   # resent until answered (idempotent)
         return h
 
     # ------------------------------------------------------------ plans
