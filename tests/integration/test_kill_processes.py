@@ -19,6 +19,7 @@ at the end (``pytest -s``) and are quoted in the README.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import subprocess
@@ -44,6 +45,7 @@ from uarm_msgs_py.names import (
     ACTUATOR_ACTUATION,
     ACTUATOR_STATUS,
     CONTROLLER_ACTUATION,
+    CONTROLLER_STATUS,
     DIAGNOSTICS,
     ENCODER_COUNTS,
     JOINT_STATES,
@@ -125,7 +127,13 @@ class Graph:
         self.act_lag: deque[int] = deque(maxlen=500)  # ... of the actuator's commands
         self.node.create_subscription(String, ACTUATOR_STATUS,
                                       lambda m: self.actuator_says.append(m.data), STATUS_QOS)
+        self.controller_says: list[tuple[float, dict[str, Any]]] = []   # (received, status)
+        self.node.create_subscription(
+            String, CONTROLLER_STATUS,
+            lambda m: self.controller_says.append((time.monotonic(), json.loads(m.data))),
+            STATUS_QOS)
         self._tag = 0
+        self._unacked: dict[str, tuple[str, float]] = {}   # client -> (text, published at)
 
     def _stamp(self, topic: str) -> Callable[[Any], None]:
         def on(msg: Any) -> None:
@@ -160,7 +168,23 @@ class Graph:
 
     # ------------------------------------------------------------ helpers
     def until(self, cond: Callable[[], bool], timeout: float) -> bool:
-        return spin_until(self.ex, cond, timeout)
+        def check() -> bool:
+            self._resend()
+            return cond()
+        return spin_until(self.ex, check, timeout)
+
+    def _resend(self) -> None:
+        """Publish again every command the sequencer has not acknowledged yet, as ``send``
+        does: one published before a restarted sequencer's reader matched is lost (the
+        volatile command topic; the old reader counts as matched until its lease ends); the
+        sequencer runs a client id once."""
+        now = time.monotonic()
+        for client, (text, at) in list(self._unacked.items()):
+            if self.of(client):
+                del self._unacked[client]
+            elif now - at >= 0.5:
+                self.pub.publish(String(data=tag_command(text, client)))
+                self._unacked[client] = (text, now)
 
     def healthy(self) -> bool:
         now = time.monotonic()
@@ -181,6 +205,7 @@ class Graph:
         self._tag += 1
         client = f"kill{self._tag}"
         self.pub.publish(String(data=tag_command(text, client)))
+        self._unacked[client] = (text, time.monotonic())
         return client
 
     def of(self, client: str) -> list[StatusEvent]:
@@ -281,6 +306,7 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
     assert g.q is not None
     q0 = g.q.copy()
     text = "ptp(60, 60, 60)"
+    said_before = len(g.controller_says)
     send = None
     if name == "sequencer":                # the user's own tool follows the command
         send = subprocess.Popen([sys.executable, "-m", "uarm_ros.send", text], cwd=ROOT,
@@ -320,15 +346,32 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
         assert send.returncode == 5, err.decode()
         assert "send: the sequencer stopped: no heartbeat from node 'sequencer'" in \
             err.decode(), err.decode()
-        # the controller ends the motion it had (its goal ends) and holds the arm: every
-        # brake engaged (joint 1, without a brake, held by its motor where it ended)
+        # the controller ends the motion it had (its goal ends: its own status says so, the
+        # observer's view may lag seconds behind under load) and holds the arm: every brake
+        # engaged (joint 1, without a brake, held by its motor where it ended, or -- after a
+        # power cut -- the safe state), as diagnostics received after that end say
+        def ptp_end() -> tuple[float, dict[str, Any]] | None:
+            return next(((t, st) for t, st in g.controller_says[said_before:]
+                         if st.get("kind") == "ptp" and st.get("state") not in ("running",
+                                                                                 "idle")), None)
+
         def held() -> bool:
-            d = g.diag.get("controller", {})
-            return d.get("task") in ("rest", "hold", "none") and \
-                g.diag.get("plant", {}).get("brakes_engaged") == "True"
-        assert g.until(held, 120), (g.diag.get("controller"), g.diag.get("plant"))
+            end = ptp_end()
+            if end is None:
+                return False
+            fresh = all(g.beat.get(n, -math.inf) > end[0] for n in ("controller", "plant"))
+            return fresh and g.diag["controller"].get("task") in ("rest", "safe", "none") and \
+                g.diag["plant"].get("brakes_engaged") == "True"
+        assert g.until(held, 120), (
+            {k: g.diag.get("controller", {}).get(k) for k in ("task", "goal", "joint_state")},
+            {k: v for k, v in g.diag.get("plant", {}).items() if "brake" in k or "torque" in k},
+            None if g.q is None else np.round(np.degrees(g.q), 2).tolist(),
+            [st for _, st in g.controller_says[said_before:][-4:]])
+        end = ptp_end()
+        assert end is not None
         print(f"\nsequencer: the motion ended and held {(time.time_ns() - killed_ns) / 1e9:.1f}"
-              " s after the kill (to the 1 s diagnostics period)")
+              f" s after the kill (to the 1 s diagnostics period): {end[1]['state']}: "
+              f"{end[1]['message'][:160]}")
     else:
         if name == "plant":                # the plant is gone: the actuator's output safe
             assert g.until(lambda: g.safe_since(killed_ns - 10**9) is not None, 30)
