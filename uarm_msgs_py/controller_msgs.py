@@ -50,13 +50,15 @@ at rest when judged), ``settled_outside`` (it reached, then left its band), ``fa
 Ids are the sender's; the sequencer numbers goals and mode requests from one counter so that
 they never collide.
 
-Gains table (latched, on every change)::
+Gains table (latched, on every change, a chain switched at run time included)::
 
     {"vsc": {"A": {"gamma": g, "p": p, "eps": e}, "P1": {...}, ...},
      "pid": {"A": {"kp": kp, "kd": kd, "ki": ki}, ...},
      "source": str,                   # where the table came from (files, later changes)
      "breakaway": {...},              # optional: the VSC's breakaway integral (gains units)
-     "du": [m, l, lc, I]}             # optional: the controller's model is arm.scaled(du)
+     "du": [m, l, lc, I],             # optional: the controller's model is arm.scaled(du)
+     "torque_limit": [N m, ...]}      # optional: per active joint, what its chain lets
+                                      #   through (its torque limiters; absent: none)
 
 Gain values are a number (every controlled joint) or a list (one per controlled joint).
 Inside Python joints are 0-based; on the wire 1-based.
@@ -66,6 +68,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -368,18 +371,23 @@ def parse_controller_status(text: str) -> ControllerStatus:
 # ------------------------------------------------------------------ gains table
 def gains_table_to_json(table: dict[str, dict[str, dict[str, Any]]], source: str,
                         breakaway: dict[str, float] | None = None,
-                        du: tuple[float, ...] | None = None) -> str:
+                        du: tuple[float, ...] | None = None,
+                        torque_limit: Sequence[float] | None = None) -> str:
     """The latched gains table (module docstring); ``breakaway``: the VSC file's breakaway
     integral in the gains file's units (None: plain VSC), and ``du``: the four factors
     (m, l, lc, I) of the controller's estimate arm.scaled(du) (B.1; None: not said), so
     that a node predicting the controller's motions (the sequencer's guard) runs the same
-    laws on the same model."""
+    laws on the same model; ``torque_limit``: N m per active joint, what the controller's
+    chain lets through (None: no limiter), so that the guard refuses a reference faster than
+    the motors can drive."""
     out: dict[str, Any] = {"vsc": table.get("vsc", {}), "pid": table.get("pid", {}),
                            "source": source}
     if breakaway is not None:
         out["breakaway"] = dict(breakaway)
     if du is not None:
         out["du"] = [float(v) for v in du]
+    if torque_limit is not None:
+        out["torque_limit"] = [float(v) for v in torque_limit]
     return json.dumps(out, separators=(", ", ": "))
 
 
@@ -408,6 +416,20 @@ def parse_gains_du(text: str) -> tuple[float, float, float, float] | None:
         raise MessageError(f"gains table du: {raw!r}; expected four finite factors > 0 "
                            "(m, l, lc, I)")
     return (float(raw[0]), float(raw[1]), float(raw[2]), float(raw[3]))
+
+
+def parse_gains_torque_limit(text: str) -> tuple[float, ...] | None:
+    """The controller's torque limit per active joint (N m) of the latched gains JSON, or
+    None when it has none (or does not say)."""
+    raw = _object(text, "gains table").get("torque_limit")
+    if raw is None:
+        return None
+    if not (isinstance(raw, list) and raw and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            and v > 0 for v in raw)):
+        raise MessageError(f"gains table torque_limit: {raw!r}; expected finite torques > 0 "
+                           "(N m), one per active joint")
+    return tuple(float(v) for v in raw)
 
 
 def parse_gains_breakaway(text: str) -> dict[str, float] | None:

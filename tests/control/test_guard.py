@@ -5,6 +5,7 @@ plan it falls back to, its refusals (before anything moves) and issue 9's scenar
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -16,11 +17,15 @@ from uarm_ros.control.guard import (
     GuardMargins,
     MotionRefused,
     Prediction,
+    guard_steps,
     guarded_ptp,
     predict_ptp,
+    predict_steps,
+    required_torque,
 )
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.planning import load_obstacles
+from uarm_ros.planning.execution import ExecutionStep
 from uarm_ros.plant import EventKind
 from uarm_ros.simulation import simulate_ptp
 from uarm_ros.simulation.guarded import guarded_limits, plant_friction, simulate_guarded_ptp
@@ -239,3 +244,54 @@ def test_property_accepted_motions_keep_their_ranges_and_reach_refusals_move_not
             ext = np.stack([q.min(axis=0), q.max(axis=0)], axis=1)
             assert np.max(np.abs(ext - run.guarded.chosen.extremes())) < D(2.0), what
     assert {"sequence", "plan"} <= set(kinds), kinds
+
+
+# ------------------------------------------------------------------ the motors' torque
+def _step(joint: int, target_deg: float, duration: float, q0: np.ndarray) -> ExecutionStep:
+    """A move of ``joint`` (0-based) to ``target_deg`` in ``duration`` s from q0."""
+    end = q0.copy()
+    end[joint] = D(target_deg)
+    return ExecutionStep(0, ROLES.motion(controlled=(joint,)), np.array([D(target_deg)]),
+                         duration, q0.copy(), end, 0.0, None)
+
+
+def test_the_torque_of_an_a_move_is_the_quintics_peak_acceleration_times_m11():
+    """Joint 1 alone (the others braked, at rest): tau_1 = M_11(q) qdd_1, the quintic's peak
+    acceleration 10 sqrt(3) / 3 * d / T^2 (independent of the differences the guard takes)."""
+    q0 = D(np.array([0.0, 40.0, -20.0]))
+    step = _step(0, 60.0, 0.5, q0)
+    p = predict_steps(UARM3, [step], q0)
+    tau = required_torque(UARM3, ROLES, p)
+    expected = UARM3.inertia(q0)[0, 0] * 10 * math.sqrt(3) / 3 * D(60.0) / 0.5**2
+    assert np.max(np.abs(tau)) == pytest.approx(expected, rel=0.01)
+
+
+def test_a_p_moves_torque_scales_with_one_over_the_duration_squared():
+    """Without friction (and no gravity: the arm is planar) the same path taken twice as
+    slowly needs a quarter of the torque."""
+    q0 = D(np.array([0.0, 10.0, 0.0]))
+    peaks = [np.max(np.abs(required_torque(UARM3, ROLES, predict_steps(
+        UARM3, [_step(2, 30.0, T, q0)], q0)))) for T in (1.0, 2.0)]
+    assert peaks[0] / peaks[1] == pytest.approx(4.0, rel=0.02)
+
+
+def test_a_move_faster_than_the_motor_is_refused_with_a_duration_that_works():
+    """move(3, 30, 0.01 s): the ideal prediction tracks it, needing thousands of N m at
+    joint 1 against 15 (on the graph the controller saturated and joint 3 overshot by
+    48 deg); the duration the refusal proposes is accepted."""
+    q0 = D(np.array([0.0, 10.0, 0.0]))
+    with pytest.raises(MotionRefused) as info:
+        guard_steps(UARM3, ROLES, [_step(2, 30.0, 0.01, q0)], q0, friction=FRICTION,
+                    torque_limit=(15.0,), what="move joint 3")
+    found = re.match(r"move joint 3: too fast for the motor: the model needs ([0-9.e+]+) N m at "
+                     r"joint 1 \(t = [0-9.]+ s\), beyond its torque limit 15 N m; a duration of "
+                     r"about ([0-9.]+) s instead of 0.01 s keeps within it", info.value.reason)
+    assert found, info.value.reason
+    assert float(found.group(1)) > 1000.0
+    longer = float(found.group(2))
+    p = guard_steps(UARM3, ROLES, [_step(2, 30.0, longer, q0)], q0, friction=FRICTION,
+                    torque_limit=(15.0,))
+    peak = np.max(np.abs(required_torque(UARM3, ROLES, p, FRICTION)))
+    assert 10.0 < peak <= 15.0                # the margin (10 % longer) kept, not much more
+    # without a limit (a chain without a torque limiter) it is not checked
+    guard_steps(UARM3, ROLES, [_step(2, 30.0, 0.01, q0)], q0, friction=FRICTION)

@@ -96,6 +96,13 @@ def test_the_chain_applies_its_elements_in_order_and_reports_the_limiter(lib):
     assert chain.limit(np.array([20.0]), (1,), 0.002)[0].tolist() == [1.0]
 
 
+def test_the_chains_torque_limit_is_the_smallest_of_its_limiters(lib):
+    """What the guard is told the motors get: per active joint, the smallest limit."""
+    assert Chain().torque_limit(2) is None
+    chain = Chain((TorqueLimiter([15.0, 4.0]), TorqueLimiter(10.0)))
+    assert chain.torque_limit(2).tolist() == [10.0, 4.0]
+
+
 def test_the_probe_refuses_an_object_raising_in_its_first_update(lib):
     motion = ROLES.motion(controlled=(0,))
     q = np.zeros(3)

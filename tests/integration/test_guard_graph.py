@@ -9,8 +9,9 @@ plan instead, or a refusal before any torque.
   the plant's true state.
 - ``ptp(0, 30, 0)`` from [0, 0, 0] (it stalled for 60 s before the breakaway VSC): succeeds.
 - From [-100, 0, 0], ``move(2, 100, 2s)`` would swing joint 1 to about -170 deg, and
-  ``ptp(-100, 60, 0, sequence=[2, 3, 1])`` to about -139 deg: both refused before moving (the
-  arm does not move, no goal reaches the controller).
+  ``ptp(-100, 60, 0, sequence=[2, 3, 1])`` to about -139 deg; ``move(3, 30, 0.01)`` (and
+  ``move(1, -10, 0.01)``) need more torque at joint 1 than the chain's 15 N m: all refused before moving (the arm
+  does not move, no goal reaches the controller).
 - From [-100, 0, 0], ``ptp(-100, 60, 0)``: both sequences would swing joint 1 out of its
   power range; the guard falls back to a plan (turn joint 1 first) and the plan's steps run,
   joint 1 inside its range throughout.
@@ -78,6 +79,25 @@ def test_a_refused_move_does_not_move_and_a_ptp_falls_back_to_a_plan(ctx, tmp_pa
         assert "power range [-120, +120] deg" in end.message
         q = np.array([js.q for js in s.true])
         assert np.all(np.abs(q - start) <= COUNT), np.degrees(np.abs(q - start).max(axis=0))
+        assert len([c for c in s.controller if c.kind == "follow"]) == goals_before
+        # a move faster than the motor can drive: the ideal prediction tracks it, but needs
+        # thousands of N m at joint 1 (the controller's chain lets 15 through; it would
+        # saturate and joint 3 overshoot by 48 deg, as it did before this check)
+        cid, end = s.run("move(3, 30, 0.01)")
+        assert end.state is State.FAILED, messages(s, cid)
+        found = re.search(r"refused before moving: move joint 3: too fast for the motor: the "
+                          r"model needs ([0-9.e+]+) N m at joint 1 .*beyond its torque limit "
+                          r"15 N m; a duration of about ([0-9.]+) s", end.message)
+        assert found, end.message
+        assert float(found.group(1)) > 1000.0 and 0.1 < float(found.group(2)) < 0.3
+        # the same for a move of the active joint, which leaves no joint uncontrolled (it
+        # saturated and ended 19 counts off before)
+        cid, end = s.run("move(1, -10, 0.01)")
+        assert end.state is State.FAILED, messages(s, cid)
+        assert re.search(r"refused before moving: move joint 1: too fast for the motor: the "
+                         r"model needs [0-9.e+]+ N m at joint 1 ", end.message), end.message
+        q = np.array([js.q for js in s.true])
+        assert np.all(np.abs(q - start) <= COUNT)
         assert len([c for c in s.controller if c.kind == "follow"]) == goals_before
         # a ptp asked with a sequence that leaves the range: refused, no ptp goal, no motion
         cid, end = s.run("ptp(-100, 60, 0, sequence=[2, 3, 1])")

@@ -14,7 +14,7 @@ from std_msgs.msg import String
 
 from uarm_msgs_py.controller_msgs import ControllerGoal, parse_controller_goal, parse_controller_status
 from uarm_msgs_py.convert import joint_state_to_msg, msg_to_actuation, stamp_from_seconds
-from uarm_msgs_py.mode import Mode, parse_mode
+from uarm_msgs_py.mode import Mode, parse_mode, parse_object
 from uarm_msgs_py.status import parse_status
 from uarm_msgs_py.trajectory_goal import GoalStatus, parse_goal
 from uarm_ros.analysis.coupling import rho_tau
@@ -102,6 +102,31 @@ def test_the_latched_gains_say_the_controllers_du_and_follow_a_change(make):
     c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.001))
     c.run_cycle(0.001)                                       # a change is published at once
     assert parse_gains_du(c.gains_out.pub.msgs[-1].data) == (0.8, 0.8, 0.8, 0.8)
+
+
+def test_the_latched_gains_say_the_chains_torque_limit_and_follow_a_switch(make):
+    """The guard refuses a reference faster than the motors: the gains topic carries the
+    torque the controller's chain lets through, and a chain switched at run time."""
+    from uarm_msgs_py.controller_msgs import parse_gains_torque_limit
+    from uarm_msgs_py.errors import MessageError
+
+    c = controller(make)
+    c.gains_out.pub = Capture()
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    c.publish_gains()
+    assert parse_gains_torque_limit(c.gains_out.pub.msgs[-1].data) == (15.0,)
+    c.mode_in.receive(String(data=Mode(controller="vsc", elements=(
+        parse_object("torque_limiter(limit=4)"),)).to_json()))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.001))
+    c.run_cycle(0.001)
+    assert parse_gains_torque_limit(c.gains_out.pub.msgs[-1].data) == (4.0,)
+    c.mode_in.receive(String(data=Mode(controller="vsc", elements=()).to_json()))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.002))
+    c.run_cycle(0.002)
+    assert parse_gains_torque_limit(c.gains_out.pub.msgs[-1].data) is None
+    with pytest.raises(MessageError, match="torque_limit"):
+        parse_gains_torque_limit('{"torque_limit": [0.0]}')
 
 
 def test_at_rest_the_passive_joints_are_braked_and_nothing_moves(make):

@@ -477,6 +477,56 @@ def predict_steps(arm: Arm, steps: Sequence[ExecutionStep], q0: ArrayLike,
                                     for k, st in enumerate(steps)))
 
 
+def required_torque(arm: Arm, roles: JointRoles, p: Prediction,
+                    friction: Friction | None = None) -> Array:
+    """(N, n_a) N m: the active joints' torques a steps prediction needs, tau = M(q) qdd +
+    b(q, qd) of (3.1) along its samples (the arm with the assumed friction), qd and qdd by
+    central differences within each step (the arm is at rest between steps)."""
+    model = _with_friction(arm, friction)
+    act = list(roles.active)
+    out = np.zeros((len(p.t), len(act)))
+    for k in np.unique(p.phase):
+        idx = np.flatnonzero(p.phase == k)
+        t = p.t[idx]
+        if len(idx) < 3 or not np.all(np.diff(t) > 0):
+            continue
+        qd = np.gradient(p.q[idx], t, axis=0)
+        qdd = np.gradient(qd, t, axis=0)
+        for i, j in enumerate(idx):
+            tau = model.inertia(p.q[j]) @ qdd[i] + model.bias(p.q[j], qd[i])
+            out[j] = tau[act]
+    return out
+
+
+def check_torque(arm: Arm, roles: JointRoles, steps: Sequence[ExecutionStep], p: Prediction,
+                 torque_limit: ArrayLike, friction: Friction | None = None,
+                 what: str = "the motion") -> None:
+    """MotionRefused when the predicted steps need more than ``torque_limit`` (N m: one for
+    every active joint, or one each) at an active joint: the reference is faster than the
+    motor can drive it (the ideal prediction tracks it exactly; the controller would saturate
+    and the joints end far from their targets). The refusal proposes a duration: without
+    gravity and friction the same path taken s times slower needs 1/s^2 the torque."""
+    lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (roles.n_a,))
+    if not np.all(lim > 0):
+        raise ValueError(f"torque_limit: {np.asarray(torque_limit).tolist()} N m; each must be "
+                         "> 0")
+    tau = required_torque(arm, roles, p, friction)
+    if tau.size == 0:
+        return
+    peak = np.max(np.abs(tau), axis=0)
+    i = int(np.argmax(peak / lim))
+    if peak[i] <= lim[i]:
+        return
+    k = int(np.argmax(np.abs(tau[:, i])))
+    step = steps[int(p.phase[k])]
+    slower = math.sqrt(peak[i] / lim[i])
+    raise MotionRefused(
+        f"{what}: too fast for the motor: the model needs {peak[i]:.3g} N m at joint "
+        f"{roles.active[i] + 1} (t = {p.t[k]:.3f} s), beyond its torque limit {lim[i]:.3g} N m; "
+        f"a duration of about {step.duration * slower * 1.1:.3g} s instead of "
+        f"{step.duration:.3g} s keeps within it", (p,))
+
+
 # ------------------------------------------------------------------ the guard
 def _sequences(arm: Arm, roles: JointRoles, q0: Array, q_goal: Array,
                sequence: str | Sequence[int] | ControlSequence) -> list[ControlSequence]:
@@ -659,11 +709,13 @@ def _plan(arm: Arm, roles: JointRoles, space: AllowedSpace, q0: Array, goal: Arr
 # ------------------------------------------------------------------ steps and worker jobs
 def guard_steps(arm: Arm, roles: JointRoles, steps: Sequence[ExecutionStep], q0: ArrayLike, *,
                 friction: Friction | None = None, margins: GuardMargins | None = None,
-                obstacles: Obstacles | None = None, what: str = "the motion") -> Prediction:
+                obstacles: Obstacles | None = None, what: str = "the motion",
+                torque_limit: ArrayLike | None = None) -> Prediction:
     """The guard of execution steps (a ``move`` of a passive joint, a plan's steps) from rest
     at q0 (rad): their prediction (:func:`predict_steps`) checked against the allowed space
-    widened to q0 and the last step's end; :class:`MotionRefused` (naming the joint, its
-    limit and the predicted excursion) when it leaves it or does not complete."""
+    widened to q0 and the last step's end, and (``torque_limit`` given, N m) against the
+    motors' torque (:func:`check_torque`); :class:`MotionRefused` (naming the joint, its
+    limit and the predicted excursion or torque) when it fails one or does not complete."""
     if not steps:
         raise ValueError(f"{what}: no steps to guard")
     q0_ = np.asarray(q0, dtype=float)
@@ -677,6 +729,8 @@ def guard_steps(arm: Arm, roles: JointRoles, steps: Sequence[ExecutionStep], q0:
     p = dataclasses.replace(p, violation=space.check(p))
     if p.violation is not None:
         raise MotionRefused(f"{what}: {p.violation.message}", (p,))
+    if torque_limit is not None:
+        check_torque(arm, roles, steps, p, torque_limit, friction, what)
     return p
 
 
@@ -704,6 +758,7 @@ class GuardRequest:
     obstacles: Obstacles | None = None
     friction: Friction | None = None
     what: str = "the motion"
+    torque_limit: tuple[float, ...] | None = None   # N m per active joint ("steps" only)
 
     def run(self, progress: object = None) -> GuardedPtp | Prediction | MotionRefused:
         try:
@@ -719,6 +774,7 @@ class GuardRequest:
                 return dataclasses.replace(g, predictions=(g.chosen,))
             return guard_steps(self.arm, self.roles, self.steps, self.q0,
                                friction=self.friction, margins=self.margins,
-                               obstacles=self.obstacles, what=self.what)
+                               obstacles=self.obstacles, what=self.what,
+                               torque_limit=self.torque_limit)
         except MotionRefused as exc:
             return exc

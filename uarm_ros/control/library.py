@@ -327,6 +327,13 @@ class Chain:
             if isinstance(el, TorqueLimiter):
                 el.check(n_a)
 
+    def torque_limit(self, n_a: int) -> Array | None:
+        """(n_a,) N m: the most torque the chain's torque limiters let through at each active
+        joint (the smallest of them), or None without one."""
+        lims = [np.broadcast_to(el.limits, (n_a,)) for el in self.elements
+                if isinstance(el, TorqueLimiter)]
+        return np.min(np.stack(lims), axis=0) if lims else None
+
     def limit(self, tau_a: Array, joints: Sequence[int], t: float = math.nan
               ) -> tuple[Array, tuple[int, ...]]:
         limited: tuple[int, ...] = ()

@@ -247,8 +247,10 @@ class ControllerNode(UarmNode):
         self.messages.gains_changed = False
         table = self.messages.gains
         brk = None if table.breakaway is None else breakaway_to_dict(table.breakaway)
-        self.gains_out.publish(String(data=cm.gains_table_to_json(table.to_json_table(),
-                                                                  table.source, brk, self._du)))
+        lim = self.messages.chain.torque_limit(self.roles.n_a)
+        self.gains_out.publish(String(data=cm.gains_table_to_json(
+            table.to_json_table(), table.source, brk, self._du,
+            None if lim is None else lim.tolist())))
 
     # ------------------------------------------------------------ the cycle
     def cycle(self, tick: Tick) -> None:

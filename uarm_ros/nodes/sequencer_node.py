@@ -69,6 +69,7 @@ from uarm_msgs_py.controller_msgs import (
     parse_gains_breakaway,
     parse_gains_du,
     parse_gains_table,
+    parse_gains_torque_limit,
 )
 from uarm_msgs_py.convert import JointStateArrays, msg_to_joint_state
 from uarm_msgs_py.mode import parse_mode
@@ -303,7 +304,8 @@ class SequencerNode(UarmNode):
         self._contained(CONTROLLER_GAINS,
                         lambda: self.robot.on_gains(*parse_gains_table(msg.data),
                                                     parse_gains_breakaway(msg.data),
-                                                    parse_gains_du(msg.data)))
+                                                    parse_gains_du(msg.data),
+                                                    parse_gains_torque_limit(msg.data)))
 
     def _on_plant(self, msg: String) -> None:
         self._contained(PLANT_STATUS,

@@ -78,7 +78,14 @@ from uarm_ros.control.breakaway import breakaway_from_dict
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.gains import GainSet, GainsTable
 from uarm_ros.control.goals import RestCriterion
-from uarm_ros.control.guard import GuardedPtp, GuardMargins, GuardRequest, MotionRefused
+from uarm_ros.control.guard import (
+    GuardedPtp,
+    GuardMargins,
+    GuardRequest,
+    MotionRefused,
+    check_torque,
+    predict_steps,
+)
 from uarm_ros.control.library import Library, LibraryError
 from uarm_ros.control.motions import brake_motion, move_motion
 from uarm_ros.control.trajectories import CubicSplineTrajectory
@@ -224,6 +231,7 @@ class GraphRobot:
         self.guard = guard
         self._breakaway: dict[str, float] | None = None
         self.du: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+        self.torque_limit: tuple[float, ...] | None = None   # N m, the controller's chain's
         self._next_id = 1
         self._next_handle = 1
         self.records: dict[int, _Record] = {}
@@ -259,16 +267,19 @@ class GraphRobot:
 
     def on_gains(self, table: dict[str, dict[str, dict[str, Any]]], source: str,
                  breakaway: dict[str, float] | None = None,
-                 du: tuple[float, float, float, float] | None = None) -> None:
+                 du: tuple[float, float, float, float] | None = None,
+                 torque_limit: tuple[float, ...] | None = None) -> None:
         """The controller's latched gains table (with its breakaway integral, the gains
         file's units, and its model's uncertainty ``du``: the guard predicts with the
         controller's own laws on the controller's own model, arm.scaled(du), as simulate
-        does)."""
+        does; ``torque_limit`` N m per active joint, what its chain lets through: the guard
+        refuses a move or plan step that needs more)."""
         brk = None if breakaway is None else breakaway_from_dict(breakaway, f"{source}: "
                                                                  "breakaway")
         self._breakaway = breakaway
         self.gains = GainsTable(table, source, brk)
         self.du = du if du is not None else (1.0, 1.0, 1.0, 1.0)
+        self.torque_limit = torque_limit
 
     def _guard_arm(self, g: GraphGuard) -> Arm:
         """The model the guard predicts on: the controller's, arm.scaled(du), with the
@@ -580,12 +591,21 @@ class GraphRobot:
         follow = (motion, q, tgt, float(duration), profile, tuple(points),
                   tuple(float(t) for t in via_times))
         uncontrolled = [j + 1 for j in self.roles.active if j not in c]
+        end = q.copy()
+        end[joint] = float(target)
         if self.guard is None or not uncontrolled:
+            if self.guard is not None and self.torque_limit is not None:
+                # no joint left uncontrolled, but a reference the motor cannot drive (the
+                # controller would saturate and overshoot): checked here, a quintic's torque
+                # is cheap (no worker)
+                why = self._too_fast(motion, q, tgt, end, float(duration), profile, points,
+                                     via_times, f"move joint {joint + 1}")
+                if why is not None:
+                    self._end(rec, MotionState.FAILED, f"refused before moving: {why}")
+                    return h
             self._follow(rec, *follow)
             return h
         g = self.guard
-        end = q.copy()
-        end[joint] = float(target)
         # the guard predicts along the reference the trajectory node will make: the cubic
         # spline through the via points; the quintic (the node's default profile) otherwise
         reference, how = None, ""
@@ -606,8 +626,32 @@ class GraphRobot:
         rec.future = g.submit(GuardRequest("steps", self._guard_arm(g), self.roles, q,
                                            steps=(step,),
                                            margins=g.margins, obstacles=g.obstacles,
-                                           friction=g.friction, what=f"move joint {joint + 1}"))
+                                           friction=g.friction, what=f"move joint {joint + 1}",
+                                           torque_limit=self.torque_limit))
         return h
+
+    def _too_fast(self, motion: Motion, q: Array, tgt: Array, end: Array, duration: float,
+                  profile: str | None, points: Sequence[tuple[float, ...]],
+                  via_times: Sequence[float], what: str) -> str | None:
+        """Why an A move needs more torque than the controller's chain lets through (its
+        ideal prediction, :func:`~uarm_ros.control.guard.check_torque`), or None."""
+        assert self.guard is not None and self.torque_limit is not None
+        g = self.guard
+        c = list(motion.controlled)
+        reference = CubicSplineTrajectory([0.0, *(float(t) for t in via_times), duration],
+                                          np.array([q[c], *points, tgt], dtype=float)) \
+            if profile == "cubic" else None
+        step = ExecutionStep(0, motion, tgt, duration, q.copy(), end, 0.0, reference)
+        arm = self._guard_arm(g)
+        p = predict_steps(arm, (step,), q, g.friction)
+        lim = g.arm.joint_limits(default=(-math.inf, math.inf))
+        if np.any(p.q < lim[:, 0] - 1e-9) or np.any(p.q > lim[:, 1] + 1e-9):
+            return None       # a spline swinging past the limits: the trajectory node says so
+        try:
+            check_torque(arm, self.roles, (step,), p, self.torque_limit, g.friction, what)
+        except MotionRefused as exc:
+            return exc.reason
+        return None
 
     def start_cartesian(self, command: Cartesian) -> int:
         if self.roles.n_a != 1:
@@ -832,7 +876,7 @@ class GraphRobot:
                 rec.future = g.submit(GuardRequest(
                     "steps", self._guard_arm(g), self.roles, self._measured("plan"), steps=steps,
                     margins=GuardMargins(clearance=0.0), obstacles=g.obstacles,
-                    friction=g.friction, what="the plan"))
+                    friction=g.friction, what="the plan", torque_limit=self.torque_limit))
                 return
             self._start_step(rec, 0)
             return

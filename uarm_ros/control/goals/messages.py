@@ -263,6 +263,7 @@ class MessageDriver:
         except REFUSALS as exc:
             return f"controller {', '.join(i.text() for i in (law, *items))} refused: {exc}"
         self.chain.replace(built, items)
+        self.gains_changed = True         # the latched gains say the chain's torque limit
         self.law, self.kind = law, law.name
         return ""
 
