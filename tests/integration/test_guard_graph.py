@@ -10,8 +10,8 @@ plan instead, or a refusal before any torque.
 - ``ptp(0, 30, 0)`` from [0, 0, 0] (it stalled for 60 s before the breakaway VSC): succeeds.
 - From [-100, 0, 0], ``move(2, 100, 2s)`` would swing joint 1 to about -170 deg, and
   ``ptp(-100, 60, 0, sequence=[2, 3, 1])`` to about -139 deg; ``move(3, 30, 0.01)`` (and
-  ``move(1, -10, 0.01)``) need more torque at joint 1 than the chain's 15 N m: all refused before moving (the arm
-  does not move, no goal reaches the controller).
+  ``move(1, -10, 0.01)``) need more torque at joint 1 than the chain's 15 N m: all refused
+  before moving (the arm does not move, no goal reaches the controller).
 - From [-100, 0, 0], ``ptp(-100, 60, 0)``: both sequences would swing joint 1 out of its
   power range; the guard falls back to a plan (turn joint 1 first) and the plan's steps run,
   joint 1 inside its range throughout.

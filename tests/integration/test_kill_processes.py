@@ -187,14 +187,28 @@ class Graph:
                 self._unacked[client] = (text, now)
 
     def healthy(self) -> bool:
+        return not self.unhealthy()
+
+    def unhealthy(self) -> list[str]:
+        """What keeps the graph from being whole (empty: it is)."""
         now = time.monotonic()
         seq = self.diag.get("sequencer", {})
+        why = []
         # a node started again: discovered by every peer (its heartbeat for 2 s)
-        settled = all(now - self.back.get(n, now) >= 2.0 for n in self.restarted)
-        return (settled and all(now - self.beat.get(n, -1e9) < 2.5 for n in NAMES)
-                and seq.get("controller") == "alive" and seq.get("down") == "none"
-                and self.diag.get("plant", {}).get("actuation") == "ok"
-                and self.pub.get_subscription_count() > 0 and self.q is not None)
+        why += [f"{n} back {now - self.back[n]:.1f} s" if n in self.back else f"{n} not back"
+                for n in self.restarted if now - self.back.get(n, now) < 2.0]
+        why += [f"no heartbeat of {n} for {now - self.beat.get(n, -math.inf):.1f} s"
+                for n in NAMES if now - self.beat.get(n, -math.inf) >= 2.5]
+        why += [f"sequencer: {k} {seq.get(k)!r}" for k, ok in (("controller", "alive"),
+                                                               ("down", "none"))
+                if seq.get(k) != ok]
+        if self.diag.get("plant", {}).get("actuation") != "ok":
+            why.append(f"plant: actuation {self.diag.get('plant', {}).get('actuation')!r}")
+        if self.pub.get_subscription_count() == 0:
+            why.append("the command topic has no reader")
+        if self.q is None:
+            why.append("no joint state")
+        return why
 
     def restart(self, name: str) -> None:
         self.restarted[name] = time.monotonic()
@@ -284,7 +298,7 @@ def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
     with ros_context() as ctx:
         g = Graph(cfg, ctx)
         try:
-            assert g.until(g.healthy, 180), (g.diag.get("sequencer"), sorted(g.beat))
+            assert g.until(g.healthy, 180), g.unhealthy()
             yield g
         finally:
             codes = g.close()
@@ -301,7 +315,7 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
     for n, p in g.procs.items():          # a previous case that failed may have left one dead
         if p.poll() is not None:
             g.restart(n)
-    assert g.until(g.healthy, 120), (g.diag.get("sequencer"), g.diag.get("plant"))
+    assert g.until(g.healthy, 120), g.unhealthy()
     g.reset()                              # a known start, whatever the case before left
     assert g.q is not None
     q0 = g.q.copy()
@@ -420,7 +434,7 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
             assert refused.state is State.FAILED and f"the {name} stopped" in refused.message, \
                 refused.message
     g.restart(name)
-    assert g.until(g.healthy, 120), (g.diag.get("sequencer"), g.diag.get("plant"))
+    assert g.until(g.healthy, 120), g.unhealthy()
     # from where the motion stopped a ptp may need joint 1 beyond its power range (seen:
     # the underactuated arm swings its active joint), or the arm may have coasted out of it
     # (joint 1 has no brake): the simulated arm is put back first

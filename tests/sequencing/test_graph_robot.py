@@ -82,6 +82,29 @@ def test_a_goal_the_controller_does_not_answer_fails(w3):
     assert st.state is MotionState.FAILED and "did not answer goal 1 within 1 s" in st.message
 
 
+def test_a_goals_answer_is_not_due_before_a_controller_reader_has_matched(w3):
+    """On a loaded machine the controller's goal reader matched more than the ack timeout
+    after its heartbeat: "did not answer goal 1 within 1 s". The timeout starts once a
+    reader is matched (the heartbeat check catches a dead controller); the goal is resent
+    meanwhile."""
+    readers = [0]
+    w3.robot._goal_listeners = lambda: readers[0]
+    h = w3.robot.start_ptp([0.0] * 3, None)
+    for k in range(1, 31):                      # 3 s without a reader
+        w3.t = 0.1 * k
+        w3.robot.update()
+    assert w3.robot.motion_status(h).state is MotionState.RUNNING
+    assert len(w3.goals) > 10 and len({g.id for g in w3.goals}) == 1   # resent, one goal
+    readers[0] = 1                              # matched at 3.0 s: due at 4.0 s
+    w3.t = 3.99
+    w3.robot.update()
+    assert w3.robot.motion_status(h).state is MotionState.RUNNING
+    w3.t = 4.02
+    w3.robot.update()
+    st = w3.robot.motion_status(h)
+    assert st.state is MotionState.FAILED and "did not answer goal 1 within 1 s" in st.message
+
+
 def test_an_unanswered_goal_is_sent_again_every_quarter_second_until_answered(w3):
     """A controller started again can beat before its goal reader matched: a goal published
     then is lost. The same goal (same id, same content) goes again until a status answers."""

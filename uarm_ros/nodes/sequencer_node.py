@@ -216,7 +216,8 @@ class SequencerNode(UarmNode):
             ack_timeout=self.p.ack_timeout_s, plan_tol=math.radians(self.p.plan_goal_tol_deg),
             plan_replans=self.p.plan_replans, log=self._warn,
             send_reset=lambda text: self.reset_out.publish(String(data=text)),
-            reset_listeners=self.reset_out.matched, velocity=self._qd,
+            reset_listeners=self.reset_out.matched, goal_listeners=self.goal_out.matched,
+            velocity=self._qd,
             guard=self._graph_guard() if self.p.guard else None)
         self.commands = Executor(self.robot, ArmSpec.from_arm(self.arm, self.roles),
                                  self._on_status, definitions=definitions)

@@ -206,7 +206,9 @@ class GraphRobot:
     measured qd; ``clock()`` the node's time (s), ``wall()`` a monotonic wall clock (the
     answers awaited while a lockstep run is held); ``planner`` starts a plan (None:
     ``plan(...)`` is refused); ``reset_listeners()`` counts the simulated plants listening
-    for resets (0: ``reset(...)`` is refused)."""
+    for resets (0: ``reset(...)`` is refused), ``goal_listeners()`` the controller goal
+    readers matched (while there is none, a goal's answer is not yet due: its ``ack_timeout``
+    starts once one is; a dead controller is caught by the heartbeat check)."""
 
     def __init__(self, arm: Arm, roles: JointRoles, *, send_goal: Callable[[str], None],
                  send_mode: Callable[[str], None], send_trajectory: Callable[[str], None],
@@ -216,12 +218,14 @@ class GraphRobot:
                  log: Callable[[str], None] | None = None,
                  send_reset: Callable[[str], None] | None = None,
                  reset_listeners: Callable[[], int] = lambda: 0,
+                 goal_listeners: Callable[[], int] = lambda: 1,
                  velocity: Callable[[], Array | None] = lambda: None,
                  wall: Callable[[], float] = time.monotonic,
                  guard: GraphGuard | None = None) -> None:
         self.arm, self.roles = arm, roles
         self._send_goal, self._send_mode, self._send_traj = send_goal, send_mode, send_trajectory
         self._send_reset, self._reset_listeners = send_reset, reset_listeners
+        self._goal_listeners = goal_listeners
         self._qd, self._wall = velocity, wall
         self._lib: Library | None = None
         self._q, self._clock, self._planner = joint_state, clock, planner
@@ -432,6 +436,8 @@ class GraphRobot:
             elif rec.kind == "reset" and rec.phase in ("plant", "settle"):
                 self._advance_reset(rec)
             if rec.state is MotionState.RUNNING and rec.goal is not None and not rec.acked:
+                if rec.goal_text and self._goal_listeners() == 0:
+                    rec.sent_at = now                # not due before a reader has matched
                 if now - rec.sent_at > self.ack_timeout:
                     what = "request" if rec.kind == "setting" else "goal"
                     self._end(rec, MotionState.FAILED, f"the controller did not answer {what} "
