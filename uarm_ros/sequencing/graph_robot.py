@@ -599,21 +599,8 @@ class GraphRobot:
         uncontrolled = [j + 1 for j in self.roles.active if j not in c]
         end = q.copy()
         end[joint] = float(target)
-        if self.guard is None or not uncontrolled:
-            if self.guard is not None and self.torque_limit is not None:
-                # no joint left uncontrolled, but a reference the motor cannot drive (the
-                # controller would saturate and overshoot): checked here, a quintic's torque
-                # is cheap (no worker)
-                why = self._too_fast(motion, q, tgt, end, float(duration), profile, points,
-                                     via_times, f"move joint {joint + 1}")
-                if why is not None:
-                    self._end(rec, MotionState.FAILED, f"refused before moving: {why}")
-                    return h
-            self._follow(rec, *follow)
-            return h
-        g = self.guard
-        # the guard predicts along the reference the trajectory node will make: the cubic
-        # spline through the via points; the quintic (the node's default profile) otherwise
+        # predicted along the reference the trajectory node will make: the cubic spline
+        # through the via points; the quintic (the node's default profile) otherwise
         reference, how = None, ""
         if profile == "cubic":
             reference = CubicSplineTrajectory(
@@ -625,6 +612,18 @@ class GraphRobot:
             how = (f" (its {profile} reference predicted as the quintic to its target: the "
                    "guard models smooth references, the quintic and the cubic spline)")
         step = ExecutionStep(0, motion, tgt, float(duration), q.copy(), end, 0.0, reference)
+        what = f"move joint {joint + 1}"
+        if self.guard is None or not uncontrolled:
+            # no joint left uncontrolled, but a reference the motor cannot drive (the
+            # controller would saturate and overshoot): checked here, a quintic's torque is
+            # cheap (no worker)
+            why = self._too_fast(step, q, what)
+            if why is not None:
+                self._end(rec, MotionState.FAILED, f"refused before moving: {why}")
+                return h
+            self._follow(rec, *follow)
+            return h
+        g = self.guard
         rec.phase, rec.follow = "guard", follow
         rec.news.append(f"guard: predicting where joint(s) {uncontrolled} go while joint "
                         f"{joint + 1} moves{how} (uncontrolled in this "
@@ -632,22 +631,18 @@ class GraphRobot:
         rec.future = g.submit(GuardRequest("steps", self._guard_arm(g), self.roles, q,
                                            steps=(step,),
                                            margins=g.margins, obstacles=g.obstacles,
-                                           friction=g.friction, what=f"move joint {joint + 1}",
+                                           friction=g.friction, what=what,
                                            torque_limit=self.torque_limit))
         return h
 
-    def _too_fast(self, motion: Motion, q: Array, tgt: Array, end: Array, duration: float,
-                  profile: str | None, points: Sequence[tuple[float, ...]],
-                  via_times: Sequence[float], what: str) -> str | None:
-        """Why an A move needs more torque than the controller's chain lets through (its
-        ideal prediction, :func:`~uarm_ros.control.guard.check_torque`), or None."""
-        assert self.guard is not None and self.torque_limit is not None
+    def _too_fast(self, step: ExecutionStep, q: Array, what: str) -> str | None:
+        """Why a move that leaves no joint uncontrolled needs more torque than the
+        controller's chain lets through (its ideal prediction,
+        :func:`~uarm_ros.control.guard.check_torque`), or None (also without a guard or a
+        torque limit)."""
         g = self.guard
-        c = list(motion.controlled)
-        reference = CubicSplineTrajectory([0.0, *(float(t) for t in via_times), duration],
-                                          np.array([q[c], *points, tgt], dtype=float)) \
-            if profile == "cubic" else None
-        step = ExecutionStep(0, motion, tgt, duration, q.copy(), end, 0.0, reference)
+        if g is None or self.torque_limit is None:
+            return None
         arm = self._guard_arm(g)
         p = predict_steps(arm, (step,), q, g.friction)
         lim = g.arm.joint_limits(default=(-math.inf, math.inf))
