@@ -64,7 +64,9 @@ controller:
     rest_hold_s: 0.1                 # ... for this long (encoders: count / speed between counts)
     settle_s: 0.3                    # ptp: judged 0.3 s after every joint reached (App. B)
     ptp_timeout_s: 60.0              # ptp fails when a joint has not reached by then
-    lock_timeout_s: 0.5
+    lock_timeout_s: 0.5              # a plan step's passive joint is braked where it is
+                                     # this long after its reference ended ...
+    move_lock_timeout_s: 2.0         # ... a move's (the breakaway integral needs 0.3-1 s)
     rest_timeout_s: 2.0
     slip_threshold_deg: 0.171887338539  # 0.003 rad, about two encoder counts
     on_slip: report                  # report | fail

@@ -9,9 +9,13 @@ Goals (every key but ``id`` and ``kind`` depends on the kind; joints 1-based, SI
                                                                #   order; absent = optimal
     {"id": int, "kind": "follow", "controlled": [int, ...],    # a motion (A, P or AP) whose
      "trajectory_goal": int, "duration": s,                    #   controlled joints follow the
-     "target": [rad, ...]}                                     #   trajectory node's goal to
+     "target": [rad, ...],                                     #   trajectory node's goal to
                                                                #   target (optional: where the
                                                                #   reference ends)
+     "step": true}                                             #   optional: a plan's step (its
+                                                               #   passive joints are braked
+                                                               #   after lock_timeout_s, not
+                                                               #   move_lock_timeout_s)
     {"id": int, "kind": "cartesian", "axis": "x" | "y",        # section 4.7: the tip coordinate
      "unlocked": [int, ...],                                   #   optional (default: the lowest
                                                                #   passive joints needed)
@@ -85,7 +89,7 @@ AXES = ("x", "y")
 
 _GOAL_KEYS = {
     "ptp": {"target", "sequence"},
-    "follow": {"controlled", "trajectory_goal", "duration", "target"},
+    "follow": {"controlled", "trajectory_goal", "duration", "target", "step"},
     "cartesian": {"axis", "unlocked", "trajectory_goal", "duration", "sinusoid"},
     "cancel": {"goal"},
     "hold": set(),
@@ -178,9 +182,14 @@ class ControllerGoal:
     controller: str = ""
     strategy: str = ""
     values: dict[str, Any] = field(default_factory=dict)
+    step: bool = False
 
     def __post_init__(self) -> None:
         _id(self.id, "controller goal id")
+        if not isinstance(self.step, bool):
+            raise MessageError(f"controller goal step: {self.step!r}; expected true or false")
+        if self.step and self.kind != "follow":
+            raise MessageError(f"controller goal {self.kind}: 'step' is a follow goal's key")
         if self.kind not in GOAL_KINDS:
             raise MessageError(f"controller goal kind: {self.kind!r}; allowed: "
                                f"{', '.join(GOAL_KINDS)}")
@@ -222,6 +231,8 @@ class ControllerGoal:
                 out["controlled"] = [j + 1 for j in self.controlled]
                 if self.target:
                     out["target"] = list(self.target)
+                if self.step:
+                    out["step"] = True
             else:
                 out["axis"] = self.axis
                 if self.unlocked is not None:
@@ -288,6 +299,8 @@ def parse_controller_goal(text: str) -> ControllerGoal:
             kw[key] = d[key] if isinstance(d[key], str) else repr(d[key])
     if "values" in d:
         kw["values"] = d["values"]
+    if "step" in d:
+        kw["step"] = d["step"]
     return ControllerGoal(**kw)
 
 

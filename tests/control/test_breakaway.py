@@ -114,6 +114,44 @@ def test_short_motions_converge_with_the_plants_friction_and_twice_it(goal, k):
     assert all(abs(e) <= COUNT for e in r.steady_state_error.values())
 
 
+def _via_move(plant: PlantConfig, *, step: bool):
+    """The README's move(2, [60, 10], [1.5s, 3s]) from zero as the controller runs it: a P
+    motion of joint 2 (joint 3 braked) following the clamped cubic spline, read by the
+    encoders; (its result, the true final angles)."""
+    from uarm_ros.control.goals import FollowGoal
+    from uarm_ros.control.goals.follow import TrajectoryReference
+    from uarm_ros.control.trajectories import CubicSplineTrajectory
+    from uarm_ros.simulation.plan_execution import ClosedLoopRunner
+
+    run = ClosedLoopRunner(UARM3, ROLES, G411, plant=plant, sensor="encoder")
+    spline = CubicSplineTrajectory([0.0, 1.5, 3.0], D([[0.0], [60.0], [10.0]]))
+    goal = FollowGoal(ROLES.motion(controlled=(1,)), TrajectoryReference(spline),
+                      targets=[D(10.0)], step=step)
+    rec = run.run_goal(goal, np.zeros(3), 12.0)
+    return rec.result, run.plant.state.q.copy()
+
+
+@pytest.mark.parametrize("k", [1.0, 2.0, 4.0])
+def test_a_move_of_a_passive_joint_through_via_points_locks_on_its_target(k):
+    """A passive joint moved through via points overshoots its last point and stops a count
+    or two past it against the friction; the breakaway integral brings it in within the move's
+    2 s lock timeout (measured: locked 0.71, 0.81, 0.91 s after the reference ended with the
+    plant's friction, twice and four times it), true angle within one count."""
+    res, q = _via_move(uarm(k), step=False)
+    assert res.state.value == "succeeded", res.message
+    assert abs(q[1] - D(10.0)) <= COUNT
+    assert 3.0 + 0.3 <= res.reach_times[2] <= 3.0 + 1.5
+
+
+def test_the_same_follow_goal_as_a_plan_step_is_braked_short_by_its_lock_timeout():
+    """Why a move has its own lock timeout: with a plan step's 0.5 s the joint is braked where
+    it is, 2.2 counts short (a plan goes on from there; a move would have failed)."""
+    res, q = _via_move(uarm(1.0), step=True)
+    assert res.state.value == "settled_outside"
+    assert "braked by the lock timeout (0.5 s after the reference ended)" in res.message
+    assert 1.5 * COUNT <= abs(q[1] - D(10.0)) <= 3 * COUNT
+
+
 # ------------------------------------------------------------------ inert where nothing stalls
 @pytest.mark.parametrize("sequence", ["3,2,1", "2,3,1"])
 def test_the_texts_reproductions_do_not_change(sequence):

@@ -68,7 +68,8 @@ def test_one_factory_for_the_defaults():
     assert enc.lock_tol == pytest.approx(COUNT / 2) and enc.band == pytest.approx(COUNT)
     assert enc.hold == 0.1 and enc.velocity == exact.velocity == math.radians(1.0)
     assert RestCriterion.for_sensor("true", dry_friction=True).lock_tol == pytest.approx(COUNT)
-    assert (exact.settle, exact.lock_timeout, exact.rest_timeout) == (0.3, 0.5, 2.0)
+    assert (exact.settle, exact.lock_timeout, exact.move_lock_timeout, exact.rest_timeout) == \
+        (0.3, 0.5, 2.0, 2.0)
     with pytest.raises(ValueError, match=r"sensor: 'camera'; allowed: 'true' or 'encoder'"):
         RestCriterion.for_sensor("camera")  # type: ignore[arg-type]
 
@@ -489,29 +490,34 @@ def test_a_new_goal_replaces_the_running_one_and_cancel_and_hold():
 
 
 # ------------------------------------------------------------------ follow verdicts
-def test_a_follow_goal_locks_late_joints_where_they_are_and_settles_outside():
+@pytest.mark.parametrize(("step", "timeout", "param"), [
+    (True, 0.5, "lock_timeout_s"), (False, 2.0, "move_lock_timeout_s")])
+def test_a_follow_goal_locks_late_joints_where_they_are_and_settles_outside(step, timeout, param):
     """A P motion of joint 2 along a 0.1 s set-point: joint 2 never gets within its lock band,
-    so 0.5 s after the reference ended it is locked where it is (LOCK_TIMEOUT); braked outside
-    its band, the goal settles outside as soon as the arm is at rest."""
+    so the lock timeout after the reference ended (a plan step's 0.5 s, a move's 2 s) it is
+    locked where it is (LOCK_TIMEOUT); braked outside its band, the goal settles outside as
+    soon as the arm is at rest, naming the controller's parameter that sets it."""
     r = runner()
     motion = ROLES2.motion(controlled=(1,))
     goal = FollowGoal(motion, TrajectoryReference(SetPoint([1.0], t_start=0.1)), targets=[1.0],
-                      id=9)
+                      step=step, id=9)
+    assert goal.lock_timeout(r.ctx.criterion) == timeout
     r.start(goal, 0.0, Z2, Z2)
     q = np.array([0.0, 0.9])
-    for k in range(0, 700):
+    for k in range(0, 2700):
         drive(r, k * 1e-3, q)
         if goal.terminal:
             break
     ev = [e for _, e in r.take()]
-    assert EventKind.LOCK_TIMEOUT in [e.kind for e in ev]
+    late = [e for e in ev if e.kind is EventKind.LOCK_TIMEOUT]
+    assert len(late) == 1 and late[0].t == pytest.approx(0.1 + timeout)
     assert goal.state is GoalState.SETTLED_OUTSIDE
     assert "joint 2 5.7096 deg outside (error +5.7296 deg)" in goal.result.message
     assert goal.result.message.endswith(
-        "; joint(s) [2] braked by the lock timeout (0.5 s after the reference ended): a longer "
-        "one (the controller's lock_timeout_s) gives the controller time to bring a joint in "
-        "against dry friction")
-    assert goal.result.reach_times == {2: pytest.approx(0.6)}
+        f"; joint(s) [2] braked by the lock timeout ({timeout:g} s after the reference ended): "
+        f"a longer one (the controller's {param}) gives the controller time to bring a joint "
+        "in against dry friction")
+    assert goal.result.reach_times == {2: pytest.approx(0.1 + timeout)}
 
 
 def test_final_errors_measured_in_counts_and_true():

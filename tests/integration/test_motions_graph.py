@@ -73,6 +73,23 @@ def test_a_spline_swinging_beyond_the_limits_is_refused_before_anything_moves(ua
     assert np.max(np.abs(uarm3.graph.plant_node.state.q - q_before)) <= 2 * COUNT
 
 
+def test_a_passive_joint_moved_through_via_points_locks_on_its_last_point(uarm3):
+    """Joint 2 (brake only) through via points on the uarm plant: it overshoots its last
+    point and stops a count or two past it against the dry friction; the move's lock
+    timeout (move_lock_timeout_s, 2 s) leaves the breakaway integral the time to bring it
+    in (with a plan step's 0.5 s it was braked 2.2 counts short: tests/control/
+    test_breakaway.py). Its follow goal is not a plan step, and locks within half a count."""
+    seen = len(uarm3.controller)
+    cid, end = uarm3.run("seq(ptp(0, 0, 0), move(2, [60, 10], [1.5s, 3s]))")
+    assert end.state is State.SUCCEEDED, end.message
+    follows = [s for s in uarm3.controller[seen:] if s.kind == "follow" and s.state != "running"]
+    assert [s.state for s in follows] == ["succeeded"], [s.message for s in follows]
+    assert "locked where it is" not in follows[0].message
+    q = uarm3.graph.plant_node.state.q
+    assert abs(q[1] - math.radians(10.0)) <= COUNT, math.degrees(q[1])
+    assert abs(q[2]) <= 2 * COUNT                        # joint 3's brake held
+
+
 def test_composite_commands_from_the_shipped_file_and_from_one_set_at_run_time(uarm3, tmp_path):
     cid, end = uarm3.run("pick(20)")                    # seq(ptp(x, 0, 0), wait(0.5), home)
     assert end.state is State.SUCCEEDED, end.message

@@ -29,6 +29,7 @@ GOALS = [
     ControllerGoal(3, "follow", controlled=(1,), trajectory_goal=7, duration=1.5,
                    target=(0.5,)),
     ControllerGoal(4, "follow", controlled=(0,)),
+    ControllerGoal(11, "follow", controlled=(1,), trajectory_goal=9, duration=0.5, step=True),
     ControllerGoal(5, "cartesian", axis="x", trajectory_goal=8, duration=2.0),
     ControllerGoal(6, "cartesian", axis="y", unlocked=(1,), duration=3.0,
                    sinusoid=SinusoidSpec(0.13, 1.0, None)),
@@ -53,6 +54,8 @@ def test_joints_are_one_based_on_the_wire():
     assert d["controlled"] == [2] and d["trajectory_goal"] == 7 and d["target"] == [0.5]
     assert parse_controller_goal('{"id": 1, "kind": "follow", "controlled": [3]}').controlled \
         == (2,)
+    assert json.loads(GOALS[4].to_json())["step"] is True     # a plan step; a move has no key
+    assert "step" not in json.loads(GOALS[2].to_json())
 
 
 @pytest.mark.parametrize(("text", "match"), [
@@ -68,6 +71,10 @@ def test_joints_are_one_based_on_the_wire():
      r"list of joint numbers"),
     ('{"id": 1, "kind": "follow", "controlled": [2, 2]}', r"lists a joint twice"),
     ('{"id": 1, "kind": "follow", "controlled": []}', r"follow: no controlled joint"),
+    ('{"id": 1, "kind": "follow", "controlled": [2], "step": 1}', r"step: 1; expected true or "
+     r"false"),
+    ('{"id": 1, "kind": "ptp", "target": [1], "step": true}', r"ptp: unknown key\(s\) "
+     r"\['step'\]"),
     ('{"id": 1, "kind": "cartesian", "axis": "z", "trajectory_goal": 1}', r"axis: 'z'"),
     ('{"id": 1, "kind": "cartesian", "axis": "x"}', r"exactly one of 'trajectory_goal' or "
      r"'sinusoid'"),

@@ -129,6 +129,7 @@ def test_move_sends_the_motion_as_a_follow_goal_and_a_trajectory_from_where_the_
     (goal,), (traj,) = w3.goals, w3.traj
     assert goal.kind == "follow" and goal.controlled == (1,) and goal.target == (0.7,)
     assert goal.trajectory_goal == traj.id and goal.duration == 2.0
+    assert not goal.step                 # a move: the controller's move_lock_timeout_s
     assert traj.joints == (1,) and traj.start == (0.1,) and traj.target == (0.7,)
     assert traj.profile == "cubic" and traj.duration == 2.0
     assert w3.robot.motion.controlled == (1,)
@@ -314,7 +315,7 @@ def test_a_plan_is_executed_step_by_step_and_re_planned_when_it_ends_off_the_goa
     targets = [(1, 10.0), (1, 20.0), (0, 0.0)]
     for k, (joint, deg) in enumerate(targets):
         goal = w.goals[-1]
-        assert goal.controlled == (joint,)
+        assert goal.controlled == (joint,) and goal.step    # a step: its lock_timeout_s
         assert goal.target == pytest.approx((math.radians(deg),), abs=1e-9)
         assert w.traj[-1].profile == "quintic" and w.traj[-1].id == goal.trajectory_goal
         w.q = np.radians([1.0 if k == 2 else -5.0, min(20.0, 10.0 * (k + 1))])

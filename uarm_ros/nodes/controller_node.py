@@ -80,6 +80,7 @@ def _criterion(v: dict[str, Any]) -> RestCriterion:
                          velocity=math.radians(v["rest_velocity_deg_s"]), hold=v["rest_hold_s"],
                          resolution=2 * math.pi / v["counts_per_rev"], settle=v["settle_s"],
                          lock_timeout=v["lock_timeout_s"], rest_timeout=v["rest_timeout_s"],
+                         move_lock_timeout=v["move_lock_timeout_s"],
                          strict=v["settle_strict"])
 
 
@@ -118,8 +119,10 @@ class ControllerNode(UarmNode):
                   "breakaway integral against dry friction)"),
         ParamSpec("ptp_timeout_s", 60.0, "a ptp goal fails when not every joint reached its "
                   "set-point this long after its start", "s", check=positive),
-        ParamSpec("lock_timeout_s", _REST.lock_timeout, "follow goals: lock a passive joint "
+        ParamSpec("lock_timeout_s", _REST.lock_timeout, "a plan step: lock a passive joint "
                   "where it is this long after its reference ended", "s", check=positive),
+        ParamSpec("move_lock_timeout_s", _REST.move_lock_timeout, "... a move (RestCriterion "
+                  "says why the two differ)", "s", check=positive),
         ParamSpec("rest_timeout_s", _REST.rest_timeout, "goals wait this long for rest once "
                   "judged (then settled outside, or failed: not at rest)", "s", check=positive),
         ParamSpec("slip_threshold_deg", math.degrees(0.003), "a braked joint moving this far "

@@ -494,17 +494,20 @@ class GraphRobot:
 
     def _follow(self, rec: _Record, motion: Motion, q: Array, target_c: Array,
                 duration: float, profile: str | None,
-                via: tuple[tuple[float, ...], ...] = (), via_times: tuple[float, ...] = ()
-                ) -> None:
+                via: tuple[tuple[float, ...], ...] = (), via_times: tuple[float, ...] = (),
+                *, step: bool = False) -> None:
         """A follow goal for ``motion`` and the trajectory goal it follows (through the
-        controlled coordinates' ``via`` points at ``via_times``, if any)."""
+        controlled coordinates' ``via`` points at ``via_times``, if any); ``step``: a plan's
+        step (the controller brakes its passive joints after its lock_timeout_s, a move's
+        after move_lock_timeout_s)."""
         c = list(motion.controlled)
         tid = self._id()
         gid = self._id()
         self._motion_id = gid
         self.motion = motion
         goal = ControllerGoal(gid, "follow", target=tuple(float(v) for v in target_c),
-                              controlled=tuple(c), trajectory_goal=tid, duration=duration)
+                              controlled=tuple(c), trajectory_goal=tid, duration=duration,
+                              step=step)
         self._goal(rec, goal)
         self._send_traj(Goal.for_joints(c, target_c, duration, profile, id=tid,
                                         start=tuple(float(v) for v in q[c]), via=via,
@@ -976,4 +979,4 @@ class GraphRobot:
                         f"{in_seg.index(i) + 1}/{len(in_seg)} to {_deg(step.q_c_target)} in "
                         f"{step.duration:.2f} s")
         self._follow(rec, step.motion, q, np.asarray(step.q_c_target, dtype=float),
-                     float(step.duration), "quintic")
+                     float(step.duration), "quintic", step=True)

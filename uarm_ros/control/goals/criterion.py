@@ -14,9 +14,10 @@ goal is judged (its settle window), with one set of defaults.
   test; one whose every measured angle stayed within ``resolution`` from the judgement's
   start to the rest timeout has not moved by what the encoder can tell: at rest then.
 - ``settle`` (s): a point-to-point goal is judged this long after every joint reached
-  (Appendix B's simulator runs 0.3 s more). ``lock_timeout`` (s): a follow goal locks a
-  passive joint where it is this long after its reference ended. ``rest_timeout`` (s): how
-  long a goal waits for rest once it is judged.
+  (Appendix B's simulator runs 0.3 s more). ``lock_timeout`` (s): a plan step's follow goal
+  locks a passive joint where it is this long after its reference ended;
+  ``move_lock_timeout`` (s): the same for any other follow goal (a ``move``: its target is
+  the user's). ``rest_timeout`` (s): how long a goal waits for rest once it is judged.
 - ``strict`` (the point-to-point goal's judgement): True, a joint outside its band at the
   end of the settle window settles the goal outside at once (Appendix B: the tables print the
   errors at that instant); False, the joint still controlled there has until
@@ -53,7 +54,17 @@ the sensor):
 - ``velocity`` 1 deg/s everywhere: five times the VSC's sliding-mode speed Gamma * 0.02 deg
   = 0.2 deg/s at the edge of the tables' band (so it never delays their runs), above what
   an encoder reads between counts (0), and the value the controller node has always used.
-- ``settle`` 0.3 s (Appendix B), ``lock_timeout`` 0.5 s, ``rest_timeout`` 2 s.
+- ``settle`` 0.3 s (Appendix B), ``lock_timeout`` 0.5 s, ``move_lock_timeout`` 2 s,
+  ``rest_timeout`` 2 s. The two lock timeouts differ because what waiting costs differs:
+  while a passive joint stays unlocked the active joints keep moving to drive it, off the
+  planned surfaces of a plan's next steps (section 5.3's plan on the "uarm" plant drifted
+  5.2 deg off them with 2 s instead of 2.7 deg with 0.5 s; the plan's final check and its
+  re-plans take up a step's error), while a ``move`` has nothing after it to protect and
+  its joint's error is the command's. On the "uarm" plant a passive joint moved through via
+  points stops a count or two short against its dry friction; the breakaway integral needs
+  0.25 s to see it still and some more to push it past the friction
+  (``move(2, [60, 10], [1.5s, 3s])`` from zero: locked 0.71 s after its reference ended,
+  braked 2.2 counts short by a 0.5 s timeout).
 
 :class:`Settle` is the one judgement of a goal whose motion is over (module docstring of
 :mod:`uarm_ros.control.goals`): succeeded when every judged joint is within ``tol`` and the
@@ -99,11 +110,13 @@ class RestCriterion:
     resolution: float = 0.0
     settle: float = 0.3
     lock_timeout: float = 0.5
+    move_lock_timeout: float = 2.0
     rest_timeout: float = 2.0
     strict: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("lock_tol", "velocity", "lock_timeout", "rest_timeout"):
+        for name in ("lock_tol", "velocity", "lock_timeout", "move_lock_timeout",
+                     "rest_timeout"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"rest criterion {name}: {v!r}; must be a finite number > 0")

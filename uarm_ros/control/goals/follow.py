@@ -8,9 +8,11 @@ controlled passive ones, every other brake engaged). Cycle by cycle (t0 its firs
    while the reference gives nothing they are held where they were at t0.
 2. *lock* (once the reference has ended; it then holds its targets): each unlocked passive
    joint is locked at the first cycle its measured error is within ``criterion.lock_tol``
-   (and its speed within ``lock_velocity``); ``criterion.lock_timeout`` s after the
-   reference ended it is locked where it is (a LOCK_TIMEOUT event: while a passive joint
-   stays unlocked, its momentum keeps the uncontrolled joints moving, so waiting is worse).
+   (and its speed within ``lock_velocity``); ``criterion.lock_timeout`` s (a plan step,
+   ``step=True``) or ``criterion.move_lock_timeout`` s (any other goal: a ``move``) after
+   the reference ended it is locked where it is (a LOCK_TIMEOUT event: while a passive joint
+   stays unlocked the active joints keep moving to drive it; the criterion's docstring says
+   why the two differ).
    After each lock the rest motion of :func:`~uarm_ros.control.goals.rest_motion` controls
    the joints still unlocked.
 3. *hold and rest*: with every passive joint locked, the active joints are held by the A
@@ -40,7 +42,7 @@ from numpy.typing import ArrayLike
 
 from uarm_ros.control.errors import ControlError
 from uarm_ros.control.goals.base import REFUSALS, Array, Goal, GoalCommand, GoalContext
-from uarm_ros.control.goals.criterion import Settle
+from uarm_ros.control.goals.criterion import RestCriterion, Settle
 from uarm_ros.control.goals.criterion import hunting_note as _hunting
 from uarm_ros.control.goals.events import (
     EventKind,
@@ -129,8 +131,10 @@ class FollowGoal(Goal):
     follows_gains = True
 
     def __init__(self, motion: Motion, reference: ReferenceSource, *,
-                 targets: Sequence[float] | None = None, id: int | None = None) -> None:
+                 targets: Sequence[float] | None = None, step: bool = False,
+                 id: int | None = None) -> None:
         super().__init__(id=id)
+        self.is_step = bool(step)            # a plan step: the criterion's lock_timeout
         if targets is not None and len(targets) != len(motion.controlled):
             raise ValueError(f"target: {len(targets)} values for the controlled joints "
                              f"{motion.controlled_joints}")
@@ -150,7 +154,11 @@ class FollowGoal(Goal):
         """A plan step: its motion along a quintic to its target in its duration."""
         return cls(step.motion, TrajectoryReference(target=step.q_c_target,
                                                     duration=step.duration),
-                   targets=list(step.q_c_target), id=id)
+                   targets=list(step.q_c_target), step=True, id=id)
+
+    def lock_timeout(self, criterion: RestCriterion) -> float:
+        """How long after the reference ended a passive joint is locked where it is (s)."""
+        return criterion.lock_timeout if self.is_step else criterion.move_lock_timeout
 
     def initialise(self, ctx: GoalContext, t: float, q: Array, qd: Array) -> None:
         super().initialise(ctx, t, q, qd)
@@ -219,7 +227,8 @@ class FollowGoal(Goal):
                                      strict=True))
         tg = self.targets_
         if self.pending:
-            late = t >= fin + crit.lock_timeout - 1e-12
+            timeout = self.lock_timeout(crit)
+            late = t >= fin + timeout - 1e-12
             newly = [j for j in self.pending if late or crit.locks(tg[j] - q[j], qd[j])]
             if not newly:
                 return
@@ -235,7 +244,7 @@ class FollowGoal(Goal):
                     self.timed_out.add(j)
                     events.append(GoalEvent(
                         EventKind.LOCK_TIMEOUT, t, self.phase, j + 1, e,
-                        f"joint {j + 1} locked where it is {crit.lock_timeout:g} s after its "
+                        f"joint {j + 1} locked where it is {timeout:g} s after its "
                         f"reference ended: error {math.degrees(e):+.4f} deg, speed "
                         f"{math.degrees(qd[j]):+.3f} deg/s (tolerance "
                         f"{math.degrees(crit.lock_tol):.4f} deg)"))
@@ -294,9 +303,11 @@ class FollowGoal(Goal):
             late = sorted(joints[i] + 1 for i in self.settle.outside if joints[i] in self.timed_out)
             if late:
                 message += (f"; joint(s) {late} braked by the lock timeout "
-                            f"({crit.lock_timeout:g} s after the reference ended): a longer one "
-                            "(the controller's lock_timeout_s) gives the controller time to "
-                            "bring a joint in against dry friction")
+                            f"({self.lock_timeout(crit):g} s after the reference ended): a "
+                            f"longer one (the controller's "
+                            f"{'lock_timeout_s' if self.is_step else 'move_lock_timeout_s'}) "
+                            "gives the controller time to bring a joint in against dry "
+                            "friction")
         else:
             speed = math.degrees(float(np.max(np.abs(qd))))
             message = (f"within its band but not at rest {crit.rest_timeout:g} s after the hold "

@@ -65,7 +65,7 @@ def goal_of(msg: ControllerGoal, arm: Arm, roles: JointRoles,
         ref = ExternalReference(tuple(f"joint{j + 1}" for j in motion.controlled), latest,
                                 trajectory_goal=msg.trajectory_goal, duration=msg.duration,
                                 wait=wait)
-        return FollowGoal(motion, ref, targets=msg.target or None, id=msg.id)
+        return FollowGoal(motion, ref, targets=msg.target or None, step=msg.step, id=msg.id)
     if msg.kind != "cartesian":
         raise ValueError(f"controller goal {msg.kind}: not a goal of motion")
     tip = cartesian_motion(roles, msg.axis, msg.unlocked)
