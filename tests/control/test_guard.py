@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from uarm_ros.control import load_gains
+from uarm_ros.control.gains import gains_from_dict
 from uarm_ros.control.goals import RestCriterion
 from uarm_ros.control.guard import (
     AllowedSpace,
@@ -28,7 +29,12 @@ from uarm_ros.planning import load_obstacles
 from uarm_ros.planning.execution import ExecutionStep
 from uarm_ros.plant import EventKind
 from uarm_ros.simulation import simulate_ptp
-from uarm_ros.simulation.guarded import guarded_limits, plant_friction, simulate_guarded_ptp
+from uarm_ros.simulation.guarded import (
+    guarded_limits,
+    plant_friction,
+    plant_torque_limit,
+    simulate_guarded_ptp,
+)
 
 UARM3 = Arm.from_yaml("config/arms/uarm3.yaml")
 ROLES = JointRoles.parse("3APP")
@@ -295,3 +301,28 @@ def test_a_move_faster_than_the_motor_is_refused_with_a_duration_that_works():
     assert 10.0 < peak <= 15.0                # the margin (10 % longer) kept, not much more
     # without a limit (a chain without a torque limiter) it is not checked
     guard_steps(UARM3, ROLES, [_step(2, 30.0, 0.01, q0)], q0, friction=FRICTION)
+
+
+def test_a_ptp_rollout_saturates_as_the_motor_does():
+    """A ptp has no duration to refuse: with gains stiffer than the motor (VSC P = 300 rad/s^2,
+    peak torque about 70 N m asked) the controller saturates at 15 N m and the uncontrolled
+    joints swing otherwise. Unclipped, the rollout of Example 4.3 ({3,2,1}) put joint 1 at
+    +158.7 deg (outside its power range: refused wrongly); clipped as the plant clips, joint 1's
+    extremes are the plant's within 6 deg (measured -57.7/+90.0 against -52.8/+90.0)."""
+    stiff = gains_from_dict({"gains": {k: {"gamma": 10.0, "p": 300.0, "eps": 0.2}
+                                       for k in ("P1", "P2", "A")}})
+    goal = D([90.0] * 3)
+    free = predict_ptp(UARM3, ROLES, np.zeros(3), goal, stiff, sequence="3,2,1",
+                       friction=FRICTION)
+    clipped = predict_ptp(UARM3, ROLES, np.zeros(3), goal, stiff, sequence="3,2,1",
+                          friction=FRICTION, torque_limit=plant_torque_limit("uarm"))
+    s = simulate_ptp(UARM3, ROLES, np.zeros(3), goal, stiff, sequence="3,2,1", plant="uarm",
+                     max_time=30.0)
+    assert s.trace is not None and free.reached and clipped.reached
+    plant = np.degrees([s.trace.q[:, 0].min(), s.trace.q[:, 0].max()])
+    assert np.max(np.abs(np.degrees(clipped.extremes()[0]) - plant)) <= 6.0
+    assert np.degrees(free.extremes()[0, 1]) - plant[1] >= 50.0
+    assert plant_torque_limit("ideal") is None and plant_torque_limit("uarm") == 15.0
+    with pytest.raises(ValueError, match=r"torque_limit: \[15.0, 15.0\] N m; one number > 0 "
+                                         r"for every active joint, or one each \(1\)"):
+        predict_ptp(UARM3, ROLES, np.zeros(3), goal, stiff, torque_limit=(15.0, 15.0))

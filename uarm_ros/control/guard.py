@@ -399,13 +399,19 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
                 *, sequence: str | Sequence[int] | ControlSequence = "auto",
                 criterion: RestCriterion | None = None, friction: Friction | None = None,
                 ap_active: Sequence[int] | None = None, dt: float = DEFAULT_DT,
-                max_time: float = DEFAULT_MAX_TIME) -> Prediction:
+                max_time: float = DEFAULT_MAX_TIME,
+                torque_limit: ArrayLike | None = None) -> Prediction:
     """The rollout of the PTP motion q0 -> q_goal (rad) on the model (module docstring):
     the runner of :mod:`uarm_ros.control.goals.sequential` with these gains, sequence, criterion and
     ``ap_active`` on ``arm`` (the controller's model) with the assumed ``friction``, from
-    rest. The prediction's ``violation`` is not set (see :class:`AllowedSpace`)."""
+    rest; ``torque_limit`` (N m, one or one per active joint; None: none): the active joints'
+    torques clipped to it, as the controller's torque limiter and the saturated motor do (a
+    set-point motion has no duration to refuse: a saturated VSC is slower and swings the
+    uncontrolled joints differently, and the rollout must show that). The prediction's
+    ``violation`` is not set (see :class:`AllowedSpace`)."""
     if not (math.isfinite(dt) and dt > 0 and math.isfinite(max_time) and max_time > 0):
         raise ValueError(f"dt {dt!r} s and max_time {max_time!r} s must be finite numbers > 0")
+    lim = None if torque_limit is None else _torque_limits(roles, torque_limit)
     q = np.array(q0, dtype=float)
     q0_ = q.copy()
     goal = np.asarray(q_goal, dtype=float)
@@ -448,7 +454,11 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
         if now != locked:
             qd = dyn.hold(now, q, qd)
             locked = now
-        q, qd = dyn.step(q, qd, cmd.tau, dt)
+        tau = cmd.tau
+        if lim is not None:
+            tau = tau.copy()
+            tau[active] = np.clip(tau[active], -lim, lim)
+        q, qd = dyn.step(q, qd, tau, dt)
         turned = np.abs(q - q0_) > _RUNAWAY
         if turned.any() or not np.all(np.isfinite(qd)):
             j = int(np.argmax(turned)) if turned.any() else int(np.argmax(~np.isfinite(qd)))
@@ -498,6 +508,17 @@ def required_torque(arm: Arm, roles: JointRoles, p: Prediction,
     return out
 
 
+def _torque_limits(roles: JointRoles, torque_limit: ArrayLike) -> Array:
+    """One torque limit per active joint (N m) from one for all or one each; ValueError
+    when one is not > 0 or the count does not match."""
+    raw = np.asarray(torque_limit, dtype=float)
+    if raw.ndim > 1 or (raw.ndim == 1 and raw.size not in (1, roles.n_a)) or \
+            not np.all(raw > 0):
+        raise ValueError(f"torque_limit: {raw.tolist()} N m; one number > 0 for every active "
+                         f"joint, or one each ({roles.n_a})")
+    return np.broadcast_to(raw.reshape(-1) if raw.ndim else raw, (roles.n_a,)).astype(float)
+
+
 def check_torque(arm: Arm, roles: JointRoles, steps: Sequence[ExecutionStep], p: Prediction,
                  torque_limit: ArrayLike, friction: Friction | None = None,
                  what: str = "the motion") -> None:
@@ -506,10 +527,7 @@ def check_torque(arm: Arm, roles: JointRoles, steps: Sequence[ExecutionStep], p:
     motor can drive it (the ideal prediction tracks it exactly; the controller would saturate
     and the joints end far from their targets). The refusal proposes a duration: without
     gravity and friction the same path taken s times slower needs 1/s^2 the torque."""
-    lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (roles.n_a,))
-    if not np.all(lim > 0):
-        raise ValueError(f"torque_limit: {np.asarray(torque_limit).tolist()} N m; each must be "
-                         "> 0")
+    lim = _torque_limits(roles, torque_limit)
     tau = required_torque(arm, roles, p, friction)
     if tau.size == 0:
         return
@@ -575,13 +593,16 @@ def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
                 obstacles: Obstacles | None = None, friction: Friction | None = None,
                 ap_active: Sequence[int] | None = None, plan: bool = True,
                 plan_resolution: float = PLAN_RESOLUTION, dt: float = DEFAULT_DT,
-                max_time: float = DEFAULT_MAX_TIME) -> GuardedPtp:
+                max_time: float = DEFAULT_MAX_TIME,
+                torque_limit: ArrayLike | None = None) -> GuardedPtp:
     """What to run for the PTP motion q0 -> q_goal (rad), or :class:`MotionRefused` before
     anything moves (module docstring). ``arm`` is the controller's model, its ``limits`` the
     ranges to keep (None: none); ``sequence`` "auto" tries every control sequence by cost
     (4.42) and falls back to a plan; a given sequence is the only one tried (refused, naming
     the sequences that would do, when it leaves the space); ``plan``: False refuses instead
-    of planning."""
+    of planning; ``torque_limit`` (N m; None: none): the rollouts clip the active joints'
+    torques to it (:func:`predict_ptp`) and a plan's steps that would need more are
+    refused (:func:`check_torque`)."""
     if roles.n != arm.n:
         raise ValueError(f"roles {roles.label()} are for {roles.n} joints, the arm has {arm.n}")
     q0_ = np.asarray(q0, dtype=float)
@@ -597,7 +618,8 @@ def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
             raise MotionRefused(why)
     def judged(seq: ControlSequence) -> Prediction:
         p = predict_ptp(arm, roles, q0_, goal, gains, sequence=seq, criterion=criterion,
-                        friction=friction, ap_active=ap_active, dt=dt, max_time=max_time)
+                        friction=friction, ap_active=ap_active, dt=dt, max_time=max_time,
+                        torque_limit=torque_limit)
         return dataclasses.replace(p, violation=space.check(p)) if p.reached else p
 
     candidates = _sequences(arm, roles, q0_, goal, sequence)     # SequenceError: a bad one
@@ -636,6 +658,8 @@ def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
                             f"and the planner found no path inside it either: {exc}{hint}",
                             tried, via) from None
     tried.append(pp)
+    if torque_limit is not None:
+        check_torque(arm, roles, steps, pp, torque_limit, friction, "the plan")
     moves = "-".join(planned.strategies)
     return GuardedPtp("plan", None, planned, steps, tuple(tried),
                       f"plan {moves} ({planned.switches} switches, {len(steps)} steps): no "
@@ -758,7 +782,7 @@ class GuardRequest:
     obstacles: Obstacles | None = None
     friction: Friction | None = None
     what: str = "the motion"
-    torque_limit: tuple[float, ...] | None = None   # N m per active joint ("steps" only)
+    torque_limit: tuple[float, ...] | None = None   # N m per active joint (None: none)
 
     def run(self, progress: object = None) -> GuardedPtp | Prediction | MotionRefused:
         try:
@@ -768,7 +792,7 @@ class GuardRequest:
                 g = guarded_ptp(self.arm, self.roles, self.q0, self.q_goal, self.gains,
                                 sequence=self.sequence, criterion=self.criterion,
                                 margins=self.margins, obstacles=self.obstacles,
-                                friction=self.friction)
+                                friction=self.friction, torque_limit=self.torque_limit)
                 # the samples of the rejected candidates stay here: their descriptions
                 # are in the message
                 return dataclasses.replace(g, predictions=(g.chosen,))

@@ -277,7 +277,7 @@ class GraphRobot:
         file's units, and its model's uncertainty ``du``: the guard predicts with the
         controller's own laws on the controller's own model, arm.scaled(du), as simulate
         does; ``torque_limit`` N m per active joint, what its chain lets through: the guard
-        refuses a move or plan step that needs more)."""
+        refuses a move or plan step that needs more, and a ptp's rollout is clipped to it)."""
         brk = None if breakaway is None else breakaway_from_dict(breakaway, f"{source}: "
                                                                  "breakaway")
         self._breakaway = breakaway
@@ -549,7 +549,7 @@ class GraphRobot:
             "ptp", self._guard_arm(g), self.roles, q, gains, goal,
             "auto" if rec.sequence is None else tuple(j + 1 for j in rec.sequence),
             criterion=g.criterion, margins=g.margins, obstacles=g.obstacles,
-            friction=g.friction))
+            friction=g.friction, torque_limit=self.torque_limit))
 
     def start_ptp_xy(self, point: tuple[float, float], sequence: Sequence[int] | None) -> int:
         q = self._motion_start("ptp_xy")

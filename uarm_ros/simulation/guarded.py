@@ -54,6 +54,13 @@ def guarded_limits(arm: Arm, roles: JointRoles, plant: str | PlantConfig) -> Arm
                                     for lim, k in zip(arm.limits, keep, strict=True)))
 
 
+def plant_torque_limit(plant: str | PlantConfig) -> float | None:
+    """The most torque the plant's actuators give (N m: gear x stall torque), or None when
+    unlimited (the "ideal" plant): what the guard's rollouts clip to."""
+    cfg = PlantConfig.preset(plant) if isinstance(plant, str) else plant
+    return cfg.torque_limit if math.isfinite(cfg.torque_limit) else None
+
+
 def plant_friction(arm: Arm, roles: JointRoles, plant: str | PlantConfig) -> Friction | None:
     """The friction the plant adds to the arm's own (motor at the active joints, bearings at
     the passive ones), or None when it adds none (the "ideal" plant)."""
@@ -135,7 +142,8 @@ def simulate_guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: Arr
         g = guarded_ptp(guarded_limits(est, roles, plant), roles, q0_, q_goal, gains,
                         sequence=sequence, criterion=criterion,
                         margins=margins, obstacles=obstacles,
-                        friction=plant_friction(arm, roles, plant), ap_active=ap_active)
+                        friction=plant_friction(arm, roles, plant), ap_active=ap_active,
+                        torque_limit=plant_torque_limit(plant))
     except MotionRefused as exc:
         return GuardedRun(None, exc)
     if g.kind == "sequence":
@@ -153,4 +161,5 @@ def simulate_guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: Arr
     return GuardedRun(g, None, plan=run, goal_tol=rest.band + quantum)
 
 
-__all__ = ["GuardedRun", "guarded_limits", "plant_friction", "simulate_guarded_ptp"]
+__all__ = ["GuardedRun", "guarded_limits", "plant_friction", "plant_torque_limit",
+           "simulate_guarded_ptp"]
