@@ -2,10 +2,12 @@
 
 Run: .venv/bin/python bench/bench_guard.py
 Prints the best of a few repeats (the VM shares its cores, so quote `uptime` with the
-figures) of guarded_ptp with the "uarm" plant's friction for: motions whose optimal sequence
+figures) of guarded_ptp with the "uarm" plant's friction, motor (15 N m) and brakes (5.65 N m:
+the assumptions of the graph and of `simulate`) for: motions whose optimal sequence
 is accepted (one rollout), Example 4.3's {2,3,1} asked for (refused: both sequences are
 predicted), a motion that falls back to the planner, and the same refused without a plan
-(both sequences predicted, the via point proposed). As a baseline measured in the same run:
+(both sequences predicted, the via point proposed); for the accepted ones also without the
+brake check (which rolls on through the final A motion), as a ratio. As a baseline measured in the same run:
 one control cycle of the PTP runner (JointController + VSC), so the rollout's cost reads as
 "cycles of the real controller". Last, the graph's path: the same guard as a GuardRequest in
 the planning worker process, submitted and polled every 10 ms as the sequencer does (the
@@ -24,7 +26,12 @@ from uarm_ros.control.goals import PointToPoint, RestCriterion
 from uarm_ros.control.guard import GuardRequest, MotionRefused, guarded_ptp
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.planning.worker import PlannerProcess
-from uarm_ros.simulation.guarded import guarded_limits, plant_friction
+from uarm_ros.simulation.guarded import (
+    guarded_limits,
+    plant_brake_torque,
+    plant_friction,
+    plant_torque_limit,
+)
 
 
 def best(fn, repeat: int = 3) -> float:
@@ -43,6 +50,7 @@ def main() -> None:
     gains = load_gains("config/gains/table4_11.yaml")
     crit = RestCriterion.for_sensor("encoder")
     friction = plant_friction(arm, roles, "uarm")
+    plant = {"torque_limit": plant_torque_limit("uarm"), "brake_torque": plant_brake_torque("uarm")}
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
     runner = PointToPoint(arm, roles, d([0, 30, 0]), gains, q0=np.zeros(3), criterion=crit)
@@ -56,6 +64,8 @@ def main() -> None:
     print(f"baseline: one PTP runner cycle {cycle * 1e6:.1f} us")
 
     def guard(q0, goal, **kw):
+        kw = plant | kw
+
         def run():
             try:
                 return guarded_ptp(arm, roles, d(q0), d(goal), gains, criterion=crit,
@@ -80,6 +90,12 @@ def main() -> None:
         what = out.kind if not isinstance(out, MotionRefused) else "refused"
         t = best(fn, repeat=1 if what == "plan" else 3)
         print(f"{name:48s} {t * 1e3:7.0f} ms  ({t / cycle:7.0f} cycles; {what})")
+    for goal in ([0, 30, 0], [0, 45, -30], [90, 90, 90]):
+        with_ = best(guard([0, 0, 0], goal))
+        without = best(guard([0, 0, 0], goal, brake_torque=None))
+        print(f"{'brake check, ptp(' + ', '.join(map(str, goal)) + ') from 0':48s} "
+              f"{with_ * 1e3:7.0f} ms against {without * 1e3:.0f} ms without it "
+              f"(x {with_ / without:.2f})")
 
     # the graph's path: the same guard as a GuardRequest in the sequencer's planning worker
     # process (nice 10, one BLAS thread), submitted and polled every 10 ms as the node does
@@ -89,7 +105,9 @@ def main() -> None:
     def in_worker(q0, goal):
         t = time.perf_counter()
         job = worker.submit(GuardRequest("ptp", limits, roles, d(q0), gains, d(goal),
-                                         criterion=crit, friction=friction))
+                                         criterion=crit, friction=friction,
+                                         torque_limit=(15.0,),
+                                         brake_torque=plant["brake_torque"]))
         while not job.done():
             time.sleep(0.01)
         job.result()

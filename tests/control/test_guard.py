@@ -31,10 +31,12 @@ from uarm_ros.plant import EventKind
 from uarm_ros.simulation import simulate_ptp
 from uarm_ros.simulation.guarded import (
     guarded_limits,
+    plant_brake_torque,
     plant_friction,
     plant_torque_limit,
     simulate_guarded_ptp,
 )
+from uarm_ros.simulation.plan_execution import ClosedLoopRunner
 
 UARM3 = Arm.from_yaml("config/arms/uarm3.yaml")
 ROLES = JointRoles.parse("3APP")
@@ -326,3 +328,87 @@ def test_a_ptp_rollout_saturates_as_the_motor_does():
     with pytest.raises(ValueError, match=r"torque_limit: \[15.0, 15.0\] N m; one number > 0 "
                                          r"for every active joint, or one each \(1\)"):
         predict_ptp(UARM3, ROLES, np.zeros(3), goal, stiff, torque_limit=(15.0, 15.0))
+
+
+# ------------------------------------------------------------------ the brakes' torque
+STIFF = gains_from_dict({"gains": {k: {"gamma": 10.0, "p": 300.0, "eps": 0.2}
+                                   for k in ("P1", "P2", "A")}})
+BRAKE = plant_brake_torque("uarm")
+
+
+def test_the_plants_brake_torque():
+    assert BRAKE == pytest.approx(5.65, abs=0.005) and plant_brake_torque("ideal") is None
+    with pytest.raises(ValueError, match=r"brake_torque: 0.0 N m; must be a finite number > 0"):
+        predict_ptp(UARM3, ROLES, np.zeros(3), D([90.0] * 3), G411, brake_torque=0.0)
+
+
+def test_a_fast_a_move_that_would_slip_a_brake_is_refused_and_the_plant_agrees():
+    """move(1, 90, 0.46 s) from 0: the motor could (13.5 N m of 15) but the braked joint 2
+    must hold about 6.5 N m against the FB-22's 5.65: on the uarm plant it slips (measured
+    1.5 deg). The refusal names joint 2's brake and proposes a duration, which the plant
+    runs without a slip (measured 0.02 deg of joint 2's motion, quantisation)."""
+    q0 = np.zeros(3)
+    fast = _step(0, 90.0, 0.46, q0)
+    guard_steps(UARM3, ROLES, [fast], q0, friction=FRICTION, torque_limit=(15.0,))
+    with pytest.raises(MotionRefused) as info:
+        guard_steps(UARM3, ROLES, [fast], q0, friction=FRICTION, torque_limit=(15.0,),
+                    brake_torque=BRAKE, what="move joint 1")
+    found = re.match(r"move joint 1: joint 2's brake would slip: holding it needs ([0-9.]+) N m "
+                     r"\(t = [0-9.]+ s\), beyond 80% of the 5.65 N m it holds; a duration of "
+                     r"about ([0-9.]+) s instead of 0.46 s keeps within it", info.value.reason)
+    assert found, info.value.reason
+    assert 6.0 < float(found.group(1)) < 7.0
+    longer = float(found.group(2))
+    slow = _step(0, 90.0, longer, q0)
+    guard_steps(UARM3, ROLES, [slow], q0, friction=FRICTION, brake_torque=BRAKE)
+
+    def joint2_travel(step: ExecutionStep) -> tuple[float, set[str]]:
+        run = ClosedLoopRunner(UARM3, ROLES, plant="uarm", sensor="encoder")
+        run(step, q0)
+        q2 = run.records[-1].trace.q[:, 1]
+        return float(np.degrees(q2.max() - q2.min())), {str(e.kind) for e in run.events}
+
+    moved, kinds = joint2_travel(fast)
+    assert moved > 0.5 and "slip" in kinds
+    moved, kinds = joint2_travel(slow)
+    assert moved < 0.1 and "slip" not in kinds
+
+
+def test_a_ptp_whose_gains_would_slip_a_brake_falls_back_to_a_plan_that_does_not():
+    """Stiff gains (VSC P = 300) from (-90, 0, 0) to (90, 0, 0): joint 1's saturated A motion
+    (15 N m) asks joint 2's brake for about 7.3 N m. Unguarded, the uarm plant slips joint 2
+    by tens of degrees (measured 63.6); the guard refuses both sequences, naming the brake,
+    and its plan (one A step of a duration the brakes hold) reaches without a slip."""
+    q0, goal = D([-90.0, 0.0, 0.0]), D([90.0, 0.0, 0.0])
+    for seq in ("3,2,1", "2,3,1"):
+        p = predict_ptp(UARM3, ROLES, q0, goal, STIFF, sequence=seq, friction=FRICTION,
+                        torque_limit=15.0, brake_torque=BRAKE)
+        assert not p.reached and p.error is not None
+        assert re.match(r"joint 2's brake would slip: holding it needs 7\.[0-9]+ N m at t = ",
+                        p.error), p.error
+    s = simulate_ptp(UARM3, ROLES, q0, goal, STIFF, plant="uarm", sensor="encoder",
+                     max_time=20.0)
+    assert s.trace is not None
+    assert np.degrees(np.ptp(s.trace.q[:, 1])) > 10.0
+    g = simulate_guarded_ptp(UARM3, ROLES, q0, goal, STIFF, plant="uarm")
+    assert g.kind == "plan" and g.plan is not None and g.guarded is not None
+    assert "brake would slip" in g.guarded.message
+    assert g.reached and not g.plan.slips
+
+
+@pytest.mark.parametrize("pair", range(5))
+def test_table_4_11s_motions_hold_within_the_brakes(pair):
+    """Table 4.11's gains on the uarm model (Example 4.3, then four seeded random pairs within
+    +-90 deg, sequence chosen by cost): the brake check changes nothing, the path predicted
+    with it is the one without it, to the bit (over 40 random pairs the worst hold measured
+    1.7 N m of the 4.5 allowed)."""
+    rng = np.random.default_rng(411 + pair)
+    q0, goal = (np.zeros(3), D([90.0] * 3)) if pair == 0 else \
+        (D(rng.uniform(-90, 90, 3)), D(rng.uniform(-90, 90, 3)))
+    kw = dict(friction=FRICTION, torque_limit=15.0)
+    free = predict_ptp(UARM3, ROLES, q0, goal, G411, **kw)
+    held = predict_ptp(UARM3, ROLES, q0, goal, G411, brake_torque=BRAKE, **kw)
+    assert (held.reached, held.error) == (free.reached, free.error)
+    assert free.reached or "brake" not in str(free.error)
+    np.testing.assert_array_equal(held.q, free.q)
+    np.testing.assert_array_equal(held.t, free.t)

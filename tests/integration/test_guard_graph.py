@@ -96,6 +96,13 @@ def test_a_refused_move_does_not_move_and_a_ptp_falls_back_to_a_plan(ctx, tmp_pa
         assert end.state is State.FAILED, messages(s, cid)
         assert re.search(r"refused before moving: move joint 1: too fast for the motor: the "
                          r"model needs [0-9.e+]+ N m at joint 1 ", end.message), end.message
+        # within the motor (13.5 N m of 15) but not the braked joint 2's FB-22 (6.5 N m of
+        # 5.65 needed: on the uarm plant it slipped 1.5 deg)
+        cid, end = s.run("move(1, -10, 0.46)")
+        assert end.state is State.FAILED, messages(s, cid)
+        assert re.search(r"refused before moving: move joint 1: joint 2's brake would slip: "
+                         r"holding it needs 6\.[0-9]+ N m .*beyond 80% of the 5.65 N m it holds; "
+                         r"a duration of about 0\.6[0-9]* s", end.message), end.message
         q = np.array([js.q for js in s.true])
         assert np.all(np.abs(q - start) <= COUNT)
         assert len([c for c in s.controller if c.kind == "follow"]) == goals_before

@@ -13,7 +13,9 @@ classical RK4 step of the model's dynamics with that torque held (unlocked passi
 free, locked ones held; a brake engaging on a moving joint is an impulse that stops it,
 the rest of the arm reacting). The rollout stops once the final A motion has begun and its
 joints head for their set-points: from there every joint is controlled (the brakes hold the
-passive ones) and the path is the straight segment to the goal. The CCS surfaces of chapter 5
+passive ones) and the path is the straight segment to the goal (with ``brake_torque`` given the
+rollout goes on through the final A motion, at most 1 s, for the brakes' check below; the path
+stays that segment). The CCS surfaces of chapter 5
 do not apply to these motions: (5.4) needs slow motions (|S| small), and a VSC set-point
 motion runs at 30-50 deg/s.
 
@@ -49,6 +51,18 @@ fails too, :class:`MotionRefused` says why, naming the joint, its limit and the 
 excursion, and what would work: for an arm whose first joint is active, P motions do not
 depend on q1 (M does not), so turning joint 1 first moves the whole excursion; when the
 excursion fits the range, the refusal proposes that via point (``seq(ptp(via), ptp(goal))``).
+
+Motors and brakes: a ptp's rollout clips the active joints' torques to ``torque_limit`` as
+the limiter and the saturated motor do; a move's or a plan's steps have durations, and a step
+whose inverse dynamics along its prediction needs more than the limit is refused with a
+duration that works (:func:`check_torque`). An engaged brake holds ``brake_torque`` (the
+FB-22's 5.65 N m, less than the motor's 15): a fast motion of the active joints swings the
+braked links, whose brakes must hold the locked rows of (3.1), M_la qdd_a + b_l. A ptp's
+rollout computes that every cycle (through the final A motion) and a sequence that needs more
+than :data:`BRAKE_SHARE` of it is not chosen; a step's is checked along its path
+(:func:`check_brakes`) and refused with a longer duration. Measured on the "uarm" plant: a
+move predicted at 5.5 N m slipped 0.17 deg, one at 4.55 N m did not; stiff gains (VSC P =
+300) slipped joint 2 by 63.6 deg in an A motion that the guard now replaces by a plan.
 
 A plan's own steps (the ``plan`` command) are predicted the same way by
 :func:`predict_steps`. Everything happens before the first torque: the guard only reads the
@@ -95,7 +109,11 @@ FRICTION_SPEED = 0.005
 """rad/s: the model's Coulomb friction is F tanh(qd / FRICTION_SPEED) (smooth, so RK4 works)."""
 PLAN_RESOLUTION = math.radians(10.0)
 """rad: the planner's grid in the fallback (its ends are refined exactly)."""
+BRAKE_SHARE = 0.8
+"""The share of an engaged brake's rated torque a predicted hold may need: the rest covers
+what the model does not (du, the friction assumed, the rollout's 5 ms step)."""
 _A_SAMPLES = 20   # samples of the final A motion's straight segment
+_A_CHECK_S = 1.0  # s of the final A motion rolled out for the brakes (its peak is early)
 _PLAN_TRIES = 3   # plans with narrower bounds when a plan's prediction leaves the space
 _PLAN_SAMPLES = 50   # ideal closed-loop samples per plan step
 _RUNAWAY = 2.0 * math.pi   # rad from the start: a prediction past this has run away
@@ -347,12 +365,17 @@ class _Dynamics:
             self.fc = np.asarray(friction.coulomb, dtype=float)
             self.fv = np.asarray(friction.viscous, dtype=float)
         self.free = np.arange(arm.n)
+        self.locked: list[int] = []
         self._grid = np.ix_(self.free, self.free)
+        self._M: Array = np.zeros((0, 0))    # the last accel's M and rhs, and step's first
+        self._rhs: Array = np.zeros(0)
+        self._first: tuple[Array, Array, Array] = (self._M, self._rhs, self._rhs)
 
     def hold(self, locked: list[int], q: Array, qd: Array) -> Array:
         """Lock ``locked`` from now on; returns qd after the impulse of the newly engaged
         brakes (the generalised impulse on the locked rows that zeroes their speeds)."""
         self.free = f = np.array([j for j in range(self.n) if j not in locked], dtype=np.intp)
+        self.locked = sorted(locked)
         self._grid = np.ix_(f, f)
         moving = [j for j in locked if qd[j] != 0.0]
         if not moving:
@@ -369,6 +392,7 @@ class _Dynamics:
         rhs = tau - arm.bias(q, qd)
         if self.fc is not None and self.fv is not None:
             rhs -= self.fc * np.tanh(qd / FRICTION_SPEED) + self.fv * qd
+        self._M, self._rhs = M, rhs
         a = np.zeros(self.n)
         if len(f) == 2:                      # the usual case (one active, one unlocked)
             i, j = f.tolist()
@@ -381,10 +405,23 @@ class _Dynamics:
             a[f] = np.linalg.solve(M[self._grid], rhs[f])
         return a
 
+    def holding(self) -> tuple[int, float]:
+        """At the start of the last :meth:`step`: the locked joint whose brake had to hold
+        the most torque, and that torque (N m; (-1, 0) when none is locked): the locked
+        rows of M qdd = tau - b with the free joints' qdd and the locked ones' zero."""
+        locked = self.locked
+        if not locked:
+            return -1, 0.0
+        M, rhs, a = self._first
+        hold = M[locked] @ a - rhs[locked]
+        i = int(np.argmax(np.abs(hold)))
+        return locked[i], float(abs(hold[i]))
+
     def step(self, q: Array, qd: Array, tau: Array, h: float) -> tuple[Array, Array]:
         """One classical RK4 step of h with tau held."""
         acc = self.accel
         a1 = acc(q, qd, tau)
+        self._first = (self._M, self._rhs, a1)
         v2 = qd + 0.5 * h * a1
         a2 = acc(q + 0.5 * h * qd, v2, tau)
         v3 = qd + 0.5 * h * a2
@@ -400,18 +437,28 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
                 criterion: RestCriterion | None = None, friction: Friction | None = None,
                 ap_active: Sequence[int] | None = None, dt: float = DEFAULT_DT,
                 max_time: float = DEFAULT_MAX_TIME,
-                torque_limit: ArrayLike | None = None) -> Prediction:
+                torque_limit: ArrayLike | None = None,
+                brake_torque: float | None = None) -> Prediction:
     """The rollout of the PTP motion q0 -> q_goal (rad) on the model (module docstring):
     the runner of :mod:`uarm_ros.control.goals.sequential` with these gains, sequence, criterion and
     ``ap_active`` on ``arm`` (the controller's model) with the assumed ``friction``, from
     rest; ``torque_limit`` (N m, one or one per active joint; None: none): the active joints'
     torques clipped to it, as the controller's torque limiter and the saturated motor do (a
     set-point motion has no duration to refuse: a saturated VSC is slower and swings the
-    uncontrolled joints differently, and the rollout must show that). The prediction's
+    uncontrolled joints differently, and the rollout must show that); ``brake_torque`` (N m;
+    None: brakes hold anything): the rollout also goes through the final A motion, and a
+    cycle whose engaged brake must hold more than :data:`BRAKE_SHARE` of it (the brake would
+    slip: the joint moves although locked) ends the prediction unreached, saying so (the
+    path after the final A motion began stays its straight segment). The prediction's
     ``violation`` is not set (see :class:`AllowedSpace`)."""
     if not (math.isfinite(dt) and dt > 0 and math.isfinite(max_time) and max_time > 0):
         raise ValueError(f"dt {dt!r} s and max_time {max_time!r} s must be finite numbers > 0")
     lim = None if torque_limit is None else _torque_limits(roles, torque_limit)
+    if brake_torque is not None and not (math.isfinite(brake_torque) and brake_torque > 0):
+        raise ValueError(f"brake_torque: {brake_torque!r} N m; must be a finite number > 0 "
+                         "(None: brakes hold anything)")
+    hold_lim = None if brake_torque is None else BRAKE_SHARE * brake_torque
+    final_a, t_final_a = False, 0.0     # the final A motion has begun (rolled on for the brakes)
     q = np.array(q0, dtype=float)
     q0_ = q.copy()
     goal = np.asarray(q_goal, dtype=float)
@@ -436,7 +483,10 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
         if runner.status is PTPStatus.FAILED:
             error = f"the controller refused the motion on the model: {runner.error}"
             break
-        if cmd.strategy is Strategy.A and cmd.phase == last and \
+        if final_a and (runner.status is PTPStatus.DONE or k == steps or
+                        t - t_final_a >= _A_CHECK_S):
+            break
+        if not final_a and cmd.strategy is Strategy.A and cmd.phase == last and \
                 all(qd[j] * (goal[j] - q[j]) >= 0.0 for j in active):
             s = np.linspace(0.0, 1.0, _A_SAMPLES + 1)[1:]
             seg = np.repeat(q[None, :], len(s), axis=0)
@@ -445,7 +495,9 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
             qs += list(seg)
             phases += [cmd.phase] * len(s)
             reached = True
-            break
+            if hold_lim is None:
+                break
+            final_a, t_final_a = True, t
         if k == steps:
             error = (f"the model has not reached the final A motion after {max_time:g} s "
                      f"(phase {cmd.phase + 1} of {last + 1}): the motion does not converge")
@@ -458,7 +510,21 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
         if lim is not None:
             tau = tau.copy()
             tau[active] = np.clip(tau[active], -lim, lim)
-        q, qd = dyn.step(q, qd, tau, dt)
+        q1, qd1 = dyn.step(q, qd, tau, dt)
+        if hold_lim is not None and now:
+            j, need = dyn.holding()
+            if need > hold_lim:
+                assert brake_torque is not None
+                reached = False
+                error = (f"joint {j + 1}'s brake would slip: holding it needs {need:.3g} N m "
+                         f"at t = {t:.3f} s (phase {cmd.phase + 1}, "
+                         f"{runner.motions[cmd.phase].describe()}), beyond "
+                         f"{BRAKE_SHARE:.0%} of the {brake_torque:.3g} N m it holds: the "
+                         "controller's gains ask more torque than the locked joints can take")
+                break
+        q, qd = q1, qd1
+        if final_a:
+            continue
         turned = np.abs(q - q0_) > _RUNAWAY
         if turned.any() or not np.all(np.isfinite(qd)):
             j = int(np.argmax(turned)) if turned.any() else int(np.argmax(~np.isfinite(qd)))
@@ -487,14 +553,13 @@ def predict_steps(arm: Arm, steps: Sequence[ExecutionStep], q0: ArrayLike,
                                     for k, st in enumerate(steps)))
 
 
-def required_torque(arm: Arm, roles: JointRoles, p: Prediction,
-                    friction: Friction | None = None) -> Array:
-    """(N, n_a) N m: the active joints' torques a steps prediction needs, tau = M(q) qdd +
-    b(q, qd) of (3.1) along its samples (the arm with the assumed friction), qd and qdd by
-    central differences within each step (the arm is at rest between steps)."""
+def _joint_torques(arm: Arm, p: Prediction, friction: Friction | None) -> Array:
+    """(N, n) N m: tau = M(q) qdd + b(q, qd) of (3.1) along a steps prediction's samples
+    (the arm with the assumed friction), qd and qdd by central differences within each step
+    (the arm is at rest between steps): the motors' torques at the active joints, the
+    brakes' at the locked ones, zero at the free passive ones."""
     model = _with_friction(arm, friction)
-    act = list(roles.active)
-    out = np.zeros((len(p.t), len(act)))
+    out = np.zeros((len(p.t), arm.n))
     for k in np.unique(p.phase):
         idx = np.flatnonzero(p.phase == k)
         t = p.t[idx]
@@ -503,9 +568,45 @@ def required_torque(arm: Arm, roles: JointRoles, p: Prediction,
         qd = np.gradient(p.q[idx], t, axis=0)
         qdd = np.gradient(qd, t, axis=0)
         for i, j in enumerate(idx):
-            tau = model.inertia(p.q[j]) @ qdd[i] + model.bias(p.q[j], qd[i])
-            out[j] = tau[act]
+            out[j] = model.inertia(p.q[j]) @ qdd[i] + model.bias(p.q[j], qd[i])
     return out
+
+
+def required_torque(arm: Arm, roles: JointRoles, p: Prediction,
+                    friction: Friction | None = None) -> Array:
+    """(N, n_a) N m: the active joints' torques a steps prediction needs (the inverse
+    dynamics along it, :func:`_joint_torques`)."""
+    return _joint_torques(arm, p, friction)[:, list(roles.active)]
+
+
+def check_brakes(arm: Arm, roles: JointRoles, steps: Sequence[ExecutionStep], p: Prediction,
+                 brake_torque: float, friction: Friction | None = None,
+                 what: str = "the motion") -> None:
+    """MotionRefused when a step's engaged brake must hold more than :data:`BRAKE_SHARE`
+    of ``brake_torque`` (N m) along the predicted steps: it would slip (a fast move of an
+    active joint swings the braked links hard). Longer durations need less (1/s^2)."""
+    tau = _joint_torques(arm, p, friction)
+    worst: tuple[float, int, int] | None = None
+    for k, st in enumerate(steps):
+        locked = [j for j in roles.passive if j not in st.motion.unlocked]
+        rows = np.flatnonzero(p.phase == k)
+        if not locked or rows.size == 0:
+            continue
+        hold = np.abs(tau[np.ix_(rows, np.array(locked, dtype=np.intp))])
+        r, c = np.unravel_index(int(np.argmax(hold)), hold.shape)
+        if worst is None or hold[r, c] > worst[0]:
+            worst = (float(hold[r, c]), int(rows[r]), locked[int(c)])
+    limit = BRAKE_SHARE * brake_torque
+    if worst is None or worst[0] <= limit:
+        return
+    need, row, j = worst
+    step = steps[int(p.phase[row])]
+    slower = math.sqrt(need / limit)
+    raise MotionRefused(
+        f"{what}: joint {j + 1}'s brake would slip: holding it needs {need:.3g} N m (t = "
+        f"{p.t[row]:.3f} s), beyond {BRAKE_SHARE:.0%} of the {brake_torque:.3g} N m it holds; "
+        f"a duration of about {step.duration * slower * 1.1:.3g} s instead of "
+        f"{step.duration:.3g} s keeps within it", (p,))
 
 
 def _torque_limits(roles: JointRoles, torque_limit: ArrayLike) -> Array:
@@ -594,7 +695,8 @@ def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
                 ap_active: Sequence[int] | None = None, plan: bool = True,
                 plan_resolution: float = PLAN_RESOLUTION, dt: float = DEFAULT_DT,
                 max_time: float = DEFAULT_MAX_TIME,
-                torque_limit: ArrayLike | None = None) -> GuardedPtp:
+                torque_limit: ArrayLike | None = None,
+                brake_torque: float | None = None) -> GuardedPtp:
     """What to run for the PTP motion q0 -> q_goal (rad), or :class:`MotionRefused` before
     anything moves (module docstring). ``arm`` is the controller's model, its ``limits`` the
     ranges to keep (None: none); ``sequence`` "auto" tries every control sequence by cost
@@ -602,7 +704,9 @@ def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
     the sequences that would do, when it leaves the space); ``plan``: False refuses instead
     of planning; ``torque_limit`` (N m; None: none): the rollouts clip the active joints'
     torques to it (:func:`predict_ptp`) and a plan's steps that would need more are
-    refused (:func:`check_torque`)."""
+    refused (:func:`check_torque`); ``brake_torque`` (N m; None: brakes hold anything): a
+    sequence whose engaged brakes would slip is not chosen (:func:`predict_ptp`), nor a plan
+    whose would (:func:`check_brakes`)."""
     if roles.n != arm.n:
         raise ValueError(f"roles {roles.label()} are for {roles.n} joints, the arm has {arm.n}")
     q0_ = np.asarray(q0, dtype=float)
@@ -619,7 +723,7 @@ def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
     def judged(seq: ControlSequence) -> Prediction:
         p = predict_ptp(arm, roles, q0_, goal, gains, sequence=seq, criterion=criterion,
                         friction=friction, ap_active=ap_active, dt=dt, max_time=max_time,
-                        torque_limit=torque_limit)
+                        torque_limit=torque_limit, brake_torque=brake_torque)
         return dataclasses.replace(p, violation=space.check(p)) if p.reached else p
 
     candidates = _sequences(arm, roles, q0_, goal, sequence)     # SequenceError: a bad one
@@ -660,6 +764,8 @@ def guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike,
     tried.append(pp)
     if torque_limit is not None:
         check_torque(arm, roles, steps, pp, torque_limit, friction, "the plan")
+    if brake_torque is not None:
+        check_brakes(arm, roles, steps, pp, brake_torque, friction, "the plan")
     moves = "-".join(planned.strategies)
     return GuardedPtp("plan", None, planned, steps, tuple(tried),
                       f"plan {moves} ({planned.switches} switches, {len(steps)} steps): no "
@@ -734,12 +840,14 @@ def _plan(arm: Arm, roles: JointRoles, space: AllowedSpace, q0: Array, goal: Arr
 def guard_steps(arm: Arm, roles: JointRoles, steps: Sequence[ExecutionStep], q0: ArrayLike, *,
                 friction: Friction | None = None, margins: GuardMargins | None = None,
                 obstacles: Obstacles | None = None, what: str = "the motion",
-                torque_limit: ArrayLike | None = None) -> Prediction:
+                torque_limit: ArrayLike | None = None,
+                brake_torque: float | None = None) -> Prediction:
     """The guard of execution steps (a ``move`` of a passive joint, a plan's steps) from rest
     at q0 (rad): their prediction (:func:`predict_steps`) checked against the allowed space
     widened to q0 and the last step's end, and (``torque_limit`` given, N m) against the
-    motors' torque (:func:`check_torque`); :class:`MotionRefused` (naming the joint, its
-    limit and the predicted excursion or torque) when it fails one or does not complete."""
+    motors' torque (:func:`check_torque`) and (``brake_torque`` given, N m) the brakes'
+    (:func:`check_brakes`); :class:`MotionRefused` (naming the joint, its limit and the
+    predicted excursion or torque) when it fails one or does not complete."""
     if not steps:
         raise ValueError(f"{what}: no steps to guard")
     q0_ = np.asarray(q0, dtype=float)
@@ -755,6 +863,8 @@ def guard_steps(arm: Arm, roles: JointRoles, steps: Sequence[ExecutionStep], q0:
         raise MotionRefused(f"{what}: {p.violation.message}", (p,))
     if torque_limit is not None:
         check_torque(arm, roles, steps, p, torque_limit, friction, what)
+    if brake_torque is not None:
+        check_brakes(arm, roles, steps, p, brake_torque, friction, what)
     return p
 
 
@@ -783,6 +893,7 @@ class GuardRequest:
     friction: Friction | None = None
     what: str = "the motion"
     torque_limit: tuple[float, ...] | None = None   # N m per active joint (None: none)
+    brake_torque: float | None = None               # N m an engaged brake holds (None: any)
 
     def run(self, progress: object = None) -> GuardedPtp | Prediction | MotionRefused:
         try:
@@ -792,13 +903,14 @@ class GuardRequest:
                 g = guarded_ptp(self.arm, self.roles, self.q0, self.q_goal, self.gains,
                                 sequence=self.sequence, criterion=self.criterion,
                                 margins=self.margins, obstacles=self.obstacles,
-                                friction=self.friction, torque_limit=self.torque_limit)
+                                friction=self.friction, torque_limit=self.torque_limit,
+                                brake_torque=self.brake_torque)
                 # the samples of the rejected candidates stay here: their descriptions
                 # are in the message
                 return dataclasses.replace(g, predictions=(g.chosen,))
             return guard_steps(self.arm, self.roles, self.steps, self.q0,
                                friction=self.friction, margins=self.margins,
                                obstacles=self.obstacles, what=self.what,
-                               torque_limit=self.torque_limit)
+                               torque_limit=self.torque_limit, brake_torque=self.brake_torque)
         except MotionRefused as exc:
             return exc

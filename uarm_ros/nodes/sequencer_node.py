@@ -108,7 +108,7 @@ from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
 from uarm_ros.planning.worker import PlanJob, PlannerProcess, PlanRequest, WorkerRequest
 from uarm_ros.sequencing import ArmSpec, Executor
 from uarm_ros.sequencing.graph_robot import GraphGuard, GraphRobot
-from uarm_ros.simulation.guarded import guarded_limits, plant_friction
+from uarm_ros.simulation.guarded import guarded_limits, plant_brake_torque, plant_friction
 
 PLAN_POLL_S = 0.01
 """Wall-clock period at which a held lockstep run checks whether the planner is done."""
@@ -233,13 +233,14 @@ class SequencerNode(UarmNode):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _graph_guard(self) -> GraphGuard:
-        """The guard's assumptions: the limits and the friction of the graph's plant
-        (``preset``), the controller's default lock criterion on the encoders."""
+        """The guard's assumptions: the limits, the friction and the brakes of the graph's
+        plant (``preset``), the controller's default lock criterion on the encoders."""
         cfg = load_plant_config(self.p.preset)
         return GraphGuard(self._submit, guarded_limits(self.arm, self.roles, cfg),
                           plant_friction(self.arm, self.roles, cfg),
                           RestCriterion.for_sensor("encoder", counts_per_rev=cfg.counts_per_rev),
-                          obstacles=self.obstacles if len(self.obstacles) else None)
+                          obstacles=self.obstacles if len(self.obstacles) else None,
+                          brake_torque=plant_brake_torque(cfg))
 
     def _warn(self, line: str) -> None:
         self.get_logger().warning(line)

@@ -83,6 +83,7 @@ from uarm_ros.control.guard import (
     GuardMargins,
     GuardRequest,
     MotionRefused,
+    check_brakes,
     check_torque,
     predict_steps,
 )
@@ -141,7 +142,9 @@ class GraphGuard:
     limits the plant enforces (:func:`~uarm_ros.simulation.guarded.guarded_limits`),
     ``friction`` is the one the plant (or the hardware's plant file) adds
     (:func:`~uarm_ros.simulation.guarded.plant_friction`), ``criterion`` the controller's
-    lock criterion, ``obstacles`` the configured ones."""
+    lock criterion, ``obstacles`` the configured ones, ``brake_torque`` what an engaged
+    brake of the plant holds (N m; None: anything,
+    :func:`~uarm_ros.simulation.guarded.plant_brake_torque`)."""
 
     submit: Callable[[GuardRequest], PlanJob]
     arm: Arm
@@ -149,6 +152,7 @@ class GraphGuard:
     criterion: RestCriterion
     margins: GuardMargins | None = None
     obstacles: Obstacles | None = None
+    brake_torque: float | None = None
 
 
 def _args(q: Any) -> str:
@@ -549,7 +553,7 @@ class GraphRobot:
             "ptp", self._guard_arm(g), self.roles, q, gains, goal,
             "auto" if rec.sequence is None else tuple(j + 1 for j in rec.sequence),
             criterion=g.criterion, margins=g.margins, obstacles=g.obstacles,
-            friction=g.friction, torque_limit=self.torque_limit))
+            friction=g.friction, torque_limit=self.torque_limit, brake_torque=g.brake_torque))
 
     def start_ptp_xy(self, point: tuple[float, float], sequence: Sequence[int] | None) -> int:
         q = self._motion_start("ptp_xy")
@@ -635,16 +639,18 @@ class GraphRobot:
                                            steps=(step,),
                                            margins=g.margins, obstacles=g.obstacles,
                                            friction=g.friction, what=what,
-                                           torque_limit=self.torque_limit))
+                                           torque_limit=self.torque_limit,
+                                           brake_torque=g.brake_torque))
         return h
 
     def _too_fast(self, step: ExecutionStep, q: Array, what: str) -> str | None:
         """Why a move that leaves no joint uncontrolled needs more torque than the
-        controller's chain lets through (its ideal prediction,
-        :func:`~uarm_ros.control.guard.check_torque`), or None (also without a guard or a
-        torque limit)."""
+        controller's chain lets through or the braked joints' brakes hold (its ideal
+        prediction, :func:`~uarm_ros.control.guard.check_torque`,
+        :func:`~uarm_ros.control.guard.check_brakes`), or None (also without a guard, a
+        torque limit and a brake torque)."""
         g = self.guard
-        if g is None or self.torque_limit is None:
+        if g is None or (self.torque_limit is None and g.brake_torque is None):
             return None
         arm = self._guard_arm(g)
         p = predict_steps(arm, (step,), q, g.friction)
@@ -652,7 +658,10 @@ class GraphRobot:
         if np.any(p.q < lim[:, 0] - 1e-9) or np.any(p.q > lim[:, 1] + 1e-9):
             return None       # a spline swinging past the limits: the trajectory node says so
         try:
-            check_torque(arm, self.roles, (step,), p, self.torque_limit, g.friction, what)
+            if self.torque_limit is not None:
+                check_torque(arm, self.roles, (step,), p, self.torque_limit, g.friction, what)
+            if g.brake_torque is not None:
+                check_brakes(arm, self.roles, (step,), p, g.brake_torque, g.friction, what)
         except MotionRefused as exc:
             return exc.reason
         return None
@@ -880,7 +889,8 @@ class GraphRobot:
                 rec.future = g.submit(GuardRequest(
                     "steps", self._guard_arm(g), self.roles, self._measured("plan"), steps=steps,
                     margins=GuardMargins(clearance=0.0), obstacles=g.obstacles,
-                    friction=g.friction, what="the plan", torque_limit=self.torque_limit))
+                    friction=g.friction, what="the plan", torque_limit=self.torque_limit,
+                    brake_torque=g.brake_torque))
                 return
             self._start_step(rec, 0)
             return

@@ -61,6 +61,15 @@ def plant_torque_limit(plant: str | PlantConfig) -> float | None:
     return cfg.torque_limit if math.isfinite(cfg.torque_limit) else None
 
 
+def plant_brake_torque(plant: str | PlantConfig) -> float | None:
+    """The torque an engaged brake of the plant holds (N m; FB-22: 5.65), or None when its
+    brakes hold anything (the "ideal" plant's "q_l frozen"): what the guard keeps a
+    predicted hold below (:data:`~uarm_ros.control.guard.BRAKE_SHARE` of it)."""
+    cfg = PlantConfig.preset(plant) if isinstance(plant, str) else plant
+    return None if cfg.name == "ideal" or not math.isfinite(cfg.brake_torque) else \
+        cfg.brake_torque
+
+
 def plant_friction(arm: Arm, roles: JointRoles, plant: str | PlantConfig) -> Friction | None:
     """The friction the plant adds to the arm's own (motor at the active joints, bearings at
     the passive ones), or None when it adds none (the "ideal" plant)."""
@@ -143,7 +152,8 @@ def simulate_guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: Arr
                         sequence=sequence, criterion=criterion,
                         margins=margins, obstacles=obstacles,
                         friction=plant_friction(arm, roles, plant), ap_active=ap_active,
-                        torque_limit=plant_torque_limit(plant))
+                        torque_limit=plant_torque_limit(plant),
+                        brake_torque=plant_brake_torque(plant))
     except MotionRefused as exc:
         return GuardedRun(None, exc)
     if g.kind == "sequence":
@@ -161,5 +171,5 @@ def simulate_guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: Arr
     return GuardedRun(g, None, plan=run, goal_tol=rest.band + quantum)
 
 
-__all__ = ["GuardedRun", "guarded_limits", "plant_friction", "plant_torque_limit",
-           "simulate_guarded_ptp"]
+__all__ = ["GuardedRun", "guarded_limits", "plant_brake_torque", "plant_friction",
+           "plant_torque_limit", "simulate_guarded_ptp"]
