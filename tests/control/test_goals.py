@@ -461,6 +461,22 @@ def test_a_slip_with_on_slip_fail_holds_the_arm_where_it_is():
     assert cmd.brakes.tolist() == [True, True] and cmd.motion.strategy is Strategy.A
 
 
+def test_a_reported_slip_is_named_in_the_goals_verdict():
+    """on_slip="report" (the controller's default): the goal goes on, and its verdict, whatever
+    it is, says which brake slipped (on the graph a plan step that failed 'not at rest' hid the
+    creep of joint 2's brake under chattering stiff gains)."""
+    r = runner(arm=UARM3, roles=ROLES3, gains=G411)
+    goal = PtpGoal(np.deg2rad([90.0] * 3), sequence="2,3,1", id=5)
+    r.start(goal, 0.0, Z3, Z3)
+    drive(r, 0.0, Z3, slipped=[False, False])
+    drive(r, 0.001, Z3, slipped=np.array([False, True]))
+    assert goal.state is GoalState.RUNNING and goal.result is None
+    assert r.cancel(5, "cancelled by the test", 0.002, Z3)
+    assert goal.result is not None and goal.result.slipped == (3,)
+    assert "the brake of joint(s) [3] slipped during the goal: the load on it exceeded what " \
+        "it holds" in goal.result.message, goal.result.message
+
+
 def test_a_refused_motion_mid_run_goes_to_the_safe_state():
     r = runner()
     goal = PtpGoal(GOAL2, sequence="2,1", id=1)

@@ -43,8 +43,10 @@ class Wire:
             joint_state=lambda: self.q, clock=lambda: self.t, planner=planner,
             ack_timeout=1.0, plan_tol=math.radians(0.5), plan_replans=1)
 
-    def status(self, gid: int, state: str, message: str = "", kind: str = "follow") -> None:
-        self.robot.on_status(ControllerStatus(gid, kind, state, message, self.t))
+    def status(self, gid: int, state: str, message: str = "", kind: str = "follow",
+               slipped: tuple[int, ...] = ()) -> None:
+        self.robot.on_status(ControllerStatus(gid, kind, state, message, self.t,
+                                              slipped=slipped))
 
 
 @pytest.fixture
@@ -319,7 +321,7 @@ def test_a_plan_is_executed_step_by_step_and_re_planned_when_it_ends_off_the_goa
         assert goal.target == pytest.approx((math.radians(deg),), abs=1e-9)
         assert w.traj[-1].profile == "quintic" and w.traj[-1].id == goal.trajectory_goal
         w.q = np.radians([1.0 if k == 2 else -5.0, min(20.0, 10.0 * (k + 1))])
-        w.status(goal.id, "succeeded", "at rest")
+        w.status(goal.id, "succeeded", "at rest", slipped=(2,) if k == 2 else ())
         r.update()
     assert r.planning                                 # 1 deg off in q1: planning again
     assert "re-planning (1/1)" in r.motion_status(h).message
@@ -331,6 +333,9 @@ def test_a_plan_is_executed_step_by_step_and_re_planned_when_it_ends_off_the_goa
     r.update()
     st = r.motion_status(h)
     assert st.state is MotionState.SUCCEEDED and "4 step(s), 1 re-plan(s)" in st.message
+    # the step whose braked joint 2 moved (the controller's status says so) is counted
+    assert st.message.endswith("; the brake of joint(s) [2] slipped in 1 of 4 step(s)"), \
+        st.message
 
 
 def test_a_step_failing_fails_the_plan_and_an_impossible_plan_fails_before_moving():

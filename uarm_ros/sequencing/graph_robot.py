@@ -964,14 +964,18 @@ class GraphRobot:
         worst = math.degrees(float(err.max()))
         errors = ", ".join(f"{j + 1}: {math.degrees(float(e)):+.3f}"
                            for j, e in enumerate(rec.goal_q - q))
+        slipped = [r for r in rec.results if r.slipped]
+        slips = "" if not slipped else (
+            f"; the brake of joint(s) {sorted({j for r in slipped for j in r.slipped})} "
+            f"slipped in {len(slipped)} of {len(rec.results)} step(s)")
         if worst <= math.degrees(self.plan_tol):
             self._end(rec, MotionState.SUCCEEDED, f"plan executed: {rec.total_steps} step(s), "
-                      f"{rec.replans} re-plan(s); final errors {{{errors}}} deg")
+                      f"{rec.replans} re-plan(s); final errors {{{errors}}} deg{slips}")
             return
         if rec.replans >= self.plan_replans or self._planner is None:
             self._end(rec, MotionState.FAILED, f"the arm ended {worst:.3f} deg from the goal "
                       f"(errors {{{errors}}} deg, tolerance {math.degrees(self.plan_tol):g} "
-                      f"deg) after {rec.replans} re-plan(s)")
+                      f"deg) after {rec.replans} re-plan(s){slips}")
             return
         rec.replans += 1
         rec.news.append(f"re-planning ({rec.replans}/{self.plan_replans}) from {_deg(q)}: "

@@ -180,6 +180,9 @@ class Goal:
             message = f"{message}; stopped at {angles_deg(q)}"
         self.state = state
         slipped = self.ctx.slips.slipped if self.ctx is not None else ()
+        if slipped and failure is not Failure.SLIP:
+            message = (f"{message}; the brake of joint(s) {list(slipped)} slipped during the "
+                       "goal: the load on it exceeded what it holds")
         self.result = GoalResult(state, failure, message, self.t_start, t,
                                  dict(self.reach_times), self.targets(), slipped,
                                  tuple(float(v) for v in q))
