@@ -7,7 +7,7 @@ the assumptions of the graph and of `simulate`) for: motions whose optimal seque
 is accepted (one rollout), Example 4.3's {2,3,1} asked for (refused: both sequences are
 predicted), a motion that falls back to the planner, and the same refused without a plan
 (both sequences predicted, the via point proposed); for the accepted ones also without the
-brake check (which rolls on through the final A motion), as a ratio. As a baseline measured in the same run:
+brake check, as a ratio. As a baseline measured in the same run:
 one control cycle of the PTP runner (JointController + VSC), so the rollout's cost reads as
 "cycles of the real controller". Last, the graph's path: the same guard as a GuardRequest in
 the planning worker process, submitted and polled every 10 ms as the sequencer does (the

@@ -412,3 +412,27 @@ def test_table_4_11s_motions_hold_within_the_brakes(pair):
     assert free.reached or "brake" not in str(free.error)
     np.testing.assert_array_equal(held.q, free.q)
     np.testing.assert_array_equal(held.t, free.t)
+
+
+def test_a_saturated_final_a_motions_overshoot_is_predicted():
+    """Stiff A gains (P = 300) behind an 8 N m torque limiter: joint 1's 180 deg A motion from
+    -89.56 deg (where a graph run had left it) overshoots its goal of 90 deg. The plant ran
+    into the power cut at +120 deg; the rollout of the final A motion (once taken as the
+    straight segment to the goal) predicts the overshoot (measured +144.2 deg, the model
+    has no power cut), so the guard refuses both sequences and its plan keeps joint 1 in
+    its range."""
+    stiff_a = gains_from_dict({"torque_limit": 8.0, "gains": {
+        "P1": {"gamma": 10.0, "p": 10.0, "eps": 0.2}, "P2": {"gamma": 10.0, "p": 10.0, "eps": 0.2},
+        "A": {"gamma": 10.0, "p": 300.0, "eps": 0.2}}})
+    q0, goal = D([-89.56, 0.0, 0.0]), D([90.0, 0.0, 0.0])
+    s = simulate_ptp(UARM3, ROLES, q0, goal, stiff_a, plant="uarm", sensor="encoder",
+                     max_time=6.0)
+    assert s.error is not None and "left its power range" in s.error, s.error
+    p = predict_ptp(UARM3, ROLES, q0, goal, stiff_a, friction=FRICTION, torque_limit=8.0,
+                    brake_torque=BRAKE)
+    assert p.reached and np.degrees(p.extremes()[0, 1]) > 125.0
+    g = simulate_guarded_ptp(UARM3, ROLES, q0, goal, stiff_a, plant="uarm", sensor="encoder")
+    assert g.kind == "plan" and g.plan is not None and g.guarded is not None
+    assert "joint 1 would reach +14" in g.guarded.message, g.guarded.message
+    q1 = np.degrees(g.plan.execution.q[:, 0])
+    assert g.plan.completed and q1.max() <= 115.0 and abs(q1[-1] - 90.0) <= 0.5

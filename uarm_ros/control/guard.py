@@ -11,11 +11,12 @@ Prediction (:func:`predict_ptp`): a rollout of the same controller -- the
 criterion -- on the model: the controller's arm, every ``dt`` (5 ms) a control cycle and one
 classical RK4 step of the model's dynamics with that torque held (unlocked passive joints
 free, locked ones held; a brake engaging on a moving joint is an impulse that stops it,
-the rest of the arm reacting). The rollout stops once the final A motion has begun and its
-joints head for their set-points: from there every joint is controlled (the brakes hold the
-passive ones) and the path is the straight segment to the goal (with ``brake_torque`` given the
-rollout goes on through the final A motion, at most 1 s, for the brakes' check below; the path
-stays that segment). The CCS surfaces of chapter 5
+the rest of the arm reacting). The rollout stops once
+the final A motion has brought every active joint within 0.5 deg of its goal at under 1 deg/s
+(or the runner is done): from there every joint is controlled and held. The final A motion is
+rolled out, not taken as the straight segment to the goal: a VSC saturated by the torque
+limit overshoots (stiff gains, P = 300, limited to 8 N m: a 180 deg motion of joint 1
+overshot by 30 deg into the power cut on the plant). The CCS surfaces of chapter 5
 do not apply to these motions: (5.4) needs slow motions (|S| small), and a VSC set-point
 motion runs at 30-50 deg/s.
 
@@ -58,7 +59,7 @@ whose inverse dynamics along its prediction needs more than the limit is refused
 duration that works (:func:`check_torque`). An engaged brake holds ``brake_torque`` (the
 FB-22's 5.65 N m, less than the motor's 15): a fast motion of the active joints swings the
 braked links, whose brakes must hold the locked rows of (3.1), M_la qdd_a + b_l. A ptp's
-rollout computes that every cycle (through the final A motion) and a sequence that needs more
+rollout computes that every cycle and a sequence that needs more
 than :data:`BRAKE_SHARE` of it is not chosen; a step's is checked along its path
 (:func:`check_brakes`) and refused with a longer duration. Measured on the "uarm" plant: a
 move predicted at 5.5 N m slipped 0.17 deg, one at 4.55 N m did not; stiff gains (VSC P =
@@ -112,8 +113,8 @@ PLAN_RESOLUTION = math.radians(10.0)
 BRAKE_SHARE = 0.8
 """The share of an engaged brake's rated torque a predicted hold may need: the rest covers
 what the model does not (du, the friction assumed, the rollout's 5 ms step)."""
-_A_SAMPLES = 20   # samples of the final A motion's straight segment
-_A_CHECK_S = 1.0  # s of the final A motion rolled out for the brakes (its peak is early)
+_A_NEAR = math.radians(0.5)   # rad: the final A motion is rolled out until every active
+_A_SLOW = math.radians(1.0)   # joint is this near its goal and this slow (rad/s), or done
 _PLAN_TRIES = 3   # plans with narrower bounds when a plan's prediction leaves the space
 _PLAN_SAMPLES = 50   # ideal closed-loop samples per plan step
 _RUNAWAY = 2.0 * math.pi   # rad from the start: a prediction past this has run away
@@ -446,10 +447,9 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
     torques clipped to it, as the controller's torque limiter and the saturated motor do (a
     set-point motion has no duration to refuse: a saturated VSC is slower and swings the
     uncontrolled joints differently, and the rollout must show that); ``brake_torque`` (N m;
-    None: brakes hold anything): the rollout also goes through the final A motion, and a
-    cycle whose engaged brake must hold more than :data:`BRAKE_SHARE` of it (the brake would
-    slip: the joint moves although locked) ends the prediction unreached, saying so (the
-    path after the final A motion began stays its straight segment). The prediction's
+    None: brakes hold anything): a cycle whose engaged brake must hold more than
+    :data:`BRAKE_SHARE` of it (the brake would slip: the joint moves although locked) ends
+    the prediction unreached, saying so. The prediction's
     ``violation`` is not set (see :class:`AllowedSpace`)."""
     if not (math.isfinite(dt) and dt > 0 and math.isfinite(max_time) and max_time > 0):
         raise ValueError(f"dt {dt!r} s and max_time {max_time!r} s must be finite numbers > 0")
@@ -458,7 +458,7 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
         raise ValueError(f"brake_torque: {brake_torque!r} N m; must be a finite number > 0 "
                          "(None: brakes hold anything)")
     hold_lim = None if brake_torque is None else BRAKE_SHARE * brake_torque
-    final_a, t_final_a = False, 0.0     # the final A motion has begun (rolled on for the brakes)
+    final_a = False                     # the final A motion has begun
     q = np.array(q0, dtype=float)
     q0_ = q.copy()
     goal = np.asarray(q_goal, dtype=float)
@@ -483,21 +483,12 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
         if runner.status is PTPStatus.FAILED:
             error = f"the controller refused the motion on the model: {runner.error}"
             break
-        if final_a and (runner.status is PTPStatus.DONE or k == steps or
-                        t - t_final_a >= _A_CHECK_S):
+        if final_a and (runner.status is PTPStatus.DONE or k == steps or (
+                np.all(np.abs(goal[active] - q[active]) <= _A_NEAR) and
+                np.all(np.abs(qd[active]) <= _A_SLOW))):
             break
-        if not final_a and cmd.strategy is Strategy.A and cmd.phase == last and \
-                all(qd[j] * (goal[j] - q[j]) >= 0.0 for j in active):
-            s = np.linspace(0.0, 1.0, _A_SAMPLES + 1)[1:]
-            seg = np.repeat(q[None, :], len(s), axis=0)
-            seg[:, active] = q[active] + s[:, None] * (goal[active] - q[active])
-            ts += (t + s).tolist()      # times of the segment are nominal (its path counts)
-            qs += list(seg)
-            phases += [cmd.phase] * len(s)
-            reached = True
-            if hold_lim is None:
-                break
-            final_a, t_final_a = True, t
+        if not final_a and cmd.strategy is Strategy.A and cmd.phase == last:
+            final_a = reached = True
         if k == steps:
             error = (f"the model has not reached the final A motion after {max_time:g} s "
                      f"(phase {cmd.phase + 1} of {last + 1}): the motion does not converge")
@@ -523,8 +514,6 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
                          "controller's gains ask more torque than the locked joints can take")
                 break
         q, qd = q1, qd1
-        if final_a:
-            continue
         turned = np.abs(q - q0_) > _RUNAWAY
         if turned.any() or not np.all(np.isfinite(qd)):
             j = int(np.argmax(turned)) if turned.any() else int(np.argmax(~np.isfinite(qd)))
@@ -535,6 +524,12 @@ def predict_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: ArrayLike, g
         ts.append(t + dt)
         qs.append(q.copy())
         phases.append(cmd.phase)
+    if reached:                         # the path ends at the goal (the last bit is the hold)
+        end = qs[-1].copy()
+        end[active] = goal[active]
+        ts.append(ts[-1] + dt)
+        qs.append(end)
+        phases.append(last)
     return Prediction(label, seq, np.array(ts), np.array(qs), np.array(phases, dtype=np.intp),
                       reached, error, motions=tuple(m.describe() for m in runner.motions))
 
