@@ -11,14 +11,13 @@ Prediction (:func:`predict_ptp`): a rollout of the same controller -- the
 criterion -- on the model: the controller's arm, every ``dt`` (5 ms) a control cycle and one
 classical RK4 step of the model's dynamics with that torque held (unlocked passive joints
 free, locked ones held; a brake engaging on a moving joint is an impulse that stops it,
-the rest of the arm reacting). The rollout stops once
-the final A motion has brought every active joint within 0.5 deg of its goal at under 1 deg/s
-(or the runner is done): from there every joint is controlled and held. The final A motion is
-rolled out, not taken as the straight segment to the goal: a VSC saturated by the torque
-limit overshoots (stiff gains, P = 300, limited to 8 N m: a 180 deg motion of joint 1
-overshot by 30 deg into the power cut on the plant). The CCS surfaces of chapter 5
-do not apply to these motions: (5.4) needs slow motions (|S| small), and a VSC set-point
-motion runs at 30-50 deg/s.
+the rest of the arm reacting). The rollout stops once the final A motion has brought every
+active joint within 0.5 deg of its goal at under 1 deg/s (or the runner is done): from there
+every joint is controlled and held. The final A motion is rolled out, not taken as the
+straight segment to the goal: a VSC saturated by the torque limit overshoots (stiff gains,
+P = 300, limited to 8 N m: a 180 deg motion of joint 1 overshot by 30 deg into the power cut
+on the plant). The CCS surfaces of chapter 5 do not apply to these motions: (5.4) needs slow
+motions (|S| small), and a VSC set-point motion runs at 30-50 deg/s.
 
 Friction (``friction``, a :class:`~uarm_ros.model.arm.Friction` the guard assumes the arm
 has; default none). It matters: a passive joint's bearing drag takes momentum out of the
