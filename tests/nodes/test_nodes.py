@@ -248,22 +248,33 @@ def test_plant_steps_with_the_held_command_and_reports_counts_and_torque(make):
     assert plant.sim_time == pytest.approx(0.013) and plant.overrun_steps == 40
 
 
-def test_plant_cuts_the_drive_when_actuation_stops_and_follows_it_again(make):
+def test_plant_cuts_the_drive_when_actuation_stops_and_follows_it_again(make, monkeypatch):
     """Issue 13: a dead actuator left the plant holding its last command (torque on,
     brake released). No fresh actuation for actuation_timeout_cycles steps (10 ms here):
     zero torque, every brake engaged, reported; commands again: followed. A cycle that
-    comes more than half the timeout after the previous one keeps the held command once."""
+    comes more than half the timeout after the previous one keeps the held command once.
+    The node's clock is the test's (arrivals and cycles at stated times): on the wall clock
+    the second command's arrival moved with the machine's speed (an idle machine ran the
+    cycles before it in under 2 ms, and its age at the cycle 'at 12 ms' was over 10 ms)."""
     plant = make(PlantNode, actuation_timeout_cycles=10)          # 10 ms at 1 kHz
     assert plant.actuation_timeout_s == pytest.approx(0.010)
+    t0 = plant.now_ns()
+    clock = [t0]
+    monkeypatch.setattr(plant, "now_ns", lambda: clock[0])
+
+    def at(k: int, ns: int) -> Tick:
+        clock[0] = ns
+        return Tick(k, ns, 0.0)
+
     plant.actuation.receive(command([1.0, 0, 0], [False, False, True], 1.0))
-    plant.run_cycle(Tick(0, plant.now_ns(), 0.0))                 # takes it (the origin)
-    t0 = plant.actuation.time_ns                                  # its arrival (node clock)
+    plant.run_cycle(at(0, t0))                                    # takes it (the origin)
+    assert plant.actuation.time_ns == t0                          # its arrival (node clock)
     for ms in range(1, 10):                                       # every 1 ms: followed
-        plant.run_cycle(Tick(ms, t0 + ms * 1_000_000, 0.0))
+        plant.run_cycle(at(ms, t0 + ms * 1_000_000))
     assert not plant.actuation_timed_out
     assert msg_to_counts(plant.counts_out.last, 3).tau.tolist() == [1.0, 0.0, 0.0]
     assert plant.state.brakes.tolist() == [False, True]
-    plant.run_cycle(Tick(10, t0 + 10_000_000, 0.0))               # reached it: cut
+    plant.run_cycle(at(10, t0 + 10_000_000))                      # reached it: cut
     assert plant.actuation_timed_out and plant.actuation_timeouts == 1
     assert plant.actuation_timeout_at_ns == t0 + 10_000_000
     assert msg_to_counts(plant.counts_out.last, 3).tau.tolist() == [0.0, 0.0, 0.0]
@@ -271,18 +282,21 @@ def test_plant_cuts_the_drive_when_actuation_stops_and_follows_it_again(make):
     d = plant.diagnostics()
     assert d["actuation"] == "timeout" and d["actuation_timeouts"] == 1
     assert d["brakes_engaged"] is True and d["torque_zero"] is True
-    plant.run_cycle(Tick(11, t0 + 11_000_000, 0.0))               # stays cut, counted once
+    plant.run_cycle(at(11, t0 + 11_000_000))                      # stays cut, counted once
     assert plant.actuation_timeouts == 1
+    t1 = t0 + 11_500_000
+    clock[0] = t1
     plant.actuation.receive(command([0.5, 0, 0], [False, True, False], 1.1))
-    plant.run_cycle(Tick(12, t0 + 12_000_000, 0.0))               # commands again
-    t1 = plant.actuation.time_ns
+    plant.run_cycle(at(12, t0 + 12_000_000))                      # commands again
+    assert plant.actuation.time_ns == t1
     assert not plant.actuation_timed_out
     assert msg_to_counts(plant.counts_out.last, 3).tau.tolist() == [0.5, 0.0, 0.0]
     assert plant.state.brakes.tolist() == [True, False]
     assert plant.diagnostics()["actuation"] == "ok"
-    plant.run_cycle(Tick(13, t1 + 30_000_000, 0.0))               # the plant stalled 30 ms
+    plant.run_cycle(at(13, t1 + 30_000_000))                      # the plant stalled 30 ms
     assert not plant.actuation_timed_out                          # held once, not judged
-    plant.run_cycle(Tick(14, t1 + 31_000_000, 0.0))               # none came: cut
+    assert plant.actuation_timeouts == 1
+    plant.run_cycle(at(14, t1 + 31_000_000))                      # none came: cut
     assert plant.actuation_timed_out and plant.actuation_timeouts == 2
 
 

@@ -80,12 +80,18 @@ def test_shipped_tours_reproduce_the_shape_of_tables_4_15_and_4_16(shipped):
 def test_a_diverging_run_is_reported_and_left_out_of_the_comparison(shipped):
     """Set A's motion 11 to 12 with {2,3,1}: the P motion's torque grows past 1e10 N m and the
     plant stops the run (a controller limit the guard of issue 9 is to catch before the
-    motion). It is reported, {3,2,1} alone is the cheapest, and the totals skip the motion."""
+    motion). It is reported, {3,2,1} alone is the cheapest, and the totals skip the motion.
+    Which of the plant's two checks trips first depends on the CPU's floating point: the
+    torque limit on one machine, MuJoCo's own divergence check (it resets the state) at
+    t = 1.613 s on another; both stop the run."""
     a = shipped["A"]
     failed = [(m.index, r.label) for m in a.motions for r in m.runs if not r.ok]
     assert failed == [(10, "{2,3,1}")]
     m = a.motions[10]
-    assert "beyond 1e+10 N m" in m.run("{2,3,1}").error and m.cheapest == ("{3,2,1}",)
+    error = m.run("{2,3,1}").error
+    assert error.startswith("the plant stopped at t = "), error
+    assert "beyond 1e+10 N m" in error or "the simulation diverged" in error, error
+    assert m.cheapest == ("{3,2,1}",)
     assert "  * motion 11 to 12, {2,3,1}: failed (the plant stopped" in tour_table(a)
     assert a.to_json_dict()["totals_over_motions"] == 19
 
