@@ -200,18 +200,48 @@ def test_settings(w3):
     r.set_controller("pid")
     r.set_trajectory("linear")
     assert (w3.modes[0].controller, w3.modes[1].trajectory) == ("pid", "linear")
-    with pytest.raises(RobotError, match=r"the controller's gains are not known yet"):
-        r.set_gains("A", {"gamma": 5.0})
+    # before the controller's latched table: the request waits for it (nothing sent, the
+    # lockstep held), then is completed from it and sent
+    wall = [0.0]
+    r._wall = lambda: wall[0]
+    h = r.set_gains("A", {"gamma": 5.0})
+    bad = r.set_gains("P", {"gamma": 5.0})
+    r.update()
+    assert w3.goals == [] and r.planning
+    assert r.motion_status(h).state is MotionState.RUNNING
     table = GainsTable.from_files("config/gains/table4_11.yaml")
     r.on_gains(table.to_json_table(), table.source)
-    r.set_gains("A", {"gamma": 5.0})
+    r.update()
     g = w3.goals[-1]
     assert g.kind == "gains" and g.controller == "vsc" and g.strategy == "A"
+    assert g.values == {"gamma": 5.0, "p": 10.0, "eps": 0.2}
+    st = r.motion_status(bad)
+    assert st.state is MotionState.FAILED and "no vsc entry for P yet" in st.message
+    w3.status(g.id, "succeeded", "vsc gains of A set", "gains")
+    assert r.motion_status(h).state is MotionState.SUCCEEDED and not r.planning
+    r.set_gains("A", {"gamma": 5.0})
+    g = w3.goals[-1]
     assert g.values == {"gamma": 5.0, "p": 10.0, "eps": 0.2}
     r.set_gains("A", {"kp": 50.0})
     assert w3.goals[-1].values == {"kp": 50.0, "kd": 20.0, "ki": 0.0}
     with pytest.raises(RobotError, match=r"no vsc entry for P yet"):
         r.set_gains("P", {"gamma": 5.0})
+
+
+def test_a_gains_request_fails_when_the_controllers_table_never_comes(w3):
+    r = w3.robot
+    wall = [0.0]
+    r._wall = lambda: wall[0]
+    h = r.set_gains("A", {"gamma": 5.0})
+    wall[0] = 0.9
+    r.update()
+    assert r.motion_status(h).state is MotionState.RUNNING
+    wall[0] = 1.01
+    r.update()
+    st = r.motion_status(h)
+    assert st.state is MotionState.FAILED and w3.goals == []
+    assert st.message == ("gains: the controller's gains are not known, and its latched "
+                          "/uarm/controller/gains did not come within 1 s: is it running?")
 
 
 def test_a_setting_ends_with_the_controllers_answer_to_its_request(w3):

@@ -194,7 +194,7 @@ class _Record:
     results: list[ControllerStatus] = field(default_factory=list)
     # guarded motions: what starts once the guard accepts (phase "guard" meanwhile)
     sequence: tuple[int, ...] | None = None   # ptp: the sequence asked for (0-based)
-    follow: tuple[Any, ...] | None = None     # move: _follow's arguments
+    follow: tuple[Any, ...] | None = None     # move: _follow's arguments; gains: the request
     guard_q: Array | None = None              # ptp: the measured start the guard predicts from
     # resets: "hold" (the controller's answer), "plant" (the plant's), "settle" (the state)
     phase: str = ""
@@ -428,11 +428,16 @@ class GraphRobot:
                 continue
             if rec.phase == "gains":
                 if self.gains is not None:
-                    self._submit_ptp_guard(rec)
+                    if rec.kind == "setting":
+                        self._gains_came(rec)
+                    else:
+                        self._submit_ptp_guard(rec)
                 elif self._wall() - rec.wall_at > self.ack_timeout:
-                    self._end(rec, MotionState.FAILED, f"refused before moving: the guard needs "
-                              f"the controller's gains, and its latched /uarm/controller/gains "
-                              f"did not come within {self.ack_timeout:g} s: is it running?")
+                    why = "gains: the controller's gains are not known" if rec.kind == "setting" \
+                        else "refused before moving: the guard needs the controller's gains"
+                    self._end(rec, MotionState.FAILED, f"{why}, and its latched "
+                              f"/uarm/controller/gains did not come within "
+                              f"{self.ack_timeout:g} s: is it running?")
             elif rec.phase == "guard":
                 self._advance_guard(rec)
             elif rec.kind == "plan":
@@ -843,21 +848,48 @@ class GraphRobot:
         return self._mode("trajectory", trajectory=kind)
 
     def set_gains(self, strategy: str, gains: dict[str, GainValue]) -> int:
+        """One entry of the controller's gains table: the values given over its current
+        entry. Before the controller's latched table has come (just after start-up) the
+        request waits for it up to ``ack_timeout`` s, as a guarded ptp does."""
         self._require_controller("gains")
         if self.gains is None:
-            raise RobotError("gains: the controller's gains are not known yet (its latched "
-                             "/uarm/controller/gains has not arrived: is it running?)")
+            h, rec = self._new("setting", "gains")
+            rec.phase, rec.wall_at = "gains", self._wall()
+            rec.follow = (strategy, dict(gains))
+            return h
+        entry, kind = self._gains_entry(strategy, gains)
+        h, rec = self._new("setting", "gains")
+        self._send_gains(rec, kind, strategy, entry)
+        return h
+
+    def _gains_entry(self, strategy: str, gains: dict[str, GainValue]
+                     ) -> tuple[dict[str, Any], str]:
+        """(the complete entry, vsc or pid); RobotError saying what is wrong."""
+        assert self.gains is not None
         kind = "pid" if set(gains) <= {"kp", "kd", "ki"} else "vsc"
         try:
-            entry = self.gains.merged(kind, strategy, gains)
+            return self.gains.merged(kind, strategy, gains), kind
         except (GainsError, ValueError) as exc:
             raise RobotError(str(exc)) from None
+
+    def _send_gains(self, rec: _Record, kind: str, strategy: str, entry: dict[str, Any]) -> None:
+        assert self.gains is not None
         self.gains.set(kind, strategy, entry)
         values = {k: list(v) if isinstance(v, tuple) else v for k, v in entry.items()}
-        h, rec = self._new("setting", "gains")
+        rec.phase = ""
         self._goal(rec, ControllerGoal(self._id(), "gains", controller=kind, strategy=strategy,
                                        values=values))   # resent until answered (idempotent)
-        return h
+
+    def _gains_came(self, rec: _Record) -> None:
+        """A gains request that waited for the controller's table: checked and sent now."""
+        assert rec.follow is not None
+        strategy, gains = rec.follow
+        try:
+            entry, kind = self._gains_entry(strategy, gains)
+        except RobotError as exc:
+            self._end(rec, MotionState.FAILED, str(exc))
+            return
+        self._send_gains(rec, kind, strategy, entry)
 
     # ------------------------------------------------------------ plans
     def _advance_plan(self, rec: _Record) -> None:
