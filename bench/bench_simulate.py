@@ -14,7 +14,9 @@ import mujoco
 import numpy as np
 
 from uarm_ros.control import load_gains
+from uarm_ros.control.brake_limit import BrakeLimit
 from uarm_ros.control.goals import PointToPoint, RestCriterion
+from uarm_ros.control.joint_control import JointController
 from uarm_ros.model import Arm, JointRoles
 from uarm_ros.plant import Plant, PlantConfig
 from uarm_ros.simulation import simulate_ptp
@@ -36,7 +38,9 @@ def main() -> None:
                       ("ideal plant, true state, trace recorded", {"record": True}),
                       ("ideal plant, encoders", {"sensor": "encoder"}),
                       ("uarm plant, encoders (0.1 deg lock)", {"plant": "uarm",
-                                                              "sensor": "encoder"})):
+                                                              "sensor": "encoder"}),
+                      ("... without the brake limit", {"plant": "uarm", "sensor": "encoder",
+                                                       "brake_limit": False})):
         kw.setdefault("record", False)
         if kw.get("plant") == "uarm":
             kw["plant"] = PlantConfig.uarm().replace(bearing_friction=0.0)
@@ -71,6 +75,10 @@ def main() -> None:
         t[0] += 1e-3
         ptp.update(t[0], q, qd)
 
+    braked = JointController(arm, ctl.motion, gains.law(ctl.motion, phase=1), None,
+                             brake_limit=BrakeLimit(5.65))
+    limit = BrakeLimit(5.65)
+    tau_a = np.array([1.0])
     plant = Plant(arm, roles, PlantConfig.ideal())
     plant.reset(np.zeros(3), 0.0, [False, True])
     tau, brakes = np.array([0.01]), np.array([False, True])
@@ -81,6 +89,9 @@ def main() -> None:
         ("VSC (4.38)-(4.41)", best_us(lambda: law.update(0.0, qc, qdc, ref))),
         ("JointController.compute (all of the above + 4.7)",
          best_us(lambda: ctl.compute(0.0, q, qd, ref))),
+        ("... with the brake limit (joint 3 locked)",
+         best_us(lambda: braked.compute(0.0, q, qd, ref))),
+        ("BrakeLimit.limit alone", best_us(lambda: limit.limit(M, b, tau_a, (0,), (2,)))),
         ("PointToPoint.update (runner + compute)", best_us(runner_cycle)),
         ("Plant.step (ideal, one brake engaged)", best_us(lambda: plant.step(tau, brakes),
                                                           number=2000)),
@@ -88,7 +99,7 @@ def main() -> None:
     print("\none control cycle, microseconds (best of 7), P motion of joint 2, 3APP")
     for label, us in parts:
         print(f"  {label:52s} {us:7.1f}")
-    runner_only = parts[4][1] - parts[3][1]
+    runner_only = parts[6][1] - parts[3][1]
     print(f"  {'runner overhead (update - compute)':52s} {runner_only:7.1f}")
 
 

@@ -11,7 +11,8 @@
     roles: 3APP                      # joint 1 motor, joints 2 and 3 brakes (section 4.8.1)
     obstacles: ""                    # config/obstacles/*.yaml: plan(...) avoids, markers draws; "" none
     preset: uarm                     # the plant: the plant node simulates it, the sequencer's
-                                     # guard assumes its friction and limits (or a plant file
+                                     # guard assumes its friction and limits, the controller
+                                     # its brakes' torque (or a plant file
                                      # such as config/plant/uarm.yaml; on the real arm the
                                      # measured friction)
 
@@ -70,6 +71,8 @@ controller:
     rest_timeout_s: 2.0
     slip_threshold_deg: 0.171887338539  # 0.003 rad, about two encoder counts
     on_slip: report                  # report | fail
+    brake_share: 0.95                # torques scaled so no engaged brake holds more than 95 %
+                                     # of the preset's (5.65 N m); 0: no limit
     stale_cycles: 25                 # a joint state older than 25 periods (25 ms) holds the arm
 
 sequencer:

@@ -171,3 +171,31 @@ def test_bad_cartesian_controllers():
     ctl = CartesianController(UARM2, motion, vsc())
     with pytest.raises(ValueError, match=r"reference for 2 coordinates"):
         ctl.compute(0.0, np.deg2rad([90, 90]), np.zeros(2), SetPoint([0.1, 0.2]).sample(0.0))
+
+
+def test_the_brake_limit_bounds_what_a_cartesian_motion_asks_of_the_locked_brake():
+    """3APP, x controlled with joint 2 unlocked: joint 3 stays locked, and the brake limit
+    scales joint 1's torque so that joint 3's brake holds at most 95 % of 5.65 N m (the hold
+    of the scaled torque, by the KKT system of tests/control/test_brake_limit.py, at the
+    bound); a motion with no joint locked (2AP) is left as it is."""
+    from tests.control.test_brake_limit import kkt_holds
+    from uarm_ros.control.brake_limit import BrakeLimit
+
+    motion = CartesianMotion.make(JointRoles.parse("3APP"), "x", (1,))
+    big = VariableStructureController(10.0, 2000.0, 0.2, n=1)
+    q, qd = np.deg2rad([20.0, 60.0, -40.0]), np.zeros(3)
+    ref = SetPoint([0.0]).sample(0.0)
+    free = CartesianController(UARM3, motion, big).compute(0.0, q, qd, ref)
+    lim = BrakeLimit(5.65)
+    out = CartesianController(UARM3, motion, VariableStructureController(10.0, 2000.0, 0.2, n=1),
+                              brake_limit=lim).compute(0.0, q, qd, ref)
+    M, b = UARM3.inertia(q), UARM3.bias(q, qd)
+    before = kkt_holds(M, b, free.tau, [2])
+    after = kkt_holds(M, b, out.tau, [2])
+    assert abs(before[0]) > lim.bound and not free.brake_limited
+    assert out.brake_limited and lim.count == 1
+    assert abs(after[0]) == pytest.approx(lim.bound, rel=1e-9)
+    assert 0.0 < out.tau[0] / free.tau[0] < 1.0
+    two = CartesianController(UARM2, CartesianMotion.make(JointRoles.parse("2AP"), "x"),
+                              vsc(), brake_limit=BrakeLimit(5.65))
+    assert not two.compute(0.0, np.deg2rad([90.0, 90.0]), np.zeros(2), ref).brake_limited

@@ -344,9 +344,15 @@ def test_the_plants_brake_torque():
 
 def test_a_fast_a_move_that_would_slip_a_brake_is_refused_and_the_plant_agrees():
     """move(1, 90, 0.46 s) from 0: the motor could (13.5 N m of 15) but the braked joint 2
-    must hold about 6.5 N m against the FB-22's 5.65: on the uarm plant it slips (measured
-    1.5 deg). The refusal names joint 2's brake and proposes a duration, which the plant
-    runs without a slip (measured 0.02 deg of joint 2's motion, quantisation)."""
+    must hold about 6.5 N m against the FB-22's 5.65: on the uarm plant, without the
+    controller's brake limit, it slips (measured 1.5 deg). The refusal names joint 2's brake
+    and proposes a duration, which the plant runs without a slip (measured 0.02 deg of
+    joint 2's motion, quantisation). With the brake limit (the default) the fast move
+    does not slip either: the controller scales joint 1's torque instead (and lags its
+    reference), and says so. The duration the guard proposes keeps the prediction's hold
+    within 80 %; on the encoders the VSC's torque peaks above the prediction's (11.2-12.0
+    N m against 11.0 allowed) and the brake limit scales 4 cycles of it (measured), on the
+    true state none."""
     q0 = np.zeros(3)
     fast = _step(0, 90.0, 0.46, q0)
     guard_steps(UARM3, ROLES, [fast], q0, friction=FRICTION, torque_limit=(15.0,))
@@ -362,23 +368,32 @@ def test_a_fast_a_move_that_would_slip_a_brake_is_refused_and_the_plant_agrees()
     slow = _step(0, 90.0, longer, q0)
     guard_steps(UARM3, ROLES, [slow], q0, friction=FRICTION, brake_torque=BRAKE)
 
-    def joint2_travel(step: ExecutionStep) -> tuple[float, set[str]]:
-        run = ClosedLoopRunner(UARM3, ROLES, plant="uarm", sensor="encoder")
+    def joint2_travel(step: ExecutionStep, protect: bool) -> tuple[float, set[str], int]:
+        run = ClosedLoopRunner(UARM3, ROLES, plant="uarm", sensor="encoder",
+                               brake_limit=protect)
         run(step, q0)
         q2 = run.records[-1].trace.q[:, 1]
-        return float(np.degrees(q2.max() - q2.min())), {str(e.kind) for e in run.events}
+        lim = run.runner.ctx.brake_limit
+        assert (lim is not None) == protect
+        return (float(np.degrees(q2.max() - q2.min())), {str(e.kind) for e in run.events},
+                0 if lim is None else lim.count)
 
-    moved, kinds = joint2_travel(fast)
+    moved, kinds, _ = joint2_travel(fast, False)
     assert moved > 0.5 and "slip" in kinds
-    moved, kinds = joint2_travel(slow)
-    assert moved < 0.1 and "slip" not in kinds
+    moved, kinds, scaled = joint2_travel(fast, True)
+    assert moved < 0.1 and "slip" not in kinds and scaled > 0
+    moved, kinds, scaled = joint2_travel(slow, True)
+    assert moved < 0.1 and "slip" not in kinds and scaled <= 10
 
 
 def test_a_ptp_whose_gains_would_slip_a_brake_falls_back_to_a_plan_that_does_not():
     """Stiff gains (VSC P = 300) from (-90, 0, 0) to (90, 0, 0): joint 1's saturated A motion
-    (15 N m) asks joint 2's brake for about 7.3 N m. Unguarded, the uarm plant slips joint 2
-    by tens of degrees (measured 63.6); the guard refuses both sequences, naming the brake,
-    and its plan (one A step of a duration the brakes hold) reaches without a slip."""
+    (15 N m) asks joint 2's brake for about 7.3 N m. Unguarded and without the controller's
+    brake limit, the uarm plant slips joint 2 by tens of degrees (measured 63.6); with the
+    limit joint 2 stays (0.03 deg) but the A motion, scaled to what the brakes hold and
+    decelerating no harder, overshoots into joint 1's power cut at +120 deg. The guard
+    refuses both sequences, naming the brake, and its plan (one A step of a duration the
+    brakes hold) reaches without a slip."""
     q0, goal = D([-90.0, 0.0, 0.0]), D([90.0, 0.0, 0.0])
     for seq in ("3,2,1", "2,3,1"):
         p = predict_ptp(UARM3, ROLES, q0, goal, STIFF, sequence=seq, friction=FRICTION,
@@ -387,9 +402,14 @@ def test_a_ptp_whose_gains_would_slip_a_brake_falls_back_to_a_plan_that_does_not
         assert re.match(r"joint 2's brake would slip: holding it needs 7\.[0-9]+ N m at t = ",
                         p.error), p.error
     s = simulate_ptp(UARM3, ROLES, q0, goal, STIFF, plant="uarm", sensor="encoder",
-                     max_time=20.0)
+                     max_time=20.0, brake_limit=False)
     assert s.trace is not None
-    assert np.degrees(np.ptp(s.trace.q[:, 1])) > 10.0
+    assert np.degrees(np.ptp(s.trace.q[:, 1])) > 10.0 and s.slipped == (2,)
+    s = simulate_ptp(UARM3, ROLES, q0, goal, STIFF, plant="uarm", sensor="encoder",
+                     max_time=20.0)
+    assert s.trace is not None and s.error is not None and not s.slipped
+    assert np.degrees(np.ptp(s.trace.q[:, 1])) < 0.1
+    assert "left its power range" in s.error, s.error
     g = simulate_guarded_ptp(UARM3, ROLES, q0, goal, STIFF, plant="uarm")
     assert g.kind == "plan" and g.plan is not None and g.guarded is not None
     assert "brake would slip" in g.guarded.message

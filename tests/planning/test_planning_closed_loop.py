@@ -227,14 +227,21 @@ def test_ap_steps_with_two_actuators(arm3):
 # ------------------------------------------------------------------ events
 def test_a_weak_brake_slips_and_is_reported(arm2, roles2, plan2):
     """The A swing accelerates joint 1; the coupling torque on the braked joint 2 (about
-    M21 qdd1, 0.04 N m) exceeds a 5 mN m brake: a SLIP event for joint 2."""
+    M21 qdd1, 0.04 N m) exceeds a 5 mN m brake: without the controller's brake limit, a SLIP
+    event for joint 2. With it (the default) the controller scales joint 1's torque to what
+    the weak brake holds: no slip, the limit acted."""
     weak = PlantConfig.uarm().replace(brake_torque=0.005)
-    runner = ClosedLoopRunner(arm2, roles2, plant=weak)
     step = next(s for s in execution_steps(plan2) if s.strategy is Strategy.A)
+    runner = ClosedLoopRunner(arm2, roles2, plant=weak, brake_limit=False)
     runner(step, step.start_q)
     slips = [e for e in runner.events if e.kind is StepEventKind.SLIP]
     assert slips and slips[0].joint == 2
     assert "joint 2 slipped" in str(slips[0])
+    runner = ClosedLoopRunner(arm2, roles2, plant=weak)
+    runner(step, step.start_q)
+    assert not [e for e in runner.events if e.kind is StepEventKind.SLIP]
+    lim = runner.runner.ctx.brake_limit
+    assert lim is not None and lim.capacity == 0.005 and lim.count > 0
 
 
 def test_a_refused_motion_stops_the_execution(arm2, roles2, plan2):

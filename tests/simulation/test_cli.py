@@ -90,15 +90,21 @@ def test_refused_motion_exits_3(capsys, tmp_path):
 
 def test_slip_exits_4_and_the_guard_prevents_it(capsys, tmp_path):
     """A-motion gains with P = 200: joint 1's A motion asks joint 2's brake for more than it holds.
-    Unguarded the brake slips (exit 4); the guard refuses the sequence, naming the brake,
-    and runs a plan whose step the brakes hold (exit 0)."""
+    Unguarded and without the controller's brake limit the brake slips (exit 4); unguarded
+    with it the brake holds (the controller scaled joint 1's torque, and says so); the guard
+    refuses the sequence, naming the brake, and runs a plan whose step the brakes hold
+    (exit 0)."""
     gains = tmp_path / "g.yaml"
     gains.write_text("gains:\n  P: {gamma: 10, p: 10, eps: 0.2}\n  A: {gamma: 30, p: 200, eps: 0.2}\n")
     args = ["--arm", "config/arms/uarm3.yaml", "--active", "1", "--from", "0,0,0", "--to",
             "90,0,0", "--gains", str(gains), "--plant", "uarm", "--max-time", "5"]
-    code, data, err = run_json(capsys, args + ["--no-guard"])
+    code, data, err = run_json(capsys, args + ["--no-guard", "--no-brake-limit"])
     assert code == EXIT_SLIP and data["slips"] == [2]
     assert "the brake of joint(s) [2] slipped" in err
+    code, data, err = run_json(capsys, args + ["--no-guard"])
+    assert data["slips"] == [] and code != EXIT_SLIP
+    assert "the controller scaled its torques in " in data["message"], data["message"]
+    assert "so that the brakes would hold (joint 2's was asked up to " in data["message"]
     code, data, err = run_json(capsys, args)
     assert code == 0, err
     assert data["guard"] == "plan" and "joint 2's brake would slip" in data["guard_message"]

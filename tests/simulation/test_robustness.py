@@ -107,7 +107,8 @@ def test_brake_slip_on_the_uarm_plant_is_reported():
     takes M_21 / M_11 * 15 = 7.3 N m (computed here from the model), more than the FB-22's
     5.65 N m (joint 3 needs 2.5 N m: it holds). The plant reports the slip, the runner reports
     it (measured and flagged), and the result says which joint: joint 2 ends 13 deg away
-    from where it was locked, which the ideal brake would not allow."""
+    from where it was locked, which the ideal brake would not allow. (The controller's brake
+    limit, off here, prevents this slip: tests/control/test_brake_limit.py.)"""
     g = gains_from_dict({"gains": {"P": {"gamma": 10, "p": 10, "eps": 0.2},
                                    "A": {"gamma": 30, "p": 200, "eps": 0.2}}})
     M = UARM3.inertia(np.zeros(3))
@@ -115,7 +116,7 @@ def test_brake_slip_on_the_uarm_plant_is_reported():
     need = np.abs(M[1:, 0]) / M[0, 0] * limit
     assert need[0] > PlantConfig.uarm().brake_torque > need[1]
     r = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0, 0.0, 0.0]), g, sequence="2,3,1",
-                     plant="uarm", max_time=5.0, record=False)
+                     plant="uarm", max_time=5.0, record=False, brake_limit=False)
     assert r.slipped == (2,)
     assert any(e.kind is EventKind.SLIP and e.joint == 2 for e in r.plant_events)
     slips = [e for e in r.events if e.kind is GoalEventKind.SLIP]
@@ -130,7 +131,8 @@ def test_slip_with_on_slip_fail_stops_the_run():
     g = gains_from_dict({"gains": {"P": {"gamma": 10, "p": 10, "eps": 0.2},
                                    "A": {"gamma": 30, "p": 200, "eps": 0.2}}})
     r = simulate_ptp(UARM3, "3APP", np.zeros(3), D([90.0, 0.0, 0.0]), g, sequence="2,3,1",
-                     plant="uarm", on_slip="fail", max_time=5.0, record=False)
+                     plant="uarm", on_slip="fail", max_time=5.0, record=False,
+                     brake_limit=False)
     assert r.status is GoalState.FAILED and r.error.startswith("joint 2 slipped")
     assert r.t_end < 0.1
 

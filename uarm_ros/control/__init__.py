@@ -1,5 +1,6 @@
 """Control of underactuated arms (chapter 4): strategies A/P/AP with feedback
-linearisation, run-time control objects (VSC, PID, torque limiter), gains files,
+linearisation, run-time control objects (VSC, PID, torque limiter), the brake limit
+(what a cycle may ask of the engaged brakes), gains files,
 trajectories, the optimal control sequence of the passive joints, Cartesian control, and the
 goals every driver runs (:mod:`uarm_ros.control.goals`).
 
@@ -7,6 +8,7 @@ Pure Python: no ROS. SI units and radians inside; joints 0-based inside, 1-based
 every message and result a user reads.
 """
 
+from uarm_ros.control.brake_limit import HOLD_SHARE, BrakeLimit
 from uarm_ros.control.cartesian import CartesianController, CartesianMotion, CartesianOutput
 from uarm_ros.control.errors import (
     ControlError,
@@ -72,6 +74,7 @@ __all__ = [
     "CartesianController", "CartesianMotion", "CartesianOutput", "ControlSequence",
     "OptimalSequence", "TransitionTree", "TreeCounts", "optimal_sequence", "parse_sequence",
     "phase_motions", "transition_tree", "tree_counts",
+    "BrakeLimit", "HOLD_SHARE",
     "DEFAULT_MAX_CONDITION", "ControlError", "ControlLaw", "ControlOutput",
     "CubicSplineTrajectory", "GainSet", "GainsError", "JointController", "LinearInterpolation",
     "NotInvertibleError", "OpenLoop", "PIDController", "PIDGains", "QuinticTrajectory",

@@ -36,6 +36,7 @@ from typing import NamedTuple, NoReturn
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uarm_ros.control.brake_limit import BrakeLimit
 from uarm_ros.control.errors import ControlError, NotInvertibleError
 from uarm_ros.control.laws import ControlLaw, TorqueStage
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION, small_inverse
@@ -135,6 +136,7 @@ class CartesianOutput(NamedTuple):
     xd: Array                 # (n_a,) their velocities, m/s
     condition: float          # largest condition measure of the inverted matrices
     limited: tuple[int, ...]  # active joints (1-based) the limiter cut this cycle
+    brake_limited: bool = False  # the brake limit scaled tau_a this cycle (brake_limit.py)
 
 
 def _fro(X: Array) -> float:
@@ -155,7 +157,8 @@ class CartesianController:
     def __init__(self, arm: Arm, motion: CartesianMotion, law: ControlLaw,
                  limiter: TorqueStage | None = None, *,
                  max_condition: float = DEFAULT_MAX_CONDITION,
-                 kinematics: Arm | None = None) -> None:
+                 kinematics: Arm | None = None,
+                 brake_limit: BrakeLimit | None = None) -> None:
         kin = arm if kinematics is None else kinematics
         for model in (arm, kin):
             if motion.roles.n != model.n:
@@ -185,6 +188,9 @@ class CartesianController:
         self._ix_uf = np.ix_(self._u, self._f)
         self._lengths = tuple(kin.lengths.tolist())
         self._active_joints = tuple(r.active_joints)
+        self.brake_limit = brake_limit
+        self._active = tuple(int(j) for j in r.active)
+        self._locked = tuple(j for j in r.passive if j not in motion.unlocked)
 
     def open_loop(self, q: Array, qd: Array) -> tuple[Array, Array, float, Array, Array]:
         """(Mbar, bbar, condition, x_a, xd_a) of (4.46) at the state (q, qd)."""
@@ -241,9 +247,13 @@ class CartesianController:
         limited: tuple[int, ...] = ()
         if self.limiter is not None:
             applied, limited = self.limiter.limit(tau_a, self._active_joints, t)
+        braked = False
+        if self.brake_limit is not None and self._locked:
+            applied, braked = self.brake_limit.limit(self.arm.inertia(q_), self.arm.bias(q_, qd_),
+                                                     applied, self._active, self._locked)
         tau = np.zeros(self.n)
         tau[self._a] = applied
-        return CartesianOutput(tau, tau_a, u, self.law.surface, x, xd, cond, limited)
+        return CartesianOutput(tau, tau_a, u, self.law.surface, x, xd, cond, limited, braked)
 
     def _refuse(self, matrix: str, condition: float, q: Array) -> NoReturn:
         q_deg = [round(float(v), 3) for v in rad_to_deg(q)]

@@ -3,7 +3,7 @@ law and torque limiter (Figure 4.3: feedback linearisation (4.7) plus an outer l
 
 Lifecycle::
 
-    ctl = JointController(arm_estimate, motion, law, limiter)      # checks, builds the plan
+    ctl = JointController(arm_estimate, motion, law, limiter, brake_limit=BrakeLimit(5.65))
     out = ctl.compute(t, q, qd, ref)      # every cycle: out.tau (n,), zeros at passive joints
     ctl.switch(next_motion, next_law, q=q)  # between two cycles: the next compute uses it
 
@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.analysis.controllability import require_controllable
+from uarm_ros.control.brake_limit import BrakeLimit
 from uarm_ros.control.errors import ControlError
 from uarm_ros.control.laws import ControlLaw, TorqueStage
 from uarm_ros.control.strategies import DEFAULT_MAX_CONDITION, StrategyPlan, check_arm_fits
@@ -44,12 +45,14 @@ class ControlOutput(NamedTuple):
     condition: float         # kappa of the inverted matrices (strategies.py); nan for A
     limited: tuple[int, ...]  # active joints (1-based) whose torque the limiter cut this cycle
     strategy: Strategy
+    brake_limited: bool = False  # the brake limit scaled tau_a this cycle (brake_limit.py)
 
 
 class _Active(NamedTuple):
     plan: StrategyPlan
     law: ControlLaw
     controlled: NDArray[np.intp]
+    locked: tuple[int, ...]
 
 
 class JointController:
@@ -61,19 +64,24 @@ class JointController:
     the controllability test of Theorems 4.2/4.3
     (:func:`uarm_ros.analysis.controllability.require_controllable`; pass another
     callable, or None to skip it), then the inverses of Table 4.1 against
-    ``max_condition`` (the test every :meth:`compute` repeats).
+    ``max_condition`` (the test every :meth:`compute` repeats). ``brake_limit``: the bound on
+    what the torques ask of the locked joints' brakes (:class:`BrakeLimit`), applied after
+    the limiter; None: none (brakes that hold anything).
     """
 
     def __init__(self, arm: Arm, motion: Motion, law: ControlLaw,
                  limiter: TorqueStage | None = None, *,
                  max_condition: float = DEFAULT_MAX_CONDITION,
-                 precheck: Precheck | None = require_controllable, q: ArrayLike | None = None) -> None:
+                 precheck: Precheck | None = require_controllable, q: ArrayLike | None = None,
+                 brake_limit: BrakeLimit | None = None) -> None:
         self.arm = arm
         self.limiter = limiter
+        self.brake_limit = brake_limit
         self.max_condition = float(max_condition)
         self.precheck = precheck
         self.n = arm.n
         self._active_idx = np.asarray(motion.roles.active, dtype=np.intp)
+        self._active = tuple(int(j) for j in motion.roles.active)
         self._active_joints = tuple(motion.roles.active_joints)
         if limiter is not None:
             limiter.check(motion.roles.n_a)
@@ -115,7 +123,8 @@ class JointController:
                 self.precheck(self.arm, q_, motion)
             plan.open_loop(self.arm.inertia(q_), np.zeros(self.n), q_)
         law.reset()
-        return _Active(plan, law, np.asarray(motion.controlled, dtype=np.intp))
+        return _Active(plan, law, np.asarray(motion.controlled, dtype=np.intp),
+                       tuple(int(j) for j in motion.locked))
 
     def compute(self, t: float, q: ArrayLike, qd: ArrayLike, ref: Reference) -> ControlOutput:
         """The joint torques of this cycle for the measured (q, qd) and the reference of the
@@ -130,7 +139,8 @@ class JointController:
                              f"{st.plan.strategy.value} motion controls joints "
                              f"{st.plan.motion.controlled_joints}")
         arm = self.arm
-        ol = st.plan.open_loop(arm.inertia(q_), arm.bias(q_, qd_), q_)
+        M, b = arm.inertia(q_), arm.bias(q_, qd_)
+        ol = st.plan.open_loop(M, b, q_)
         u = st.law.update(t, q_.take(st.controlled), qd_.take(st.controlled), ref)
         tau_a = ol.Mbar @ u + ol.bbar                               # (4.7)
         if not math.isfinite(float(tau_a.sum())):
@@ -143,20 +153,23 @@ class JointController:
         limited: tuple[int, ...] = ()
         if self.limiter is not None:
             applied, limited = self.limiter.limit(tau_a, self._active_joints, t)
+        braked = False
+        if self.brake_limit is not None and st.locked:
+            applied, braked = self.brake_limit.limit(M, b, applied, self._active, st.locked)
         tau = np.zeros(self.n)
         tau[self._active_idx] = applied
         return ControlOutput(tau, tau_a, u, st.law.surface, ol.rho_tau, ol.condition, limited,
-                             ol.strategy)
+                             ol.strategy, braked)
 
 
 def install(ctl: JointController | None, arm: Arm, motion: Motion, law: ControlLaw,
             limiter: TorqueStage | None, *, q: ArrayLike, max_condition: float,
-            precheck: Precheck | None) -> JointController:
+            precheck: Precheck | None, brake_limit: BrakeLimit | None = None) -> JointController:
     """``motion`` with ``law`` checked at ``q`` and made the next compute's: on ``ctl``
     (:meth:`JointController.switch`), or on a new controller of ``arm`` when there is none.
     Raises, leaving ``ctl`` as it was, when the motion is refused."""
     if ctl is None:
         return JointController(arm, motion, law, limiter, max_condition=max_condition,
-                               precheck=precheck, q=q)
+                               precheck=precheck, q=q, brake_limit=brake_limit)
     ctl.switch(motion, law, q=q)
     return ctl

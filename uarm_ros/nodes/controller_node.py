@@ -9,10 +9,13 @@ and runs the current goal on the estimated model ``arm.scaled(du)`` (B.1): feedb
 linearisation of its motion (Table 4.1), then the ``chain`` of control objects of the
 library (:mod:`uarm_ros.control.library`): the law (the VSC (4.38)-(4.41), the PID (4.9) or
 a plug-in), then its elements (the torque limiter, plug-in filters), switched at run time
-by a mode request (``controller(...)``). The node publishes the actuation (torques,
-brakes), the torque coupling index rho_tau (3.37), the goal statuses (``running``, then one
-verdict: succeeded, settled_outside, failed, rejected, with the reach times and the final
-errors, measured, in counts, and true from ``/uarm/plant/true_state`` when the simulated plant publishes it),
+by a mode request (``controller(...)``), then the brake limit: no engaged brake asked for
+more than ``brake_share`` of the ``preset``'s brake torque
+(:mod:`uarm_ros.control.brake_limit`; a goal's verdict says when it scaled). The node
+publishes the actuation (torques, brakes), the torque coupling index rho_tau (3.37), the
+goal statuses (``running``, then one verdict: succeeded, settled_outside, failed, rejected,
+with the reach times and the final errors, measured, in counts, and true from
+``/uarm/plant/true_state`` when the simulated plant publishes it),
 the motion on the latched ``/uarm/controller/mode`` and the gains on the latched
 ``/uarm/controller/gains``. Goals and mode requests apply at the start of the next cycle:
 a switch costs no cycle. A joint state older than ``stale_cycles`` control periods holds
@@ -42,6 +45,7 @@ from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.mode import Mode, parse_mode
 from uarm_msgs_py.trajectory_goal import parse_goal_status
 from uarm_ros.analysis.controllability import require_controllable
+from uarm_ros.control.brake_limit import HOLD_SHARE, BrakeLimit
 from uarm_ros.control.breakaway import breakaway_to_dict
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.gains import GainsTable
@@ -50,9 +54,18 @@ from uarm_ros.control.goals.messages import MessageDriver
 from uarm_ros.control.joint_control import JointController
 from uarm_ros.control.library import Library, LibraryError, parse_chain
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
-from uarm_ros.nodes.common import arm_spec, load_arm, load_roles, per_joint, roles_spec
+from uarm_ros.nodes.common import (
+    arm_spec,
+    load_arm,
+    load_plant_config,
+    load_roles,
+    per_joint,
+    plant_spec,
+    roles_spec,
+)
 from uarm_ros.nodes.param_file import ConfigError, resolve_path
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec, trigger_spec
+from uarm_ros.simulation.run import plant_brake_torque
 
 _REST = RestCriterion.for_sensor("encoder", counts_per_rev=ENCODER_COUNTS)
 """The rest criterion's defaults on the encoders' joint states (its one factory)."""
@@ -129,6 +142,10 @@ class ControllerNode(UarmNode):
                   "from where its brake engaged has slipped", "deg", check=positive),
         ParamSpec("on_slip", "report", "a slip is reported, or fails the goal",
                   choices=("report", "fail")),
+        plant_spec(),
+        ParamSpec("brake_share", HOLD_SHARE, "every cycle the torques are scaled so that no "
+                  "engaged brake must hold more than this share of the preset's brake torque "
+                  "(the uarm preset's FB-22: 5.65 N m); 0: no limit", lo=0.0, hi=1.0),
         ParamSpec("stale_cycles", 25, "the joint state is stale when older than this many "
                   "control periods (25 ms at 1 kHz, half the actuator's watchdog; one process "
                   "per node on a loaded machine delivers states 6-7 ms late now and then; keep "
@@ -197,13 +214,20 @@ class ControllerNode(UarmNode):
         ctx.arm = self.arm if du == (1.0,) * 4 else self.arm.scaled(du)
         self._du = du
         ctx.criterion = _criterion(v)
+        torque = plant_brake_torque(load_plant_config(v["preset"]))
+        held = ctx.brake_limit
+        if torque is None or v["brake_share"] == 0:
+            ctx.brake_limit = None
+        elif held is None or (held.capacity, held.share) != (torque, v["brake_share"]):
+            ctx.brake_limit = BrakeLimit(torque, v["brake_share"])
         ctx.slips.threshold = math.radians(v["slip_threshold_deg"])
         self.runner.on_slip = v["on_slip"]
         self.runner.stale_after = v["stale_cycles"] / v["rate_hz"]
         d.ptp_timeout, d.wait, d.counts_per_rev = (v["ptp_timeout_s"], v["rest_timeout_s"],
                                                    v["counts_per_rev"])
         if ctx.ctl is not None:       # the running motion on the new model and limiter
-            ctx.ctl = JointController(ctx.arm, ctx.ctl.motion, ctx.ctl.law, ctx.limiter)
+            ctx.ctl = JointController(ctx.arm, ctx.ctl.motion, ctx.ctl.law, ctx.limiter,
+                                      brake_limit=ctx.brake_limit)
 
     def _chain(self, v: dict[str, Any]) -> Any:
         """(law, elements) of the ``chain`` parameter, every name and parameter checked."""
@@ -297,11 +321,13 @@ class ControllerNode(UarmNode):
             self._publish(js.value.q)
 
     def diagnostics(self) -> dict[str, Any]:
-        g, lim = self.runner.goal, self.ctx.limiter
+        g, lim, brk = self.runner.goal, self.ctx.limiter, self.ctx.brake_limit
         age = self.joints.age_s(self.now_ns())
         return {"joint_state": "none yet" if math.isinf(age) else (
                     "stale" if age > self.runner.stale_after else "fresh"),
                 "task": g.kind if g is not None else "none",
                 "goal": g.id if g is not None and g.id is not None else "none",
                 "controller": self.messages.kind, "goals_done": self.messages.goals_done,
-                "limited_cycles": lim.count if lim is not None else 0}
+                "limited_cycles": lim.count if lim is not None else 0,
+                "brake_limit_nm": "none" if brk is None else round(brk.bound, 4),
+                "brake_limited_cycles": brk.count if brk is not None else 0}

@@ -187,6 +187,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="predict the uncontrolled joints before the motion and choose a "
                         "sequence (or a plan) that keeps every joint inside its range, or "
                         "refuse before moving (default on; uarm_ros/control/guard.py)")
+    p.add_argument("--brake-limit", action=argparse.BooleanOptionalAction, default=True,
+                   help="the controller scales its torques every cycle so that no engaged "
+                        "brake must hold more than 95%% of what it holds (default on where "
+                        "the plant's brakes can slip; uarm_ros/control/brake_limit.py); "
+                        "--no-brake-limit shows what the brakes do unprotected")
     p.add_argument("--cartesian", choices=("x", "y"), metavar="x|y",
                    help="Cartesian mode (section 4.7): the tip coordinate follows "
                         "center + amplitude sin(2 pi t / period) instead of a PTP motion")
@@ -432,7 +437,7 @@ def _run_ptp(args: argparse.Namespace, inp: dict[str, Any], bar: ProgressBar | N
                    criterion=inp["criterion"], dt=args.dt, max_time=args.max_time,
                    ap_active=inp["ap_active"], progress=bar,
                    record=bool(args.plot or args.bag or args.animate), settle=args.settle,
-                   on_slip=args.on_slip, wrap=inp["wrap"])
+                   on_slip=args.on_slip, wrap=inp["wrap"], brake_limit=args.brake_limit)
     guarded = None
     if args.guard:
         guarded = simulate_guarded_ptp(inp["arm"], inp["roles"], inp["q0"], inp["q_goal"],

@@ -37,6 +37,7 @@ from uarm_ros.simulation.run import (
     SimulationResult,
     _du,
     criterion_for,
+    plant_brake_torque,
     plant_config,
     simulate_ptp,
 )
@@ -59,15 +60,6 @@ def plant_torque_limit(plant: str | PlantConfig) -> float | None:
     unlimited (the "ideal" plant): what the guard's rollouts clip to."""
     cfg = PlantConfig.preset(plant) if isinstance(plant, str) else plant
     return cfg.torque_limit if math.isfinite(cfg.torque_limit) else None
-
-
-def plant_brake_torque(plant: str | PlantConfig) -> float | None:
-    """The torque an engaged brake of the plant holds (N m; FB-22: 5.65), or None when its
-    brakes hold anything (the "ideal" plant's "q_l frozen"): what the guard keeps a
-    predicted hold below (:data:`~uarm_ros.control.guard.BRAKE_SHARE` of it)."""
-    cfg = PlantConfig.preset(plant) if isinstance(plant, str) else plant
-    return None if cfg.name == "ideal" or not math.isfinite(cfg.brake_torque) else \
-        cfg.brake_torque
 
 
 def plant_friction(arm: Arm, roles: JointRoles, plant: str | PlantConfig) -> Friction | None:
@@ -139,11 +131,12 @@ def simulate_guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: Arr
                          obstacles: Obstacles | None = None,
                          ap_active: Sequence[int] | None = None, dt: float = 1e-3,
                          max_time: float = 60.0, record: bool = False,
-                         progress: Progress | None = None,
+                         progress: Progress | None = None, brake_limit: bool = True,
                          **ptp_options: Any) -> GuardedRun:
     """Guard, then run (module docstring). ``ptp_options`` go to :func:`simulate_ptp`
-    (settle, on_slip, wrap, ...). A plan runs with the same gains, plant and sensor, its rest
-    tolerance at least the lock criterion's."""
+    (settle, on_slip, wrap, ...). A plan runs with the same gains, plant, sensor and
+    ``brake_limit`` (the controller's, :func:`~uarm_ros.simulation.run.brake_limit_for`), its
+    rest tolerance at least the lock criterion's."""
     d = _du(du)
     est = arm if d == (1.0, 1.0, 1.0, 1.0) else arm.scaled(d)
     q0_ = np.asarray(q0, dtype=float)
@@ -160,13 +153,15 @@ def simulate_guarded_ptp(arm: Arm, roles: JointRoles, q0: ArrayLike, q_goal: Arr
         assert g.sequence is not None
         r = simulate_ptp(arm, roles, q0_, q_goal, gains, sequence=g.sequence, du=d, plant=plant,
                          sensor=sensor, criterion=criterion, dt=dt, max_time=max_time,
-                         ap_active=ap_active, record=record, progress=progress, **ptp_options)
+                         ap_active=ap_active, record=record, progress=progress,
+                         brake_limit=brake_limit, **ptp_options)
         return GuardedRun(g, None, ptp=r)
     assert g.plan is not None
     cfg = plant_config(plant, dt)
     rest = criterion if criterion is not None else criterion_for(cfg, sensor)
     run = simulate_plan(arm, roles, g.plan, cfg, sensor, gains=gains, steps=g.steps,
-                        obstacles=obstacles, du=d, criterion=rest, dt=dt)
+                        obstacles=obstacles, du=d, criterion=rest, dt=dt,
+                        brake_limit=brake_limit)
     quantum = math.pi / cfg.counts_per_rev if sensor == "encoder" else 0.0
     return GuardedRun(g, None, plan=run, goal_tol=rest.band + quantum)
 

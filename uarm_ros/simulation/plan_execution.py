@@ -93,6 +93,7 @@ from uarm_ros.simulation.run import (
     _loop,
     _Recorder,
     _sensor,
+    brake_limit_for,
     criterion_for,
     goal_context,
     plant_config,
@@ -215,6 +216,8 @@ class ClosedLoopRunner:
     the :class:`~uarm_ros.control.goals.RestCriterion` (default
     :func:`~uarm_ros.simulation.run.criterion_for` the plant and sensor); ``dt``: control
     cycle and plant step (s). ``precheck``: the controllability test before every motion.
+    ``brake_limit``: the controller keeps what it asks of the engaged brakes within their
+    torque (:func:`~uarm_ros.simulation.run.brake_limit_for`; False: unprotected).
 
     State: the plant (created at the first call, at rest at ``q_now`` with the first step's
     brakes), ``t_offset`` (s of simulated time before the current plant run), ``events``,
@@ -233,7 +236,7 @@ class ClosedLoopRunner:
                  criterion: RestCriterion | None = None, dt: float = 1e-3,
                  max_condition: float = DEFAULT_MAX_CONDITION,
                  precheck: Precheck | None = require_controllable,
-                 restart_tol: float = 1e-9) -> None:
+                 restart_tol: float = 1e-9, brake_limit: bool = True) -> None:
         if isinstance(roles, str):
             roles = JointRoles.parse(roles, n=arm.n)
         if roles.n != arm.n:
@@ -260,7 +263,8 @@ class ClosedLoopRunner:
                 f"below half an encoder count ({180.0 / self.config.counts_per_rev:.4f} deg): a "
                 "target between two counts could never be reached; use at least half a count")
         ctx = goal_context(self.estimate, roles, self.gains, self.criterion, precheck=precheck,
-                           max_condition=max_condition)
+                           max_condition=max_condition,
+                           brake_limit=brake_limit_for(self.config, brake_limit))
         self.runner = GoalRunner(ctx, power_range=power_range(arm, roles, self.config))
         self.restart_tol = float(restart_tol)
         self.plant: Plant = Plant(arm, roles, self.config)

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uarm_ros.analysis.controllability import require_controllable
+from uarm_ros.control.brake_limit import BrakeLimit
 from uarm_ros.control.cartesian import CartesianController, CartesianMotion
 from uarm_ros.control.errors import ControlError
 from uarm_ros.control.gains import GainSet
@@ -270,15 +271,36 @@ def criterion_for(config: PlantConfig, sensor: str) -> RestCriterion:
         dry_friction=config.motor_coulomb > 0 or config.bearing_friction > 0)
 
 
+def plant_brake_torque(plant: str | PlantConfig) -> float | None:
+    """The torque an engaged brake of the plant holds (N m; FB-22: 5.65), or None when its
+    brakes hold anything (the "ideal" plant's "q_l frozen"): what the guard keeps a
+    predicted hold below (:data:`~uarm_ros.control.guard.BRAKE_SHARE` of it), and what the
+    controller's :class:`~uarm_ros.control.brake_limit.BrakeLimit` keeps every cycle's below
+    (:data:`~uarm_ros.control.brake_limit.HOLD_SHARE` of it)."""
+    cfg = PlantConfig.preset(plant) if isinstance(plant, str) else plant
+    return None if cfg.name == "ideal" or not math.isfinite(cfg.brake_torque) else \
+        cfg.brake_torque
+
+
+def brake_limit_for(plant: str | PlantConfig, on: bool = True) -> BrakeLimit | None:
+    """The controller's brake limit on a plant (None where its brakes hold anything, or
+    ``on`` is False: a run that shows what the brakes do unprotected)."""
+    torque = plant_brake_torque(plant)
+    return BrakeLimit(torque) if on and torque is not None else None
+
+
 def goal_context(estimate: Arm, roles: JointRoles, gains: GainSet, criterion: RestCriterion,
                  *, precheck: Precheck | None = require_controllable,
                  max_condition: float = DEFAULT_MAX_CONDITION,
-                 limiter: TorqueStage | None = None) -> GoalContext:
+                 limiter: TorqueStage | None = None,
+                 brake_limit: BrakeLimit | None = None) -> GoalContext:
     """The goals' context of a simulated run: ``limiter`` (a chain of the library) or the
-    gains file's torque limiter, by default the controllability precheck of Theorems 4.2/4.3."""
+    gains file's torque limiter, by default the controllability precheck of Theorems 4.2/4.3;
+    ``brake_limit``: the controller's brake limit (:func:`brake_limit_for` the plant)."""
     return GoalContext(estimate, roles, gains, criterion=criterion,
                        limiter=limiter if limiter is not None else gains.limiter(roles.n_a),
-                       precheck=precheck, max_condition=max_condition)
+                       precheck=precheck, max_condition=max_condition,
+                       brake_limit=brake_limit)
 
 
 def power_range(arm: Arm, roles: JointRoles, config: PlantConfig) -> Array | None:
@@ -404,6 +426,7 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
                  on_slip: Literal["report", "fail"] = "report",
                  ap_active: Sequence[int] | None = None, wrap: Sequence[int] = (),
                  stop_on_power_cut: bool = True, limiter: TorqueStage | None = None,
+                 brake_limit: bool = True,
                  record: bool = True, progress: Progress | None = None) -> SimulationResult:
     """Simulate the PTP motion q0 -> q_goal (rad) of ``arm`` (nominal, run by the plant) with
     the goal of :mod:`uarm_ros.control.goals` on the estimate ``arm.scaled(du)`` (or
@@ -415,6 +438,8 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
     the plant's power range (the "uarm" plant cuts joint 1's motor outside +-120 deg) fails
     the run unless ``stop_on_power_cut`` is False. ``limiter``: what follows the law (a
     :class:`~uarm_ros.control.library.Chain`; default the gains file's torque limiter).
+    ``brake_limit``: the controller keeps what it asks of the engaged brakes within their
+    torque (:func:`brake_limit_for` the plant; False: unprotected, to show a slip).
     ``record``: keep the :class:`Trace` (for plots and bags)."""
     if isinstance(roles, str):
         roles = JointRoles.parse(roles, n=arm.n)
@@ -430,7 +455,8 @@ def simulate_ptp(arm: Arm, roles: JointRoles | str, q0: ArrayLike, q_goal: Array
     q0_ = np.asarray(q0, dtype=float)
     est = estimate if estimate is not None else (arm if d == (1.0, 1.0, 1.0, 1.0) else arm.scaled(d))
     goal = PtpGoal(q_goal, sequence=sequence, timeout=max_time, wrap=wrap, ap_active=ap_active)
-    runner = GoalRunner(goal_context(est, roles, gains, crit, limiter=limiter),
+    runner = GoalRunner(goal_context(est, roles, gains, crit, limiter=limiter,
+                                     brake_limit=brake_limit_for(cfg, brake_limit)),
                         power_range=power_range(arm, roles, cfg) if stop_on_power_cut else None,
                         on_slip=on_slip)
     sim = Plant(arm, roles, cfg)
@@ -534,13 +560,15 @@ def simulate_cartesian(arm: Arm, roles: JointRoles | str, q0: ArrayLike, traject
                        sensor: Literal["true", "encoder"] = "true",
                        encoder: EncoderConfig | None = None,
                        dt: float = 1e-3, duration: float = 3.0,
-                       progress: Progress | None = None) -> CartesianResult:
+                       progress: Progress | None = None,
+                       brake_limit: bool = True) -> CartesianResult:
     """Cartesian control (4.46)-(4.48) of the tip's active coordinates along ``trajectory`` for
     ``duration`` s through the same loop as :func:`simulate_ptp`. The controller's dynamics are
     ``arm.scaled(du)``; its kinematics (x, J, Jdot) are the nominal arm's (a calibrated arm:
     ``kinematics="nominal"``) or the estimate's (``"estimate"``: du's lengths then also
     mis-measure x). A refusal (singularity, lost controllability) ends the run early:
-    ``completed`` False and ``error_message`` says why."""
+    ``completed`` False and ``error_message`` says why. ``brake_limit``: as in
+    :func:`simulate_ptp`."""
     if isinstance(roles, str):
         roles = JointRoles.parse(roles, n=arm.n)
     d = _du(du)
@@ -554,7 +582,8 @@ def simulate_cartesian(arm: Arm, roles: JointRoles | str, q0: ArrayLike, traject
         raise SimulationError(f"trajectory has {trajectory.dim} coordinates; the motion controls "
                               f"{motion.coordinate_names}")
     est = arm if d == (1.0, 1.0, 1.0, 1.0) else arm.scaled(d)
-    ctl = CartesianController(est, motion, law, kinematics=arm if kinematics == "nominal" else None)
+    ctl = CartesianController(est, motion, law, kinematics=arm if kinematics == "nominal" else None,
+                              brake_limit=brake_limit_for(cfg, brake_limit))
     q0_ = np.asarray(q0, dtype=float)
     brakes = np.array([j not in motion.unlocked for j in roles.passive], dtype=bool)
     brakes.flags.writeable = False

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uarm_ros.analysis.controllability import NotControllableError
+from uarm_ros.control.brake_limit import BrakeLimit
 from uarm_ros.control.errors import ControlError, GainsError
 from uarm_ros.control.gains import GainSet
 from uarm_ros.control.goals.criterion import RestCriterion
@@ -84,20 +85,24 @@ class GoalContext:
     gains (the first P entry for a lone P motion, as ``P1`` is the first P phase);
     ``slips`` is the one slip monitor (the runner drives it from the brake commands),
     ``stalls`` the one stall watch (the runner drives it with the goal's set-points; a goal
-    that fails names the joints that stalled)."""
+    that fails names the joints that stalled); ``brake_limit`` the bound on what a cycle asks of
+    the engaged brakes (:class:`~uarm_ros.control.brake_limit.BrakeLimit`; None: brakes
+    that hold anything) in every joint motion it installs."""
 
     def __init__(self, arm: Arm, roles: JointRoles, gains: GainSet, *,
                  criterion: RestCriterion | None = None,
                  limiter: TorqueStage | None = None,
                  precheck: Precheck | None = None,
                  max_condition: float = DEFAULT_MAX_CONDITION,
-                 slip_threshold: float = DEFAULT_SLIP_THRESHOLD) -> None:
+                 slip_threshold: float = DEFAULT_SLIP_THRESHOLD,
+                 brake_limit: BrakeLimit | None = None) -> None:
         if roles.n != arm.n:
             raise ValueError(f"roles {roles.label()} are for {roles.n} joints, the model "
                              f"{arm.name!r} has {arm.n}")
         self.arm, self.roles, self.gains = arm, roles, gains
         self.criterion = criterion if criterion is not None else RestCriterion()
         self.limiter = limiter
+        self.brake_limit = brake_limit
         self.precheck = precheck
         self.max_condition = max_condition
         self.ctl: JointController | None = None
@@ -119,7 +124,7 @@ class GoalContext:
         raises one of :data:`REFUSALS` when refused, keeping the current motion)."""
         self.ctl = install(self.ctl, self.arm, motion, self.law_for(motion) if law is None else law,
                            self.limiter, q=q, max_condition=self.max_condition,
-                           precheck=self.precheck)
+                           precheck=self.precheck, brake_limit=self.brake_limit)
 
     def compute(self, t: float, q: Array, qd: Array, ref: Reference) -> ControlOutput:
         assert self.ctl is not None
@@ -159,6 +164,8 @@ class Goal:
         self.ctx = ctx
         self.t_start = t
         self.state = GoalState.RUNNING
+        if ctx.brake_limit is not None:
+            ctx.brake_limit.mark()
 
     def update(self, t: float, q: Array, qd: Array) -> GoalCommand:
         raise NotImplementedError
@@ -166,8 +173,8 @@ class Goal:
     def terminate(self, state: GoalState, failure: Failure | None, message: str, t: float,
                   q: Array) -> GoalEvent:
         """End the goal with its verdict (or the reason it was stopped); the result is kept
-        (with the joints whose brake slipped during the goal) and the verdict event
-        returned. A second call changes nothing."""
+        (with the joints whose brake slipped during the goal, and what the brake limit
+        scaled) and the verdict event returned. A second call changes nothing."""
         if self.result is not None:
             return GoalEvent(EventKind(self.result.state.value), t, self.phase, None,
                              math.nan, self.result.message)
@@ -183,6 +190,10 @@ class Goal:
         if slipped and failure is not Failure.SLIP:
             message = (f"{message}; the brake of joint(s) {list(slipped)} slipped during the "
                        "goal: the load on it exceeded what it holds")
+        scaled = "" if self.ctx is None or self.ctx.brake_limit is None else \
+            self.ctx.brake_limit.describe()
+        if scaled:
+            message = f"{message}; {scaled}"
         self.result = GoalResult(state, failure, message, self.t_start, t,
                                  dict(self.reach_times), self.targets(), slipped,
                                  tuple(float(v) for v in q))

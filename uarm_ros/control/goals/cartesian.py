@@ -67,7 +67,8 @@ class CartesianGoal(Goal):
         law = VariableStructureController(g.gamma, g.p, g.eps, n=1)
         try:
             self.ctl = CartesianController(ctx.arm, self.motion, law, ctx.limiter,
-                                           kinematics=self.kinematics)
+                                           kinematics=self.kinematics,
+                                           brake_limit=ctx.brake_limit)
             self.ctl.open_loop(q, qd)          # refused here (singular) rather than at a cycle
         except (ControlError, GainsError, ValueError) as exc:
             raise GoalRejected(str(exc)) from None

@@ -119,7 +119,7 @@ class PtpGoal(Goal):
                                   criterion=ctx.criterion, limiter=ctx.limiter,
                                   ap_active=self.ap_active, max_condition=ctx.max_condition,
                                   precheck=ctx.precheck, wrap=self.wrap, profile=self.profile,
-                                  controller=ctx.ctl)
+                                  controller=ctx.ctl, brake_limit=ctx.brake_limit)
         except (SequenceError, GainsError, ValueError) as exc:
             raise GoalRejected(str(exc)) from None
         if self.check is not None:

@@ -64,6 +64,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uarm_ros.analysis.controllability import NotControllableError, require_controllable
+from uarm_ros.control.brake_limit import BrakeLimit
 from uarm_ros.control.errors import ControlError, GainsError
 from uarm_ros.control.gains import GainSet
 from uarm_ros.control.goals.base import Array, BoolArray
@@ -144,7 +145,9 @@ class PointToPoint:
     AP phase controls (default the lowest); ``precheck``: the controllability test run before
     each P/AP motion (Theorems 4.2/4.3; None to skip); ``profile``: the reference of each
     phase (default the set-point); ``controller``: a joint controller to switch (a goal
-    runner's, so that the first phase costs no cycle; default: the runner makes its own).
+    runner's, so that the first phase costs no cycle; default: the runner makes its own);
+    ``brake_limit``: the controller's bound on what it asks of the engaged brakes (a controller
+    of its own gets it; a given ``controller`` keeps its own).
     """
 
     def __init__(self, arm: Arm, roles: JointRoles, q_goal: ArrayLike, gains: GainSet, *,
@@ -157,7 +160,8 @@ class PointToPoint:
                  precheck: Precheck | None = require_controllable,
                  wrap: Sequence[int] = (),
                  profile: Profile | None = None,
-                 controller: JointController | None = None) -> None:
+                 controller: JointController | None = None,
+                 brake_limit: BrakeLimit | None = None) -> None:
         if roles.n != arm.n:
             raise ValueError(f"roles {roles.label()} are for {roles.n} joints, the model "
                              f"{arm.name!r} has {arm.n}")
@@ -173,6 +177,7 @@ class PointToPoint:
         self.wrap = tuple(sorted({int(j) for j in wrap}))
         self._wrap_idx = np.asarray(self.wrap, dtype=np.intp)
         self.limiter = gains.limiter(roles.n_a) if limiter == "gains" else limiter
+        self.brake_limit = brake_limit
         self.ap_active = None if ap_active is None else tuple(int(i) for i in ap_active)
         self.max_condition = max_condition
         self.precheck = precheck
@@ -310,7 +315,8 @@ class PointToPoint:
         self._brakes = _ro(np.array(self._engaged, dtype=bool))
         try:
             self.ctl = install(self.ctl, self.arm, motion, law, self.limiter, q=q,
-                               max_condition=self.max_condition, precheck=self.precheck)
+                               max_condition=self.max_condition, precheck=self.precheck,
+                               brake_limit=self.brake_limit)
         except (ControlError, NotControllableError, GainsError) as exc:
             self._fail(EventKind.REFUSED, t, f"{motion.describe()} refused: {exc}", events)
             return
