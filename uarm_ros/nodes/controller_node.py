@@ -45,112 +45,29 @@ from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.mode import Mode, parse_mode
 from uarm_msgs_py.trajectory_goal import parse_goal_status
 from uarm_ros.analysis.controllability import require_controllable
-from uarm_ros.control.brake_limit import HOLD_SHARE, BrakeLimit
 from uarm_ros.control.breakaway import breakaway_to_dict
 from uarm_ros.control.errors import GainsError
 from uarm_ros.control.gains import GainsTable
-from uarm_ros.control.goals import ENCODER_COUNTS, GoalContext, GoalRunner, RestCriterion
+from uarm_ros.control.goals import GoalContext, GoalRunner
 from uarm_ros.control.goals.messages import MessageDriver
 from uarm_ros.control.joint_control import JointController
 from uarm_ros.control.library import Library, LibraryError, parse_chain
 from uarm_ros.nodes.base import Tick, UarmNode, ns_to_stamp
-from uarm_ros.nodes.common import (
-    arm_spec,
-    load_arm,
-    load_plant_config,
-    load_roles,
-    per_joint,
-    plant_spec,
-    roles_spec,
+from uarm_ros.nodes.common import load_arm, load_roles, per_joint
+from uarm_ros.nodes.controller_params import (
+    CONTROLLER_PARAMS,
+    brake_limit,
+    criterion,
+    gains_table,
 )
-from uarm_ros.nodes.param_file import ConfigError, resolve_path
-from uarm_ros.nodes.params import ParamSpec, positive, rate_spec, trigger_spec
-from uarm_ros.simulation.run import plant_brake_torque
-
-_REST = RestCriterion.for_sensor("encoder", counts_per_rev=ENCODER_COUNTS)
-"""The rest criterion's defaults on the encoders' joint states (its one factory)."""
-
-
-def _gains_table(values: dict[str, Any]) -> GainsTable:
-    """The gains of the ``gains`` and ``pid_gains`` files; ConfigError naming the parameter."""
-    paths = []
-    for name in ("gains", "pid_gains"):
-        try:
-            paths.append(str(resolve_path(values[name])) if values[name] else "")
-        except ConfigError as exc:
-            raise ConfigError(f"{name}: {exc}") from None
-    try:
-        return GainsTable.from_files(*paths)
-    except GainsError as exc:
-        raise ConfigError(f"gains: {exc}") from None
-
-
-def _criterion(v: dict[str, Any]) -> RestCriterion:
-    """The rest criterion of the parameters (the joint states are the encoders' readings:
-    at rest also when no angle moved by more than one count)."""
-    lock = math.radians(v["lock_tol_deg"])
-    return RestCriterion(lock_tol=lock, tol=max(lock, math.radians(v["rest_tol_deg"])),
-                         velocity=math.radians(v["rest_velocity_deg_s"]), hold=v["rest_hold_s"],
-                         resolution=2 * math.pi / v["counts_per_rev"], settle=v["settle_s"],
-                         lock_timeout=v["lock_timeout_s"], rest_timeout=v["rest_timeout_s"],
-                         move_lock_timeout=v["move_lock_timeout_s"],
-                         strict=v["settle_strict"])
+from uarm_ros.nodes.param_file import ConfigError
 
 
 class ControllerNode(UarmNode):
     """Control objects chosen at run time -> motor torques, brakes, coupling index."""
 
     NAME = "controller"
-    PARAMS = (
-        rate_spec(1000.0), trigger_spec(), arm_spec(), roles_spec(),
-        ParamSpec("gains", "config/gains/table4_11.yaml", "gains file (config/gains/*.yaml): "
-                  "VSC entries per strategy (P1, P2, ... per P phase), Table 4.11 by default"),
-        ParamSpec("pid_gains", "", "PID gains file ('' = kp 100, kd 20, ki 0 for A, P and AP, "
-                  "our choice)"),
-        ParamSpec("chain", ("vsc", "torque_limiter"), "the control law (vsc, pid or a plug-in), "
-                  "then the elements after it, each name or name(key=value, ...), e.g. "
-                  "torque_limiter(limit=15) (N m); a change applies at the next cycle"),
-        ParamSpec("du", (1.0,), "the estimated model is arm.scaled(du) (B.1): one factor or "
-                  "four (m, l, lc, I)", check=positive),
-        ParamSpec("counts_per_rev", ENCODER_COUNTS, "encoder counts per turn (errors in counts)",
-                  lo=1),
-        ParamSpec("lock_tol_deg", math.degrees(_REST.lock_tol), "lock criterion |q^d - q| <= "
-                  "tol on the measured (encoder) angles; default half an encoder count", "deg",
-                  check=positive),
-        ParamSpec("rest_tol_deg", math.degrees(_REST.band), "goals are judged with every joint "
-                  "this close to its target (at least lock_tol_deg; one count: an angle between "
-                  "two counts reads up to a count low)", "deg", check=positive),
-        ParamSpec("rest_velocity_deg_s", math.degrees(_REST.velocity), "at rest when every joint "
-                  "is slower ...", "deg/s", check=positive),
-        ParamSpec("rest_hold_s", _REST.hold, "... for this long (0.1 s with the encoders' "
-                  "filter: no joint creeping faster than 0.74 deg/s is at rest)", "s", lo=0.0),
-        ParamSpec("settle_s", _REST.settle, "ptp and Cartesian set-point goals are judged this "
-                  "long after every joint reached (Appendix B)", "s", lo=0.0),
-        ParamSpec("settle_strict", _REST.strict, "true: a joint outside its band at the end of "
-                  "the settle window settles the goal outside at once (Appendix B's judgement); "
-                  "false: a controlled joint has until rest_timeout_s to come back (the "
-                  "breakaway integral against dry friction)"),
-        ParamSpec("ptp_timeout_s", 60.0, "a ptp goal fails when not every joint reached its "
-                  "set-point this long after its start", "s", check=positive),
-        ParamSpec("lock_timeout_s", _REST.lock_timeout, "a plan step: lock a passive joint "
-                  "where it is this long after its reference ended", "s", check=positive),
-        ParamSpec("move_lock_timeout_s", _REST.move_lock_timeout, "... a move (RestCriterion "
-                  "says why the two differ)", "s", check=positive),
-        ParamSpec("rest_timeout_s", _REST.rest_timeout, "goals wait this long for rest once "
-                  "judged (then settled outside, or failed: not at rest)", "s", check=positive),
-        ParamSpec("slip_threshold_deg", math.degrees(0.003), "a braked joint moving this far "
-                  "from where its brake engaged has slipped", "deg", check=positive),
-        ParamSpec("on_slip", "report", "a slip is reported, or fails the goal",
-                  choices=("report", "fail")),
-        plant_spec(),
-        ParamSpec("brake_share", HOLD_SHARE, "every cycle the torques are scaled so that no "
-                  "engaged brake must hold more than this share of the preset's brake torque "
-                  "(the uarm preset's FB-22: 5.65 N m); 0: no limit", lo=0.0, hi=1.0),
-        ParamSpec("stale_cycles", 25, "the joint state is stale when older than this many "
-                  "control periods (25 ms at 1 kHz, half the actuator's watchdog; one process "
-                  "per node on a loaded machine delivers states 6-7 ms late now and then; keep "
-                  "it above the encoder's period over the controller's)", lo=2),
-    )
+    PARAMS = CONTROLLER_PARAMS
 
     # ------------------------------------------------------------ setup
     def setup(self) -> None:
@@ -158,7 +75,7 @@ class ControllerNode(UarmNode):
         self.roles = load_roles(self.p.roles, self.arm)
         self.n = self.arm.n
         values = self.p.as_dict()
-        gains = _gains_table(values)
+        gains = gains_table(values)
         self.library = Library()
         law, elements = self._chain(values)
         self.ctx = GoalContext(self.arm, self.roles, gains.gain_set("vsc"),
@@ -209,17 +126,12 @@ class ControllerNode(UarmNode):
     def _configure(self, v: dict[str, Any], gains: GainsTable | None = None) -> None:
         """Everything made from parameters (setup and changes); ConfigError on a bad file."""
         ctx, d = self.ctx, self.messages
-        d.set_gains(gains if gains is not None else _gains_table(v))
+        d.set_gains(gains if gains is not None else gains_table(v))
         du = tuple(float(x) for x in per_joint(v["du"], 4, "du", "uncertainty factor (m, l, lc, I)"))
         ctx.arm = self.arm if du == (1.0,) * 4 else self.arm.scaled(du)
         self._du = du
-        ctx.criterion = _criterion(v)
-        torque = plant_brake_torque(load_plant_config(v["preset"]))
-        held = ctx.brake_limit
-        if torque is None or v["brake_share"] == 0:
-            ctx.brake_limit = None
-        elif held is None or (held.capacity, held.share) != (torque, v["brake_share"]):
-            ctx.brake_limit = BrakeLimit(torque, v["brake_share"])
+        ctx.criterion = criterion(v)
+        ctx.brake_limit = brake_limit(v, ctx.brake_limit)
         ctx.slips.threshold = math.radians(v["slip_threshold_deg"])
         self.runner.on_slip = v["on_slip"]
         self.runner.stale_after = v["stale_cycles"] / v["rate_hz"]
@@ -238,10 +150,10 @@ class ControllerNode(UarmNode):
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         try:
-            _gains_table(values)
+            gains_table(values)
             per_joint(values["du"], 4, "du", "uncertainty factor (m, l, lc, I)")
             self._chain(values)
-            _criterion(values)
+            criterion(values)
         except (ConfigError, GainsError, ValueError) as exc:
             return str(exc)
         return None
