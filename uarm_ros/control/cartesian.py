@@ -196,6 +196,7 @@ class CartesianController:
         """(Mbar, bbar, condition, x_a, xd_a) of (4.46) at the state (q, qd)."""
         M = self.arm.inertia(q)
         b = self.arm.bias(q, qd)
+        self._Mb = (M, b)                              # the brake limit's, in compute
         tip, J, Jdqd = planar_kinematics(self._lengths, q, qd)
         J_f = J[:, self._f]
         (j00, j01), (j10, j11) = J_f.tolist()
@@ -249,8 +250,8 @@ class CartesianController:
             applied, limited = self.limiter.limit(tau_a, self._active_joints, t)
         braked = False
         if self.brake_limit is not None and self._locked:
-            applied, braked = self.brake_limit.limit(self.arm.inertia(q_), self.arm.bias(q_, qd_),
-                                                     applied, self._active, self._locked)
+            M, b = self._Mb
+            applied, braked = self.brake_limit.limit(M, b, applied, self._active, self._locked)
         tau = np.zeros(self.n)
         tau[self._a] = applied
         return CartesianOutput(tau, tau_a, u, self.law.surface, x, xd, cond, limited, braked)

@@ -194,7 +194,8 @@ class _Record:
     results: list[ControllerStatus] = field(default_factory=list)
     # guarded motions: what starts once the guard accepts (phase "guard" meanwhile)
     sequence: tuple[int, ...] | None = None   # ptp: the sequence asked for (0-based)
-    follow: tuple[Any, ...] | None = None     # move: _follow's arguments; gains: the request
+    follow: tuple[Any, ...] | None = None     # move: _follow's arguments
+    gains_request: tuple[str, dict[str, Any]] | None = None   # gains(...) waiting for the table
     guard_q: Array | None = None              # ptp: the measured start the guard predicts from
     # resets: "hold" (the controller's answer), "plant" (the plant's), "settle" (the state)
     phase: str = ""
@@ -855,7 +856,7 @@ class GraphRobot:
         if self.gains is None:
             h, rec = self._new("setting", "gains")
             rec.phase, rec.wall_at = "gains", self._wall()
-            rec.follow = (strategy, dict(gains))
+            rec.gains_request = (strategy, dict(gains))
             return h
         entry, kind = self._gains_entry(strategy, gains)
         h, rec = self._new("setting", "gains")
@@ -882,8 +883,8 @@ class GraphRobot:
 
     def _gains_came(self, rec: _Record) -> None:
         """A gains request that waited for the controller's table: checked and sent now."""
-        assert rec.follow is not None
-        strategy, gains = rec.follow
+        assert rec.gains_request is not None
+        strategy, gains = rec.gains_request
         try:
             entry, kind = self._gains_entry(strategy, gains)
         except RobotError as exc:
