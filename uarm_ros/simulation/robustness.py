@@ -10,9 +10,10 @@ joint reached its set-point and was within its band and at rest when judged, App
 0.3 s later). Its *reach time* is the time the last joint reached its set-point; its *final
 error* the largest |q^d - q| over the joints (true state, deg).
 
-Samples run in worker processes (a :class:`multiprocessing.pool.Pool`, ``jobs``
-of them); each run is a pure function of its inputs, so the results do not depend on
-``jobs``. Control laws are named as the gains files name them (``vsc``, ``pid``: the keys of
+Samples run in ``jobs`` spawned worker processes (:mod:`~uarm_ros.simulation.workers`: a
+worker that crashes makes its sample an error instead of hanging the study); each run is a
+pure function of its inputs, so the results do not depend on ``jobs``. Control laws are named
+as the gains files name them (``vsc``, ``pid``: the keys of
 :data:`~uarm_ros.control.gains.GAIN_KINDS`) or as the control-object library names its
 plug-ins; :func:`law_gains` is the one place a name becomes gains.
 """
@@ -20,9 +21,7 @@ plug-ins; :func:`law_gains` is the one place a name becomes gains.
 from __future__ import annotations
 
 import math
-import multiprocessing
 import os
-import signal
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +38,7 @@ from uarm_ros.control.goals import GoalState
 from uarm_ros.model import Arm, ArmConfigError, JointRoles
 from uarm_ros.plant import PlantError
 from uarm_ros.simulation.run import SimulationError, criterion_for, plant_config, simulate_ptp
+from uarm_ros.simulation.workers import run_in_processes
 
 Array = NDArray[np.float64]
 
@@ -370,10 +370,11 @@ class Study:
         return "\n".join(lines)
 
 
-def _ignore_sigint() -> None:
-    """Workers leave Ctrl-C to the parent, which cancels what is queued (no traceback per
-    worker)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _died(task: _Task, reason: str) -> Sample:
+    """The sample of a run whose worker process died (a crash, not a result): an error."""
+    return Sample(task.law, task.index, task.du, ERROR, {}, {},
+                  f"its worker process {reason} during the run (rerun with --jobs 1 to see it "
+                  "fail in one process)", 0.0)
 
 
 def default_jobs() -> int:
@@ -404,22 +405,7 @@ def run_study(ex: Example, laws: Mapping[str, GainSet], variation: Variation, sa
             if progress is not None:
                 progress(k + 1, total)
     else:
-        methods = multiprocessing.get_all_start_methods()
-        ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-        # a Pool, not a ProcessPoolExecutor: on Ctrl-C its workers are terminated at once
-        # (the executor's shutdown waits for the runs in progress)
-        pool = ctx.Pool(processes=jobs, initializer=_ignore_sigint)
-        try:
-            for k, sample in enumerate(pool.imap(_run, tasks, chunksize=1)):
-                results.append(sample)
-                if progress is not None:
-                    progress(k + 1, total)
-        except BaseException:           # Ctrl-C included: the runs are dropped, nothing waits
-            pool.terminate()
-            pool.join()
-            raise
-        pool.close()
-        pool.join()
+        results = run_in_processes(_run, tasks, jobs, _died, progress)
     by_law: dict[str, tuple[Sample, ...]] = {
         law: tuple(s for s in results if s.law == law) for law in laws}
     crit = criterion_for(plant_config(ex.plant, 1e-3), "true")
