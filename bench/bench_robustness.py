@@ -1,7 +1,7 @@
 """Throughput of the robustness study (python -m uarm_ros.robustness): Example 4.1 with the
 VSC and the PID on the same rows of du (all four factors in [0.5, 2], seed 1996), in one
-process and in worker processes, runs per second and the ratio (the workers' start-up included: it
-is what a user waits for).
+process and in worker processes, runs per second and the ratio (the workers' start-up
+included: it is what a user waits for).
 
 Run: .venv/bin/python bench/bench_robustness.py [--samples N] [--jobs J]   (figures for README.md)
 The machine is shared: the load average (``os.getloadavg``) is printed before and after.
