@@ -34,8 +34,9 @@ Statuses (``ControllerStatus``)::
     {"id": int, "kind": str, "message": str,
      "state": "running" | "succeeded" | "settled_outside" | "failed" | "rejected",
      "failure": str | null,           # why it failed or was rejected (uarm_ros.control.goals
-                                      #   Failure: timeout, slip, power_cut, stale, refused,
-                                      #   not_at_rest, trajectory, cancelled, replaced)
+                                      #   Failure: timeout, slip, power_cut, stale, late,
+                                      #   refused, not_at_rest, trajectory, cancelled,
+                                      #   replaced)
      "t": s,                          # the node's clock when it was published
      "reach_times": {"1": s, ...},    # joint -> time after the goal's start it reached its
                                       #   set-point (ptp: locked/reached; follow: at rest)

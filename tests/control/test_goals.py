@@ -436,6 +436,35 @@ def test_a_stale_joint_state_holds_on_the_brakes_fails_the_goal_and_recovers():
     assert r.start(PtpGoal(GOAL2, sequence="2,1", id=3), 0.048, Z2, Z2)
 
 
+def test_a_cycle_after_the_driver_stood_still_fails_the_goal_and_holds_the_arm():
+    """kill -STOP of the controller for 1.5 s in a move, one process per node: on SIGCONT it
+    went on with the goal (the actuator's watchdog had braked the arm meanwhile) and, in a
+    4 s stop, after the sequencer had failed the command. A cycle more than ``max_gap``
+    after the previous one now fails the running goal (LATE) and holds the arm where it is
+    (not the safe state: the measurements are fresh); a gap at the limit does not."""
+    r = runner(max_gap=0.5)
+    goal = PtpGoal(GOAL2, sequence="2,1", id=1)
+    r.start(goal, 0.0, Z2, Z2)
+    for t in (0.001, 0.002, 0.502):                          # 0.5 s: at the limit, goes on
+        drive(r, t, Z2)
+    assert goal.state is GoalState.RUNNING
+    r.take()
+    q = np.array([0.3, -0.2])
+    cmd = drive(r, 2.002, q)                                 # 1.5 s later
+    assert [(g, ev.kind) for g, ev in r.take()] == [(goal, EventKind.FAILED)]
+    assert goal.result.failure is Failure.LATE and not Failure.LATE.safe
+    assert goal.result.message.startswith("the controller did not run for 1.500 s (limit "
+                                          "0.500 s between cycles)")
+    assert isinstance(r.goal, RestGoal) and cmd.brakes.tolist() == [True]
+    assert cmd.motion.strategy is Strategy.A and r.goal.ref.q.tolist() == [0.3]  # held there
+    assert r.start(PtpGoal(GOAL2, sequence="2,1", id=2), 2.003, q, Z2)   # a new goal starts
+    # at rest (no goal of the user's) a long gap fails nothing and reports nothing
+    drive(r, 5.0, q)
+    assert goal.state is GoalState.FAILED
+    with pytest.raises(ValueError, match=r"max_gap: 0 s; must be > 0 \(inf for no limit\)"):
+        runner(max_gap=0)
+
+
 def test_an_active_joint_outside_its_power_range_fails_safe():
     r = runner(power_range=[[-2.0, 2.0]])
     goal = PtpGoal(GOAL2, sequence="2,1", id=1)

@@ -13,6 +13,9 @@ default config). For each node killed:
   motion it had and holds; the trajectory node takes no part in a ptp (it succeeds);
 - after the node is started again, a ``ptp`` succeeds.
 
+And ``kill -STOP`` of the controller (1.5 s, 4 s) then ``kill -CONT``: the goal it had fails
+on its first cycle after the freeze and the arm stays where it was held.
+
 One graph for the module (6 processes; each test leaves it whole again); the bounds print
 at the end (``pytest -s``) and are quoted in the README.
 """
@@ -441,6 +444,61 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
     g.reset()
     again = g.run("ptp(90, 0, 0)")
     assert_ran(again)
+
+
+@pytest.mark.parametrize("stop_s", [1.5, 4.0])
+def test_a_frozen_controller_does_not_resume_its_goal(graph, stop_s):
+    """``kill -STOP`` of the controller for 1.5 s and 4 s during a move, then ``kill -CONT``:
+    the actuator's watchdog brakes the arm meanwhile, and on SIGCONT the controller used to
+    go on with the goal (to its end at 60 deg; in the 4 s case after the sequencer had failed
+    the command for a missing heartbeat). Now the controller fails the goal itself on its
+    first cycle ("did not run for ...", failure ``late``) and holds the arm where it is; the
+    command fails, with that reason or the heartbeat's; the arm stays; a ptp then serves."""
+    import os
+    import signal
+
+    g = graph
+    for n, p in g.procs.items():
+        if p.poll() is not None:
+            g.restart(n)
+    assert g.until(g.healthy, 120), g.unhealthy()
+    g.reset()
+    assert g.q is not None
+    q0 = g.q.copy()
+    said_before = len(g.controller_says)
+    client = g.send("move(1, 60, 4)")
+    assert g.until(lambda: g.q is not None and abs(g.q[0] - q0[0]) > math.radians(1.0), 60), \
+        "the move did not start"
+    pid = g.procs["controller"].pid
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        g.until(lambda: False, stop_s)       # the freeze itself: its length is the case
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    assert g.until(lambda: g.end(client) is not None, HEARTBEAT_S + 15)
+    end = g.end(client)
+    assert end is not None and end.state is State.FAILED
+    expected = "the controller did not run for " if stop_s < HEARTBEAT_S else \
+        "the controller stopped: no heartbeat from node 'controller'"
+    assert end.message.startswith(expected), end.message
+
+    def late() -> tuple[float, dict[str, Any]] | None:
+        return next(((t, st) for t, st in g.controller_says[said_before:]
+                     if st.get("kind") == "follow" and st.get("state") == "failed"), None)
+    assert g.until(lambda: late() is not None, 30)
+    found = late()
+    assert found is not None and found[1].get("failure") == "late", found
+    gap = float(re.search(r"did not run for ([0-9.]+) s", found[1]["message"]).group(1))
+    assert stop_s <= gap < stop_s + MARGIN_S, found[1]["message"]
+    assert g.q is not None
+    q_held = g.q.copy()
+    g.until(lambda: False, 2.0)              # what the arm does after: nothing
+    assert g.q is not None
+    assert abs(math.degrees(g.q[0] - q_held[0])) < 0.5, (np.degrees(q_held), np.degrees(g.q))
+    assert math.degrees(g.q[0]) < 55.0, np.degrees(g.q)
+    assert g.until(g.healthy, 120), g.unhealthy()
+    g.reset()
+    assert_ran(g.run("ptp(90, 0, 0)"))
 
 
 COUNT_DEG = 360.0 / 4096

@@ -523,8 +523,9 @@ def test_reset_is_refused_without_a_simulated_plant_and_fails_with_the_plants_an
 def test_reset_with_the_controller_down_goes_straight_to_the_plant():
     w = PlantWire()
     w.robot.controller_lost("the controller stopped")
+    assert [g.kind for g in w.goals] == ["hold"]        # for a controller only frozen
     w.robot.start_reset([0.0] * 3)
-    assert w.goals == [] and len(w.resets) == 1
+    assert [g.kind for g in w.goals] == ["hold"] and len(w.resets) == 1
 
 
 # ---------------------------------------------------------------- plan progress
@@ -712,3 +713,38 @@ def test_a_plan_whose_steps_leave_the_power_range_is_refused_before_its_first_st
     assert st.message.startswith("refused before moving: the plan: joint 1 would reach -1"), \
         st.message
     assert "its power range [-120, +120] deg less the guard's 5 deg margin" in st.message
+
+
+# ---------------------------------------------------------------- a frozen controller
+def test_a_goal_that_failed_unanswered_is_superseded_by_a_hold(w3):
+    """kill -STOP of the controller for 1.5 s during a move, on one process per node: the
+    sequencer failed the command ("did not answer goal 2 within 1 s"), and the controller,
+    continued, answered the goal late and drove joint 1 on to 90 deg, unsupervised. Now a
+    hold goal follows the failed one, so the controller runs the hold after it."""
+    r = w3.robot
+    h = r.start_move(0, math.radians(90.0), 4.0, None)
+    (follow,) = w3.goals
+    w3.t = 1.01
+    r.update()
+    assert r.motion_status(h).state is MotionState.FAILED
+    assert [g.kind for g in w3.goals] == ["follow", "hold"]
+    hold = w3.goals[-1]
+    assert hold.id > follow.id
+    assert r.motion.controlled == (0,)          # the sequencer's picture: joint 1 held
+    w3.status(follow.id, "running", "following")  # the late answer changes nothing
+    assert r.motion_status(h).state is MotionState.FAILED
+    # a setting left unanswered is not a motion: nothing to supersede
+    r.set_controller("pid")
+    w3.t = 2.1
+    r.update()
+    assert [g.kind for g in w3.goals] == ["follow", "hold"]
+
+
+def test_a_lost_controller_is_told_to_hold_whatever_died(w3):
+    """A dead controller never sees the hold; one that was only frozen past the heartbeat
+    timeout must not resume the goal that failed."""
+    r = w3.robot
+    r.start_ptp([0.0] * 3, None)
+    w3.status(w3.goals[-1].id, "running", "phase 1", "ptp")
+    r.controller_lost("the controller stopped: no heartbeat for 3.2 s")
+    assert [g.kind for g in w3.goals] == ["ptp", "hold"]

@@ -22,7 +22,9 @@ a switch costs no cycle. A joint state older than ``stale_cycles`` control perio
 the arm on its brakes with zero torque, fails the running goal and refuses new ones until
 fresh states arrive (in real time a cycle that comes more than half that limit after the
 node's previous one -- the node itself was stalled -- first lets the states queued meanwhile
-in: it publishes nothing, the next cycle judges); an active joint outside its limits (the
+in: it publishes nothing, the next cycle judges); a stall of the node itself longer than
+``max_gap_s`` (0.5 s: a frozen process) fails the running goal and holds the arm where it
+is, so that no goal resumes after its controller stood still; an active joint outside its limits (the
 UARM's power range) or a refused motion does the same; a stall, timeout, slip
 (``on_slip = fail``) or cancel holds
 the arm where it is.
@@ -135,6 +137,7 @@ class ControllerNode(UarmNode):
         ctx.slips.threshold = math.radians(v["slip_threshold_deg"])
         self.runner.on_slip = v["on_slip"]
         self.runner.stale_after = v["stale_cycles"] / v["rate_hz"]
+        self.runner.max_gap = v["max_gap_s"]
         d.ptp_timeout, d.wait, d.counts_per_rev = (v["ptp_timeout_s"], v["rest_timeout_s"],
                                                    v["counts_per_rev"])
         if ctx.ctl is not None:       # the running motion on the new model and limiter

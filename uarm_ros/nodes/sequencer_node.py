@@ -384,8 +384,7 @@ class SequencerNode(UarmNode):
                       "command again")
             self._down[name] = reason
             self.get_logger().error(reason)
-            controller_alive = self.p.controller_node not in self._down
-            self.robot.controller_lost(reason, hold=controller_alive)
+            self.robot.controller_lost(reason)
             self._step()                # in lockstep the run may be stalled on it: no cycle
         if self.robot.controller_down and self.lockstep and self.command_in.pending:
             # the run waits for the dead node: no cycle applies the commands, so they are

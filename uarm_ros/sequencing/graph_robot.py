@@ -50,12 +50,15 @@ goal that ``succeeded`` succeeds; one that ``settled_outside`` (reached, then le
 happened. A plan step that came to rest outside its band (or is still moving within it)
 is reported and the next step goes on from where it stopped, as in the simulated plan
 execution; the plan's final check (``plan_tol``, re-planning) judges the whole.
-The node tells the robot when the controller's
-heartbeat stops (:meth:`GraphRobot.controller_lost`): every running motion fails with the
-reason, and motions, brakes and settings are refused until it returns
-(:meth:`GraphRobot.controller_back`). Motions are refused while an active joint is measured
-outside its power range (the arm's joint limits, where the hardware cuts the motor), and a
-motion failing there says how to recover (``reset(...)`` in simulation).
+A goal that failed so is superseded by a hold goal, sent after it: a
+controller that was only frozen (``kill -STOP``, a stalled host) and answers it late holds
+the arm instead of running a motion nobody supervises. The node tells the robot when the
+controller's heartbeat stops (:meth:`GraphRobot.controller_lost`): every running motion fails
+with the reason, the controller is told to hold the same way, and motions, brakes and
+settings are refused until it returns (:meth:`GraphRobot.controller_back`). Motions are
+refused while an active joint is measured outside its power range (the arm's joint limits,
+where the hardware cuts the motor), and a motion failing there says how to recover
+(``reset(...)`` in simulation).
 """
 
 from __future__ import annotations
@@ -369,11 +372,12 @@ class GraphRobot:
                    for r in self.records.values())
 
     # ------------------------------------------------------------ the controller's heartbeat
-    def controller_lost(self, reason: str, hold: bool = False) -> None:
-        """The controller, or a node of the servo chain it needs (``hold``: the controller
-        itself is alive and is told to hold the arm on its brakes), is taken for dead: every
-        motion that needs it fails with ``reason``, and new motions, brakes and settings are
-        refused with it until :meth:`controller_back`."""
+    def controller_lost(self, reason: str) -> None:
+        """The controller, or a node of the servo chain it needs, is taken for dead: every
+        motion that needs it fails with ``reason``, the controller is told to hold the arm on
+        its brakes (:meth:`_supersede`: one that is only frozen, or alive beside a dead servo
+        node, must not go on with a goal that failed), and new motions, brakes and settings
+        are refused with it until :meth:`controller_back`."""
         self.controller_down = reason
         for rec in self.records.values():
             if rec.state is MotionState.RUNNING and (rec.kind != "reset" or rec.phase == "hold"):
@@ -381,11 +385,17 @@ class GraphRobot:
                     rec.future.cancel()
                     rec.future = None
                 self._end(rec, MotionState.FAILED, reason)
-        if hold:
-            gid = self._id()
-            self._motion_id = gid
-            self.motion = self.roles.motion(controlled=self.roles.active)
-            self._send_goal(ControllerGoal(gid, "hold").to_json())
+        self._supersede()
+
+    def _supersede(self) -> None:
+        """A hold goal after every goal sent so far: the controller holds the arm on its
+        brakes (active joints where they are). Goals are applied in order, so a controller
+        that comes back from a freeze and answers a goal the sequencer has already failed
+        runs this hold after it, not an unsupervised motion; a dead one never sees it."""
+        gid = self._id()
+        self._motion_id = gid
+        self.motion = self.roles.motion(controlled=self.roles.active)
+        self._send_goal(ControllerGoal(gid, "hold").to_json())
 
     def controller_back(self) -> None:
         """The controller's heartbeat came back."""
@@ -452,6 +462,8 @@ class GraphRobot:
                     what = "request" if rec.kind == "setting" else "goal"
                     self._end(rec, MotionState.FAILED, f"the controller did not answer {what} "
                               f"{rec.goal} within {self.ack_timeout:g} s: is it running?")
+                    if rec.goal_text:          # a goal (not a setting) may yet arrive:
+                        self._supersede()      # it must not run
                 elif rec.goal_text and now - rec.resent_at >= RESEND_S:
                     rec.resent_at = now              # it may have gone out unmatched
                     self._send_goal(rec.goal_text)
@@ -785,10 +797,7 @@ class GraphRobot:
                     rec.future.cancel()
                     rec.future = None
                 self._end(rec, MotionState.FAILED, "stopped: the arm is held on its brakes")
-        gid = self._id()
-        self._motion_id = gid
-        self.motion = self.roles.motion(controlled=self.roles.active)
-        self._send_goal(ControllerGoal(gid, "hold").to_json())
+        self._supersede()
 
     def _setting(self, label: str, gid: int) -> int:
         """A setting sent as request ``gid``: a record that ends with the controller's answer

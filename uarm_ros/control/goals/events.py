@@ -52,6 +52,7 @@ class Failure(StrEnum):
     REFUSED = "refused"            # a motion could not be computed or controlled
     POWER_CUT = "power_cut"        # an active joint left its power range: the motor is off
     STALE = "stale"                # the measured state is too old to control on
+    LATE = "late"                  # the controller itself did not run for too long
     PLANT = "plant"                # the simulated plant stopped (diverged)
     TIMEOUT = "timeout"            # not every joint reached in time (a stall)
     NOT_AT_REST = "not_at_rest"    # within its band, but still moving when the time was up

@@ -4,6 +4,11 @@ simulation loop, plan execution, the controller node), ros2_control's manager in
 It holds the current goal (a hold when there is none), starts and replaces goals, and every
 cycle (:meth:`GoalRunner.update`):
 
+0. *lateness*: a cycle more than ``max_gap`` s after the previous one (the driver itself was
+   stalled: a frozen process, a host that stopped it; meanwhile the actuator's watchdog has
+   braked the arm and a supervisor may have given the goal up) fails the running goal
+   (LATE) and holds the arm where it is: a goal never resumes after its controller stood
+   still;
 1. *staleness*: measurements older than ``stale_after`` s fail the running goal (STALE)
    and command the safe state until fresh ones arrive; the first fresh cycle holds the arm
    where it is (a new goal can then start; none can while stale);
@@ -54,18 +59,23 @@ def _running(goal: Goal | None) -> TypeGuard[Goal]:
 class GoalRunner:
     """Runs goals on ``ctx`` (module docstring). ``power_range``: (n_a, 2) rad per active joint
     (roles.active order) or None; ``on_slip``: "report" or "fail"; ``stale_after`` (s):
-    the oldest measurement the arm is controlled on (inf: no limit)."""
+    the oldest measurement the arm is controlled on (inf: no limit); ``max_gap`` (s): the
+    longest time between two cycles a goal survives (inf: no limit)."""
 
     def __init__(self, ctx: GoalContext, *, power_range: ArrayLike | None = None,
                  on_slip: Literal["report", "fail"] = "report",
-                 stale_after: float = math.inf) -> None:
+                 stale_after: float = math.inf, max_gap: float = math.inf) -> None:
         if on_slip not in ("report", "fail"):
             raise ValueError(f"on_slip: {on_slip!r}; allowed: 'report' or 'fail'")
         if not stale_after > 0:
             raise ValueError(f"stale_after: {stale_after!r} s; must be > 0 (inf for no limit)")
+        if not max_gap > 0:
+            raise ValueError(f"max_gap: {max_gap!r} s; must be > 0 (inf for no limit)")
         self.ctx = ctx
         self.on_slip = on_slip
         self.stale_after = float(stale_after)
+        self.max_gap = float(max_gap)
+        self._t_last: float | None = None   # the previous cycle's time
         self.stale_hint = ""                # said after a stale state's reason (which source)
         self._active = np.asarray(ctx.roles.active, dtype=np.intp)
         self.power_range: Array | None = None
@@ -176,6 +186,13 @@ class GoalRunner:
         """One control cycle (module docstring): measured ``q``, ``qd`` (n,) at ``t``, the
         plant's slip flags (n_p,) or None, the age (s) of the measurement."""
         ctx = self.ctx
+        gap = 0.0 if self._t_last is None else t - self._t_last
+        self._t_last = t
+        if gap > self.max_gap and _running(self.goal):
+            self.fault(Failure.LATE, f"the controller did not run for {gap:.3f} s (limit "
+                       f"{self.max_gap:.3f} s between cycles): the goal cannot go on from "
+                       "a stand-still it did not command; holding the arm where it is",
+                       t, q, qd)
         if age > self.stale_after:
             if not self.stale:
                 why = (f"joint state {age:.3f} s old, limit {self.stale_after:.3f} s: holding "
