@@ -52,7 +52,9 @@ each spec (the same checks as at start: type, range, choices), then by
 the caller and changes nothing. After a change :meth:`UarmNode.on_parameters` runs;
 ``rate_hz`` changes the cycle's period at once (in lockstep the node joins again with the
 new rate, admitted at the next tick boundary). Every node publishes its cycle statistics
-on ``/uarm/diagnostics`` once a second.
+on ``/uarm/diagnostics`` once a second, with its instance (``host:pid:k``) as the status's
+``hardware_id``: the sequencer tells two processes under one name apart by it
+(:mod:`uarm_ros.nodes.instances`).
 
 Lockstep: ``tick.t`` is exactly ``k dt``, and the node's ROS clock (``get_clock()``,
 timers on it) is simulated time, set to ``t_k`` before the cycle of tick ``k``; it does
@@ -87,6 +89,7 @@ from uarm_msgs_py import qos as Q
 from uarm_msgs_py.errors import MessageError
 from uarm_msgs_py.names import DIAGNOSTICS
 from uarm_ros.lockstep import TickBuffer
+from uarm_ros.nodes.instances import instance_id
 from uarm_ros.nodes.params import ParamError, ParamSpec
 
 if TYPE_CHECKING:
@@ -452,6 +455,7 @@ class UarmNode(Node):
         self.p = Params(current)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, Q.STATE_QOS)
+        self.instance = instance_id()          # the heartbeat's hardware_id (nodes/instances.py)
         self._diag_at = time.perf_counter()
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=self.steady)
         self.driver: Driver = make_driver(self)
@@ -722,6 +726,7 @@ class UarmNode(Node):
         values.update(self.diagnostics())
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_name(),
                                   message="lockstep" if self.lockstep else "real time",
+                                  hardware_id=self.instance,
                                   values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()

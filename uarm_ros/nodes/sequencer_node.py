@@ -104,6 +104,7 @@ from uarm_ros.nodes.common import (
     plant_spec,
     roles_spec,
 )
+from uarm_ros.nodes.instances import Instances
 from uarm_ros.nodes.params import ParamSpec, positive, rate_spec
 from uarm_ros.planning.worker import PlanJob, PlannerProcess, PlanRequest, WorkerRequest
 from uarm_ros.sequencing import ArmSpec, Executor
@@ -193,6 +194,8 @@ class SequencerNode(UarmNode):
         self._plan_timer: Any = None
         self._heartbeats: dict[str, float] = {}   # wall time of each watched node's last one
         self._down: dict[str, str] = {}            # watched nodes taken for dead: the reason
+        self._instances = Instances(self.p.controller_timeout_s)
+        self._twins: set[str] = set()              # names two live processes use (in _down)
         self._controller_gids: set[bytes] = set()  # its status publishers seen
         self._absorb_until = -math.inf            # see RESTART_GRACE_S
         self.refused_messages = 0
@@ -327,9 +330,13 @@ class SequencerNode(UarmNode):
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         watched = self._watched
         for st in msg.status:
+            if st.name == self.get_name() or st.name in watched:
+                self._instances.heard(st.name, st.hardware_id, time.monotonic())
             if st.name not in watched:
                 continue
             self._heartbeats[st.name] = time.monotonic()
+            if st.name in self._twins:
+                continue                            # down until one of them is gone
             if st.name == self.p.controller_node and st.name in self._down and not any(
                     kv.key == "joint_state" and kv.value == "fresh" for kv in st.values):
                 # back, but not ready: a goal now would wait for its first joint state (its
@@ -343,6 +350,35 @@ class SequencerNode(UarmNode):
                 if st.name == self.p.controller_node:   # its endpoints come in one by one
                     self._absorb_until = time.monotonic() + RESTART_GRACE_S
                 self.get_logger().info(f"node '{st.name}' is back" + (
+                    "" if self._down else ": commands are accepted again"))
+                if self._down:
+                    self.robot.controller_down = next(iter(self._down.values()))
+                else:
+                    self.robot.controller_back()
+
+    def _check_twins(self) -> None:
+        """Two live processes under one watched name (or this sequencer's): the running
+        command fails and the controller is told to hold (:meth:`GraphRobot.controller_lost`),
+        commands that move the arm are refused naming them, until one is gone."""
+        now = time.monotonic()
+        self._instances.window = self.p.controller_timeout_s
+        for name in (self.get_name(), *self._watched):
+            twins = self._instances.duplicates(name, now)
+            if twins and name not in self._twins:
+                self._twins.add(name)
+                who = " and ".join(twins)
+                mine = " (this one among them)" if self.instance in twins else ""
+                reason = (f"two nodes named '{name}' are running: heartbeats on {DIAGNOSTICS} "
+                          f"come from {who} (host:pid:k){mine}; each would act on the arm: "
+                          "stop one, then send the command again")
+                self._down[name] = reason
+                self.get_logger().error(reason)
+                self.robot.controller_lost(reason)
+                self._step()
+            elif not twins and name in self._twins:
+                self._twins.discard(name)
+                self._down.pop(name, None)
+                self.get_logger().info(f"one node named '{name}' again" + (
                     "" if self._down else ": commands are accepted again"))
                 if self._down:
                     self.robot.controller_down = next(iter(self._down.values()))
@@ -372,6 +408,7 @@ class SequencerNode(UarmNode):
             self.robot.controller_lost(reason)
             self.robot.controller_back()
             self._step()
+        self._check_twins()
         now = time.monotonic()
         for name in self._watched:
             last = self._heartbeats.get(name)
