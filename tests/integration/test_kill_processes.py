@@ -494,7 +494,8 @@ def test_a_frozen_controller_does_not_resume_its_goal(graph, stop_s):
     q_held = g.q.copy()
     g.until(lambda: False, 2.0)              # what the arm does after: nothing
     assert g.q is not None
-    assert abs(math.degrees(g.q[0] - q_held[0])) < 0.5, (np.degrees(q_held), np.degrees(g.q))
+    assert abs(math.degrees(g.q[0] - q_held[0])) < 0.5, (np.degrees(q_held), np.degrees(g.q),
+                                                          found[1]["message"])
     assert math.degrees(g.q[0]) < 55.0, np.degrees(g.q)
     assert g.until(g.healthy, 120), g.unhealthy()
     g.reset()

@@ -46,6 +46,9 @@ def joint_state(q, t, qd=None):
 
 
 def controller(make, **overrides):
+    """A controller the test cycles at times of its choosing, far apart: the lateness rule
+    (``max_gap_s``) off unless asked (test_a_cycle_long_after_the_last_fails_the_goal_late)."""
+    overrides.setdefault("max_gap_s", 3600.0)
     node = make(ControllerNode, rate_hz=1000.0, **overrides)
     node.status.pub = Capture()
     node.mode_out.pub = Capture()
@@ -201,6 +204,58 @@ def test_the_control_object_switches_in_the_same_cycle(make):
     assert actuation(c).tau[0] == pytest.approx(M[0, 0] * -1.0, rel=1e-9)
     [st] = [s for s in statuses(c) if s.kind == "mode"]
     assert (st.id, st.state) == (3, "succeeded")
+
+
+def test_a_cycle_long_after_the_last_fails_the_goal_late(make):
+    """max_gap_s (0.5 s in config/uarm.yaml): a controller that stood still 0.6 s (its
+    process stopped) fails the running goal on its next cycle, failure "late", and holds."""
+    c = controller(make, max_gap_s=0.5)
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    c.goal_in.receive(String(data=ControllerGoal(3, "ptp", target=(0.3, 0.0, 0.0)).to_json()))
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.001))
+    c.run_cycle(0.001)
+    c.joints.receive(joint_state([0.01, 0.0, 0.0], 0.4))
+    c.run_cycle(0.4)                                   # 0.399 s: goes on
+    assert statuses(c)[-1].state == "running"
+    c.joints.receive(joint_state([0.01, 0.0, 0.0], 1.0))
+    c.run_cycle(1.0)                                   # 0.6 s
+    end = statuses(c)[-1]
+    assert (end.id, end.state, end.failure) == (3, "failed", "late"), end
+    assert end.message.startswith("the controller did not run for 0.600 s (limit 0.500 s")
+    assert c.runner.goal is not None and c.runner.goal.kind == "rest"
+
+
+def test_after_its_own_stall_the_controller_judges_on_a_fresh_state_not_a_queued_one(make):
+    """kill -STOP of 4 s: on SIGCONT the joint states queued during the stop came first,
+    fresh by arrival, 4 s old by stamp; the late goal's hold took that old position (1 deg)
+    for where the arm is and drove it back from 19 deg. Cycles on such states pass; the
+    first state whose stamp has caught up (to within the stale limit) is judged on."""
+    c = controller(make, max_gap_s=0.5)
+    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
+    c.run_cycle(0.0)
+    c.goal_in.receive(String(data=ControllerGoal(3, "ptp", target=(0.3, 0.0, 0.0)).to_json()))
+    c.joints.receive(joint_state([0.02, 0.0, 0.0], 0.001))
+    c.run_cycle(0.001)
+    before = len(statuses(c))
+    for k, stamp in enumerate((0.002, 0.003, 0.5)):      # queued during the stop
+        c.joints.receive(joint_state([0.02 + 0.01 * k, 0.0, 0.0], stamp))
+        c.run_cycle(4.001 + 0.0001 * k)
+        assert len(statuses(c)) == before and c.runner.goal.id == 3     # not judged
+    c.joints.receive(joint_state([0.33, 0.0, 0.0], 3.99))  # 11 ms old: fresh enough
+    c.run_cycle(4.0015)
+    end = statuses(c)[-1]
+    assert (end.id, end.state, end.failure) == (3, "failed", "late"), end
+    assert "did not run for 4.000 s" in end.message
+    assert c.runner.goal.kind == "rest" and c.runner.goal.ref.q.tolist() == [0.33]
+    # a stall with no fresh state at all: judged once max_gap_s more has gone by
+    c.goal_in.receive(String(data=ControllerGoal(4, "ptp", target=(0.0, 0.0, 0.0)).to_json()))
+    c.joints.receive(joint_state([0.33, 0.0, 0.0], 4.002))
+    c.run_cycle(4.002)
+    c.run_cycle(5.0)
+    assert statuses(c)[-1].id == 4 and statuses(c)[-1].state == "running"
+    c.run_cycle(5.6)
+    assert (statuses(c)[-1].id, statuses(c)[-1].failure) == (4, "late")
 
 
 def test_a_follow_goal_waits_for_its_trajectory_then_follows_and_rests(make):

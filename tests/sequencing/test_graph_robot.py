@@ -523,9 +523,8 @@ def test_reset_is_refused_without_a_simulated_plant_and_fails_with_the_plants_an
 def test_reset_with_the_controller_down_goes_straight_to_the_plant():
     w = PlantWire()
     w.robot.controller_lost("the controller stopped")
-    assert [g.kind for g in w.goals] == ["hold"]        # for a controller only frozen
     w.robot.start_reset([0.0] * 3)
-    assert [g.kind for g in w.goals] == ["hold"] and len(w.resets) == 1
+    assert w.goals == [] and len(w.resets) == 1
 
 
 # ---------------------------------------------------------------- plan progress
@@ -740,11 +739,15 @@ def test_a_goal_that_failed_unanswered_is_superseded_by_a_hold(w3):
     assert [g.kind for g in w3.goals] == ["follow", "hold"]
 
 
-def test_a_lost_controller_is_told_to_hold_whatever_died(w3):
-    """A dead controller never sees the hold; one that was only frozen past the heartbeat
-    timeout must not resume the goal that failed."""
+def test_a_lost_servo_node_tells_the_living_controller_to_hold(w3):
+    """hold=True (the controller alive, a servo node or a twin the reason): a hold goal after
+    the failed one; the controller itself lost: nothing sent (it fails a goal itself when it
+    runs again after a freeze, and in lockstep an event sent to a dead member is lost)."""
     r = w3.robot
     r.start_ptp([0.0] * 3, None)
-    w3.status(w3.goals[-1].id, "running", "phase 1", "ptp")
-    r.controller_lost("the controller stopped: no heartbeat for 3.2 s")
+    r.controller_lost("the encoder stopped", hold=True)
     assert [g.kind for g in w3.goals] == ["ptp", "hold"]
+    r.controller_back()
+    r.start_ptp([0.0] * 3, None)
+    r.controller_lost("the controller stopped")
+    assert [g.kind for g in w3.goals] == ["ptp", "hold", "ptp"]

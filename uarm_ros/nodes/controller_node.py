@@ -95,6 +95,8 @@ class ControllerNode(UarmNode):
         self._t = 0.0
         self._last_cycle_ns = -1
         self._deferred = False                # real time: a stale judgement put off once
+        self._catch_up: tuple[int, int] | None = None   # real time, after its own stall
+        self._stamp_ran_ns = -1               # the stamp of the state the runner last ran on
         self._pending: list[tuple[Any, Any]] = []
         self._brakes_in: Any = None
         self._brakes_out = np.zeros(self.n, dtype=bool)
@@ -202,6 +204,8 @@ class ControllerNode(UarmNode):
         age = max(0.0, (tick.t_ns - self.joints.time_ns) * 1e-9)
         gap = (tick.t_ns - self._last_cycle_ns) * 1e-9 if self._last_cycle_ns >= 0 else 0.0
         self._last_cycle_ns = tick.t_ns
+        if not self.lockstep and self._stale_queue(tick, gap):
+            return                     # a state queued while the node stood still: not acted on
         if (not self.lockstep and age > self.runner.stale_after and not self.runner.stale
                 and gap > self.runner.stale_after / 2 and not self._deferred):
             self._deferred = True      # stalled itself: the states queued meanwhile come first
@@ -218,6 +222,7 @@ class ControllerNode(UarmNode):
                 self.messages.goal(item, t, q, qd)
         self._pending.clear()
         cmd = self.runner.update(t, q, qd, age=age)
+        self._stamp_ran_ns = self.joints.stamp_ns
         self._publish(q)
         if cmd.brakes is not self._brakes_in:
             self._brakes_in = cmd.brakes
@@ -227,6 +232,25 @@ class ControllerNode(UarmNode):
         self.actuation.publish(convert.actuation_to_msg(cmd.tau, self._brakes_out, stamp,
                                                         self._act_msg))
         self.coupling.publish(convert.coupling_to_msg(cmd.rho_tau, stamp, self._rho_msg))
+
+    def _stale_queue(self, tick: Tick, gap: float) -> bool:
+        """Real time, after the node itself stood still longer than ``max_gap_s``: the joint
+        states queued meanwhile arrive first, fresh by their arrival but as old as the stall
+        by their stamps (a kill -STOP of 4 s: the hold took the arm back 18 deg to where it
+        had been). Cycles pass (nothing published: the actuator's watchdog keeps the arm
+        safe) until a state whose stamp has advanced by the stall, to within the stale limit,
+        comes -- the encoder's own stamps, whatever clock they are on -- or ``max_gap_s``
+        more has gone by; then the runner judges (and fails the goal, late) on it."""
+        if gap > self.runner.max_gap and self._catch_up is None and self._stamp_ran_ns >= 0:
+            self._catch_up = (self._stamp_ran_ns + int((gap - self.runner.stale_after) * 1e9),
+                              tick.t_ns + int(self.runner.max_gap * 1e9))
+        if self._catch_up is None:
+            return False
+        target, until = self._catch_up
+        if self.joints.stamp_ns < target and tick.t_ns < until:
+            return True
+        self._catch_up = None
+        return False
 
     def on_stop(self) -> None:
         """A last safe command before the node goes (the actuator's watchdog would too)."""

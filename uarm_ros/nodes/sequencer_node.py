@@ -373,7 +373,7 @@ class SequencerNode(UarmNode):
                           "stop one, then send the command again")
                 self._down[name] = reason
                 self.get_logger().error(reason)
-                self.robot.controller_lost(reason)
+                self.robot.controller_lost(reason, hold=True)
                 self._step()
             elif not twins and name in self._twins:
                 self._twins.discard(name)
@@ -421,7 +421,8 @@ class SequencerNode(UarmNode):
                       "command again")
             self._down[name] = reason
             self.get_logger().error(reason)
-            self.robot.controller_lost(reason)
+            controller_alive = self.p.controller_node not in self._down
+            self.robot.controller_lost(reason, hold=controller_alive)
             self._step()                # in lockstep the run may be stalled on it: no cycle
         if self.robot.controller_down and self.lockstep and self.command_in.pending:
             # the run waits for the dead node: no cycle applies the commands, so they are

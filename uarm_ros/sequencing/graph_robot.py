@@ -54,7 +54,7 @@ A goal that failed so is superseded by a hold goal, sent after it: a
 controller that was only frozen (``kill -STOP``, a stalled host) and answers it late holds
 the arm instead of running a motion nobody supervises. The node tells the robot when the
 controller's heartbeat stops (:meth:`GraphRobot.controller_lost`): every running motion fails
-with the reason, the controller is told to hold the same way, and motions, brakes and
+with the reason (a controller alive beside a dead servo node is told to hold), and motions, brakes and
 settings are refused until it returns (:meth:`GraphRobot.controller_back`). Motions are
 refused while an active joint is measured outside its power range (the arm's joint limits,
 where the hardware cuts the motor), and a motion failing there says how to recover
@@ -372,12 +372,12 @@ class GraphRobot:
                    for r in self.records.values())
 
     # ------------------------------------------------------------ the controller's heartbeat
-    def controller_lost(self, reason: str) -> None:
-        """The controller, or a node of the servo chain it needs, is taken for dead: every
-        motion that needs it fails with ``reason``, the controller is told to hold the arm on
-        its brakes (:meth:`_supersede`: one that is only frozen, or alive beside a dead servo
-        node, must not go on with a goal that failed), and new motions, brakes and settings
-        are refused with it until :meth:`controller_back`."""
+    def controller_lost(self, reason: str, hold: bool = False) -> None:
+        """The controller, or a node of the servo chain it needs (``hold``: the controller
+        itself is alive and is told to hold the arm on its brakes, :meth:`_supersede`), is
+        taken for dead: every motion that needs it fails with ``reason``, and new motions,
+        brakes and settings are refused with it until :meth:`controller_back`. (A controller
+        that was only frozen fails its goal itself when it runs again: its ``max_gap_s``.)"""
         self.controller_down = reason
         for rec in self.records.values():
             if rec.state is MotionState.RUNNING and (rec.kind != "reset" or rec.phase == "hold"):
@@ -385,7 +385,8 @@ class GraphRobot:
                     rec.future.cancel()
                     rec.future = None
                 self._end(rec, MotionState.FAILED, reason)
-        self._supersede()
+        if hold:
+            self._supersede()
 
     def _supersede(self) -> None:
         """A hold goal after every goal sent so far: the controller holds the arm on its
