@@ -359,8 +359,8 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
         assert_ran(end)
     elif name == "sequencer":
         assert send is not None
-        _, err = send.communicate(timeout=60)
-        assert send.returncode == 5, err.decode()
+        out, err = send.communicate(timeout=60)
+        assert send.returncode == 5, (out.decode()[-3000:], err.decode())
         assert "send: the sequencer stopped: no heartbeat from node 'sequencer'" in \
             err.decode(), err.decode()
         # the controller ends the motion it had (its goal ends: its own status says so, the
