@@ -374,7 +374,8 @@ class GraphRobot:
     # ------------------------------------------------------------ the controller's heartbeat
     def controller_lost(self, reason: str, hold: bool = False) -> None:
         """The controller, or a node of the servo chain it needs (``hold``: the controller
-        itself is alive and is told to hold the arm on its brakes, :meth:`_supersede`), is
+        itself is alive and is told to hold the arm on its brakes, zero torque,
+        :meth:`_supersede`), is
         taken for dead: every motion that needs it fails with ``reason``, and new motions,
         brakes and settings are refused with it until :meth:`controller_back`. (A controller
         that was only frozen fails its goal itself when it runs again: its ``max_gap_s``.)"""
@@ -389,10 +390,11 @@ class GraphRobot:
             self._supersede()
 
     def _supersede(self) -> None:
-        """A hold goal after every goal sent so far: the controller holds the arm on its
-        brakes (active joints where they are). Goals are applied in order, so a controller
-        that comes back from a freeze and answers a goal the sequencer has already failed
-        runs this hold after it, not an unsupervised motion; a dead one never sees it."""
+        """A hold goal after every goal sent so far: the controller's abort, every brake
+        engaged and zero torque (two controllers under one name then command the same).
+        Goals are applied in order, so a controller that comes back from a freeze and
+        answers a goal the sequencer has already failed runs this hold after it, not an
+        unsupervised motion."""
         gid = self._id()
         self._motion_id = gid
         self.motion = self.roles.motion(controlled=self.roles.active)
