@@ -458,6 +458,14 @@ def test_a_cycle_after_the_driver_stood_still_fails_the_goal_and_holds_the_arm()
     assert isinstance(r.goal, RestGoal) and cmd.brakes.tolist() == [True]
     assert cmd.motion.strategy is Strategy.A and r.goal.ref.q.tolist() == [0.3]  # held there
     assert r.start(PtpGoal(GOAL2, sequence="2,1", id=2), 2.003, q, Z2)   # a new goal starts
+    # a long gap on a stale measurement is the stale rule's: STALE, safe, naming the age
+    g2 = PtpGoal(GOAL2, sequence="2,1", id=3)
+    r2 = runner(max_gap=0.5, stale_after=0.05)
+    r2.start(g2, 0.0, Z2, Z2)
+    drive(r2, 0.001, Z2)
+    drive(r2, 1.2, Z2, age=1.013)          # a peer's death blocked a publisher for 1 s
+    assert g2.result.failure is Failure.STALE
+    assert g2.result.message.startswith("joint state 1.013 s old")
     # at rest (no goal of the user's) a long gap fails nothing and reports nothing
     drive(r, 5.0, q)
     assert goal.state is GoalState.FAILED

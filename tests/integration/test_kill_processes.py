@@ -347,7 +347,16 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
     g.procs[name].kill()                   # SIGKILL
     killed_ns = time.time_ns()
     g.procs[name].wait(timeout=10)
-    last_ns = g.stamp[OUTPUT[name]] if name not in ("sequencer", "trajectory") else killed_ns
+    if name not in ("sequencer", "trajectory"):
+        # this test's own reader of the killed node's output may lag behind it (reliable,
+        # depth 1000: five 1 kHz topics into one Python executor; a bound of 3.01 s once,
+        # for the encoder on an idle machine): its last good sample is the last one
+        # delivered, once nothing more comes
+        topic = OUTPUT[name]
+        g.until(lambda: time.time_ns() - g.last[topic] > 300_000_000, 15)
+        last_ns = g.stamp[topic]
+    else:
+        last_ns = killed_ns
 
     def plant_safe_since() -> int:
         return int(g.diag.get("plant", {}).get("drive_safe_since_ns", "-1"))

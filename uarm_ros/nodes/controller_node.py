@@ -237,19 +237,25 @@ class ControllerNode(UarmNode):
         """Real time, after the node itself stood still longer than ``max_gap_s``: the joint
         states queued meanwhile arrive first, fresh by their arrival but as old as the stall
         by their stamps (a kill -STOP of 4 s: the hold took the arm back 18 deg to where it
-        had been). Cycles pass (nothing published: the actuator's watchdog keeps the arm
-        safe) until a state whose stamp has advanced by the stall, to within the stale limit,
-        comes -- the encoder's own stamps, whatever clock they are on -- or ``max_gap_s``
-        more has gone by; then the runner judges (and fails the goal, late) on it."""
+        had been). While states arrive, cycles pass (nothing published: the actuator's
+        watchdog keeps the arm safe) until one whose stamp has advanced by the stall, to
+        within the stale limit, comes -- the encoder's own stamps, whatever clock they are
+        on -- or ``max_gap_s`` more has gone by; then the runner judges (and fails the goal,
+        late) on it. When none arrive (the encoder or the plant died) nothing is waited for,
+        and the runner's stale rule judges at once: right after a kill -9 of the plant this
+        node's next cycle came 1.0 s late (seen twice; Fast DDS's shared-memory health check
+        of a dead peer's port can block a publisher, eProsima/Fast-DDS#6535), and the arm
+        was then held as stale, not late."""
         if gap > self.runner.max_gap and self._catch_up is None and self._stamp_ran_ns >= 0:
             self._catch_up = (self._stamp_ran_ns + int((gap - self.runner.stale_after) * 1e9),
                               tick.t_ns + int(self.runner.max_gap * 1e9))
         if self._catch_up is None:
             return False
         target, until = self._catch_up
-        if self.joints.stamp_ns < target and tick.t_ns < until:
+        arriving = (tick.t_ns - self.joints.time_ns) * 1e-9 <= self.runner.stale_after
+        if self.joints.stamp_ns < target and tick.t_ns < until and arriving:
             return True
-        self._catch_up = None
+        self._catch_up = None          # caught up, or nothing queued (the stale rule judges)
         return False
 
     def on_stop(self) -> None:

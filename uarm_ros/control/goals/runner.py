@@ -4,14 +4,14 @@ simulation loop, plan execution, the controller node), ros2_control's manager in
 It holds the current goal (a hold when there is none), starts and replaces goals, and every
 cycle (:meth:`GoalRunner.update`):
 
-0. *lateness*: a cycle more than ``max_gap`` s after the previous one (the driver itself was
-   stalled: a frozen process, a host that stopped it; meanwhile the actuator's watchdog has
-   braked the arm and a supervisor may have given the goal up) fails the running goal
-   (LATE) and holds the arm where it is: a goal never resumes after its controller stood
-   still;
 1. *staleness*: measurements older than ``stale_after`` s fail the running goal (STALE)
    and command the safe state until fresh ones arrive; the first fresh cycle holds the arm
    where it is (a new goal can then start; none can while stale);
+   *lateness*: a cycle on fresh measurements more than ``max_gap`` s after the previous
+   one (the driver itself was stalled: a frozen process, a host that stopped it; meanwhile
+   the actuator's watchdog has braked the arm and a supervisor may have given the goal up)
+   fails the running goal (LATE) and holds the arm where it is: a goal never resumes after
+   its controller stood still (stale measurements say more, and fail it as STALE);
 2. *power range*: an active joint measured outside ``power_range`` (the UARM's hardware cuts
    its motor there, section 4.8.1) fails the goal (POWER_CUT) and commands the safe state;
 3. *slips*: the one :class:`~uarm_ros.control.goals.slips.SlipMonitor`, driven by the brake
@@ -188,11 +188,6 @@ class GoalRunner:
         ctx = self.ctx
         gap = 0.0 if self._t_last is None else t - self._t_last
         self._t_last = t
-        if gap > self.max_gap and _running(self.goal):
-            self.fault(Failure.LATE, f"the controller did not run for {gap:.3f} s (limit "
-                       f"{self.max_gap:.3f} s between cycles): the goal cannot go on from "
-                       "a stand-still it did not command; holding the arm where it is",
-                       t, q, qd)
         if age > self.stale_after:
             if not self.stale:
                 why = (f"joint state {age:.3f} s old, limit {self.stale_after:.3f} s: holding "
@@ -205,6 +200,11 @@ class GoalRunner:
             self._report(None, GoalEvent(EventKind.FRESH, t, 0, None, age,
                                          "fresh joint state again: holding where it is"))
             self._rest_here(t, q, qd)
+        if gap > self.max_gap and _running(self.goal):
+            self.fault(Failure.LATE, f"the controller did not run for {gap:.3f} s (limit "
+                       f"{self.max_gap:.3f} s between cycles): the goal cannot go on from "
+                       "a stand-still it did not command; holding the arm where it is",
+                       t, q, qd)
         if self.goal is None:
             self._rest_here(t, q, qd)
         goal = self.goal
