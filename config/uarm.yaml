@@ -74,7 +74,7 @@ controller:
     brake_share: 0.95                # torques scaled so no engaged brake holds more than 95 %
                                      # of the preset's (5.65 N m); 0: no limit
     stale_cycles: 25                 # a joint state older than 25 periods (25 ms) holds the arm
-    max_gap_s: 0.5                   # the node itself stalled longer: the goal fails, arm held
+    max_gap_s: 2.0                   # the node itself stalled longer: the goal fails, arm held
 
 sequencer:
   ros__parameters:

@@ -13,7 +13,7 @@ default config). For each node killed:
   motion it had and holds; the trajectory node takes no part in a ptp (it succeeds);
 - after the node is started again, a ``ptp`` succeeds.
 
-And ``kill -STOP`` of the controller (1.5 s, 4 s) then ``kill -CONT``: the goal it had fails
+And ``kill -STOP`` of the controller (2.5 s, 4 s) then ``kill -CONT``: the goal it had fails
 on its first cycle after the freeze and the arm stays where it was held.
 
 One graph for the module (6 processes; each test leaves it whole again); the bounds print
@@ -455,9 +455,9 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
     assert_ran(again)
 
 
-@pytest.mark.parametrize("stop_s", [1.5, 4.0])
+@pytest.mark.parametrize("stop_s", [2.5, 4.0])
 def test_a_frozen_controller_does_not_resume_its_goal(graph, stop_s):
-    """``kill -STOP`` of the controller for 1.5 s and 4 s during a move, then ``kill -CONT``:
+    """``kill -STOP`` of the controller for 2.5 s and 4 s during a move, then ``kill -CONT``:
     the actuator's watchdog brakes the arm meanwhile, and on SIGCONT the controller used to
     go on with the goal (to its end at 60 deg; in the 4 s case after the sequencer had failed
     the command for a missing heartbeat). Now the controller fails the goal itself on its
@@ -487,8 +487,10 @@ def test_a_frozen_controller_does_not_resume_its_goal(graph, stop_s):
     assert g.until(lambda: g.end(client) is not None, HEARTBEAT_S + 15)
     end = g.end(client)
     assert end is not None and end.state is State.FAILED
-    expected = "the controller did not run for " if stop_s < HEARTBEAT_S else \
-        "the controller stopped: no heartbeat from node 'controller'"
+    # 2.5 s: the controller's own verdict, or -- its last heartbeat up to 1 s before the
+    # stop -- the sequencer's heartbeat check first; 4 s: the heartbeat check
+    expected = ("the controller stopped: no heartbeat from node 'controller'",) + (
+        ("the controller did not run for ",) if stop_s < HEARTBEAT_S else ())
     assert end.message.startswith(expected), end.message
 
     def late() -> tuple[float, dict[str, Any]] | None:

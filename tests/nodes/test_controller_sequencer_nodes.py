@@ -207,7 +207,7 @@ def test_the_control_object_switches_in_the_same_cycle(make):
 
 
 def test_a_cycle_long_after_the_last_fails_the_goal_late(make):
-    """max_gap_s (0.5 s in config/uarm.yaml): a controller that stood still 0.6 s (its
+    """max_gap_s (2 s in config/uarm.yaml, 0.5 s here): a controller that stood still 0.6 s (its
     process stopped) fails the running goal on its next cycle, failure "late", and holds."""
     c = controller(make, max_gap_s=0.5)
     c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))

@@ -23,7 +23,7 @@ the arm on its brakes with zero torque, fails the running goal and refuses new o
 fresh states arrive (in real time a cycle that comes more than half that limit after the
 node's previous one -- the node itself was stalled -- first lets the states queued meanwhile
 in: it publishes nothing, the next cycle judges); a stall of the node itself longer than
-``max_gap_s`` (0.5 s: a frozen process) fails the running goal and holds the arm where it
+``max_gap_s`` (2 s: a frozen process) fails the running goal and holds the arm where it
 is, so that no goal resumes after its controller stood still; an active joint outside its limits (the
 UARM's power range) or a refused motion does the same; a stall, timeout, slip
 (``on_slip = fail``) or cancel holds

@@ -106,10 +106,11 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
               "control periods (25 ms at 1 kHz, half the actuator's watchdog; one process "
               "per node on a loaded machine delivers states 6-7 ms late now and then; keep "
               "it above the encoder's period over the controller's)", lo=2),
-    ParamSpec("max_gap_s", 0.5, "a cycle that comes more than this after the previous one "
+    ParamSpec("max_gap_s", 2.0, "a cycle that comes more than this after the previous one "
               "(the controller itself stood still: a frozen process, a stalled host; the "
               "actuator's watchdog braked the arm meanwhile, and the sequencer may have "
               "given the goal up) fails the running goal and holds the arm where it is; "
-              "below the sequencer's ack_timeout_s, far above a loaded host's hiccups",
+              "keep it below the sequencer's controller_timeout_s (3 s) and above the 1 s "
+              "a dead peer's shared-memory port can block a publisher of this node",
               "s", check=positive),
 )
