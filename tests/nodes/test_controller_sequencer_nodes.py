@@ -206,15 +206,22 @@ def test_the_control_object_switches_in_the_same_cycle(make):
     assert (st.id, st.state) == (3, "succeeded")
 
 
-def test_a_cycle_long_after_the_last_fails_the_goal_late(make):
-    """max_gap_s (2 s in config/uarm.yaml, 0.5 s here): a controller that stood still 0.6 s (its
-    process stopped) fails the running goal on its next cycle, failure "late", and holds."""
+def late_controller(make, q1: float):
+    """A controller with max_gap_s 0.5 running ptp goal 3 since t = 0.001 s (joint 1 at
+    ``q1`` then)."""
     c = controller(make, max_gap_s=0.5)
     c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
     c.run_cycle(0.0)
     c.goal_in.receive(String(data=ControllerGoal(3, "ptp", target=(0.3, 0.0, 0.0)).to_json()))
-    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.001))
+    c.joints.receive(joint_state([q1, 0.0, 0.0], 0.001))
     c.run_cycle(0.001)
+    return c
+
+
+def test_a_cycle_long_after_the_last_fails_the_goal_late(make):
+    """max_gap_s (2 s in config/uarm.yaml, 0.5 s here): a controller that stood still 0.6 s (its
+    process stopped) fails the running goal on its next cycle, failure "late", and holds."""
+    c = late_controller(make, 0.0)
     c.joints.receive(joint_state([0.01, 0.0, 0.0], 0.4))
     c.run_cycle(0.4)                                   # 0.399 s: goes on
     assert statuses(c)[-1].state == "running"
@@ -231,12 +238,7 @@ def test_after_its_own_stall_the_controller_judges_on_a_fresh_state_not_a_queued
     fresh by arrival, 4 s old by stamp; the late goal's hold took that old position (1 deg)
     for where the arm is and drove it back from 19 deg. Cycles on such states pass; the
     first state whose stamp has caught up (to within the stale limit) is judged on."""
-    c = controller(make, max_gap_s=0.5)
-    c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))
-    c.run_cycle(0.0)
-    c.goal_in.receive(String(data=ControllerGoal(3, "ptp", target=(0.3, 0.0, 0.0)).to_json()))
-    c.joints.receive(joint_state([0.02, 0.0, 0.0], 0.001))
-    c.run_cycle(0.001)
+    c = late_controller(make, 0.02)
     before = len(statuses(c))
     for k, stamp in enumerate((0.002, 0.003, 0.5)):      # queued during the stop
         c.joints.receive(joint_state([0.02 + 0.01 * k, 0.0, 0.0], stamp))

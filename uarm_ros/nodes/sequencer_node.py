@@ -349,12 +349,7 @@ class SequencerNode(UarmNode):
             if self._down.pop(st.name, None) is not None:
                 if st.name == self.p.controller_node:   # its endpoints come in one by one
                     self._absorb_until = time.monotonic() + RESTART_GRACE_S
-                self.get_logger().info(f"node '{st.name}' is back" + (
-                    "" if self._down else ": commands are accepted again"))
-                if self._down:
-                    self.robot.controller_down = next(iter(self._down.values()))
-                else:
-                    self.robot.controller_back()
+                self._cleared(f"node '{st.name}' is back")
 
     def _check_twins(self) -> None:
         """Two live processes under one watched name (or this sequencer's): the running
@@ -378,12 +373,16 @@ class SequencerNode(UarmNode):
             elif not twins and name in self._twins:
                 self._twins.discard(name)
                 self._down.pop(name, None)
-                self.get_logger().info(f"one node named '{name}' again" + (
-                    "" if self._down else ": commands are accepted again"))
-                if self._down:
-                    self.robot.controller_down = next(iter(self._down.values()))
-                else:
-                    self.robot.controller_back()
+                self._cleared(f"one node named '{name}' again")
+
+    def _cleared(self, what: str) -> None:
+        """One reason of ``_down`` went away (logged as ``what``): the robot is refused with
+        the next one, or takes commands again."""
+        self.get_logger().info(what + ("" if self._down else ": commands are accepted again"))
+        if self._down:
+            self.robot.controller_down = next(iter(self._down.values()))
+        else:
+            self.robot.controller_back()
 
     def _controller_restarted(self) -> bool:
         """A new controller: a publisher of ``/uarm/controller/status`` (the controller's
