@@ -24,10 +24,9 @@ fresh states arrive (in real time a cycle that comes more than half that limit a
 node's previous one -- the node itself was stalled -- first lets the states queued meanwhile
 in: it publishes nothing, the next cycle judges); a stall of the node itself longer than
 ``max_gap_s`` (2 s: a frozen process) fails the running goal and holds the arm where it
-is, so that no goal resumes after its controller stood still; an active joint outside its limits (the
-UARM's power range) or a refused motion does the same; a stall, timeout, slip
-(``on_slip = fail``) or cancel holds
-the arm where it is.
+is, so that no goal resumes after its controller stood still; an active joint outside its
+limits (the UARM's power range) or a refused motion does the same; a stall, timeout, slip
+(``on_slip = fail``) or cancel holds the arm where it is.
 """
 
 from __future__ import annotations

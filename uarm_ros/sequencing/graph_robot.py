@@ -50,11 +50,11 @@ goal that ``succeeded`` succeeds; one that ``settled_outside`` (reached, then le
 happened. A plan step that came to rest outside its band (or is still moving within it)
 is reported and the next step goes on from where it stopped, as in the simulated plan
 execution; the plan's final check (``plan_tol``, re-planning) judges the whole.
-A goal that failed so is superseded by a hold goal, sent after it: a
-controller that was only frozen (``kill -STOP``, a stalled host) and answers it late holds
-the arm instead of running a motion nobody supervises. The node tells the robot when the
-controller's heartbeat stops (:meth:`GraphRobot.controller_lost`): every running motion fails
-with the reason (a controller alive beside a dead servo node is told to hold), and motions, brakes and
+A goal that failed so is superseded by a hold goal, sent after it: a controller that was
+only frozen (``kill -STOP``, a stalled host) and answers it late holds the arm instead of
+running a motion nobody supervises. The node tells the robot when the controller's heartbeat
+stops (:meth:`GraphRobot.controller_lost`): every running motion fails with the reason (a
+controller alive beside a dead servo node is told to hold), and motions, brakes and
 settings are refused until it returns (:meth:`GraphRobot.controller_back`). Motions are
 refused while an active joint is measured outside its power range (the arm's joint limits,
 where the hardware cuts the motor), and a motion failing there says how to recover
@@ -375,10 +375,10 @@ class GraphRobot:
     def controller_lost(self, reason: str, hold: bool = False) -> None:
         """The controller, or a node of the servo chain it needs (``hold``: the controller
         itself is alive and is told to hold the arm on its brakes, zero torque,
-        :meth:`_supersede`), is
-        taken for dead: every motion that needs it fails with ``reason``, and new motions,
-        brakes and settings are refused with it until :meth:`controller_back`. (A controller
-        that was only frozen fails its goal itself when it runs again: its ``max_gap_s``.)"""
+        :meth:`_supersede`), is taken for dead: every motion that needs it fails with
+        ``reason``, and new motions, brakes and settings are refused with it until
+        :meth:`controller_back`. (A controller that was only frozen fails its goal itself
+        when it runs again: its ``max_gap_s``.)"""
         self.controller_down = reason
         for rec in self.records.values():
             if rec.state is MotionState.RUNNING and (rec.kind != "reset" or rec.phase == "hold"):
