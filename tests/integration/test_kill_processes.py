@@ -70,12 +70,20 @@ MSGTYPE = {REFERENCE: JointTrajectory, SEQUENCER_STATUS: String}
 HEARTBEAT_S = 3.0                     # the sequencer's controller_timeout_s (the default)
 SERVO_HZ = 1000.0      # the default config's servo rate (the plant steps at 1 kHz too)
 PLANT_TIMEOUT_CYCLES = 100   # the plant's default: 100 ms, twice the actuator's watchdog
-STALE_CYCLES = 50     # the controller's: 50 ms, not 25 (states came 28 ms late at a load of 10)
-MARGIN_S = 1.5
+STALE_CYCLES = 500
+"""The controller's stale limit here: 500 ms, not the default 25. One process per node under
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, rmw_fastrtps adds Fast DDS's shared-memory
+transport with its default health check (1000 ms, retried every 333 ms): a process joining
+the graph (a restarted node, ``send``) or leaving it blocks other nodes' loops for about
+333 ms now and then (eProsima/Fast-DDS#6535; ``bench/bench_join_stall.py``, README "Faults").
+With 50 ms and 100 ms a ptp failed "joint state 0.102 s old" before any kill, as ``send``
+joined (CI's full run, and here)."""
+MARGIN_S = 3.5
 """The bound asserted: the timeout that acts (the controller's stale limit for the encoder
 and the plant, the actuator's watchdog for the controller, the plant's for the actuator)
-plus this: 2-140 ms measured beyond the timeout, and about 1.0 s in 3 of 7 runs of the
-encoder's case at a load of 8-10 on the 2 cores (README, "Faults")."""
+plus this: 2-140 ms measured beyond the timeout, and 1.0 s or 3.0 s in about one run in
+five, when the same health checks blocked the plant or the actuator right after the kill
+(README, "Faults")."""
 BOUNDS: dict[str, float] = {}         # node killed -> last good sample to safe drive, s
 
 
@@ -334,9 +342,15 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
     # started: a joint moved by a degree (the actuator's commands are no sign: holding at the
     # reset's configuration drives the motor too, and under load the guard and `send`'s
     # discovery take seconds; a kill before the command reached the sequencer tested nothing)
-    assert g.until(lambda: g.q is not None and
-                   float(np.max(np.abs(g.q - q0))) > math.radians(1.0), 60), \
-        "the ptp did not start"
+    started = g.until(lambda: (g.q is not None and
+                               float(np.max(np.abs(g.q - q0))) > math.radians(1.0))
+                      or (send is not None and send.poll() is not None), 60)
+    if send is not None and send.poll() is not None:
+        out, err = send.communicate()
+        pytest.fail(f"send ended (exit {send.returncode}) before the ptp moved the arm: "
+                    f"{out.decode()[-3000:]!r} {err.decode()[-3000:]!r}")
+    assert started, ("the ptp did not start", [e.to_json() for e in g.events[-6:]],
+                     [st for _, st in g.controller_says[said_before:][-4:]])
     g.until(lambda: False, 0.3)            # well into the motion
     assert g.until(g.moving, 10)
     lag = sorted(g.js_lag)
