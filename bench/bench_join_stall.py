@@ -28,7 +28,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
@@ -112,7 +111,7 @@ def main() -> int:
                 if killed:
                     j.kill()
                     phase[0] = f"after kill {k + 1}"
-                spin_until(ex, lambda: j.poll() is not None, 10)
+                spin_until(ex, lambda j=j: j.poll() is not None, 10)
                 spin_until(ex, lambda: False, 1.5)
                 print(f"  {k + 1}/{a.joins}{' (killed)' if killed else ''}", flush=True)
         finally:
