@@ -96,7 +96,9 @@ def test_kill_9_of_the_controller_fails_the_running_command_and_a_restart_serves
     from uarm_msgs_py.qos import COMMAND_QOS, STATUS_QOS
     from uarm_msgs_py.status import State, is_tagged, parse_status, tag_command
 
-    cfg = write_config(tmp_path / "graph.yaml")
+    # one process per node: a process joining (the restarted controller) can stall a node's
+    # loop ~333 ms (README, "A process joining or leaving"), above the default 25 ms limit
+    cfg = write_config(tmp_path / "graph.yaml", controller={"stale_cycles": 500})
     names = ("plant", "encoder", "actuator", "trajectory", "controller", "sequencer")
     procs = {n: start([f"uarm_ros.{n}", "--config", str(cfg)]) for n in names}
     events: list = []
