@@ -75,7 +75,8 @@ STALE_CYCLES = 500
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, rmw_fastrtps adds Fast DDS's shared-memory
 transport with its default health check (1000 ms, retried every 333 ms): a process joining
 the graph (a restarted node, ``send``) or leaving it blocks other nodes' loops for about
-333 ms now and then (eProsima/Fast-DDS#6535; ``bench/bench_join_stall.py``, README "Faults").
+333 ms now and then (eProsima/Fast-DDS#6535; ``bench/bench_join_stall.py``; README, "A
+process joining or leaving").
 With 50 ms and 100 ms a ptp failed "joint state 0.102 s old" before any kill, as ``send``
 joined (CI's full run, and here)."""
 MARGIN_S = 3.5
@@ -347,7 +348,7 @@ def test_kill_9_of_a_node_during_a_ptp_stops_the_arm_safely_and_a_restart_serves
                       or (send is not None and send.poll() is not None), 60)
     if send is not None and send.poll() is not None:
         out, err = send.communicate()
-        pytest.fail(f"send ended (exit {send.returncode}) before the ptp moved the arm: "
+        pytest.fail(f"send ended (exit {send.returncode}) before the sequencer was killed: "
                     f"{out.decode()[-3000:]!r} {err.decode()[-3000:]!r}")
     assert started, ("the ptp did not start", [e.to_json() for e in g.events[-6:]],
                      [st for _, st in g.controller_says[said_before:][-4:]])
