@@ -486,6 +486,7 @@ def test_a_stale_joint_state_holds_the_arm_on_its_brakes_until_fresh_ones_arrive
     st = statuses(c)[-1]
     assert (st.id, st.state, st.failure) == (7, "failed", "stale")
     assert st.message.startswith("joint state 0.040 s old, limit 0.005 s: holding on the brakes")
+    assert "stopped or stalled? one process per node, a process joining" in st.message
     act = actuation(c)
     assert act.tau.tolist() == [0.0] * 3 and act.brakes.tolist() == [False, True, True]
     c.goal_in.receive(String(data=ControllerGoal(8, "ptp", target=(0.5,) * 3).to_json()))

@@ -84,7 +84,9 @@ class ControllerNode(UarmNode):
         lim = self.arm.joint_limits(default=(-math.inf, math.inf))
         self.runner = GoalRunner(self.ctx, power_range=lim[list(self.roles.active)])
         self.runner.stale_hint = (f" (no fresh {topics.JOINT_STATES}: the encoder, or the plant "
-                                  "whose counts it reads, stopped?)")
+                                  "whose counts it reads, stopped or stalled? one process per "
+                                  "node, a process joining the graph can stall a node about "
+                                  "333 ms: README, 'A process joining or leaving')")
         try:
             self.messages = MessageDriver(self.runner, self.arm, gains, self.library, law,
                                           elements, lambda: self.reference.value)
