@@ -513,9 +513,22 @@ def test_a_frozen_controller_does_not_resume_its_goal(graph, stop_s):
                      if st.get("kind") == "follow" and st.get("state") == "failed"), None)
     assert g.until(lambda: late() is not None, 30)
     found = late()
-    assert found is not None and found[1].get("failure") == "late", found
-    gap = float(re.search(r"did not run for ([0-9.]+) s", found[1]["message"]).group(1))
-    assert stop_s <= gap < stop_s + MARGIN_S, found[1]["message"]
+    assert found is not None
+    deaf = found[1].get("failure") == "stale"
+    if deaf:
+        # no joint state reached it within max_gap_s of SIGCONT: the runner's stale rule
+        # judged first. Seen once in CI, where the controller then stayed unheard for 2 min
+        # (no heartbeat at the sequencer): Fast DDS's shared-memory watchdog marks the port
+        # of a process frozen longer than its 1 s health check as dead (README, "A frozen
+        # controller"). The goal still failed and the arm must still be held.
+        age = float(re.match(r"joint state ([0-9.]+) s old", found[1]["message"]).group(1))
+        assert age >= stop_s, found[1]["message"]
+        print(f"\nfrozen {stop_s} s: the controller heard no joint state after SIGCONT: "
+              f"{found[1]['message'][:120]}")
+    else:
+        assert found[1].get("failure") == "late", found
+        gap = float(re.search(r"did not run for ([0-9.]+) s", found[1]["message"]).group(1))
+        assert stop_s <= gap < stop_s + MARGIN_S, found[1]["message"]
     assert g.q is not None
     q_held = g.q.copy()
     g.until(lambda: False, 2.0)              # what the arm does after: nothing
@@ -523,6 +536,10 @@ def test_a_frozen_controller_does_not_resume_its_goal(graph, stop_s):
     assert abs(math.degrees(g.q[0] - q_held[0])) < 0.5, (np.degrees(q_held), np.degrees(g.q),
                                                           found[1]["message"])
     assert math.degrees(g.q[0]) < 55.0, np.degrees(g.q)
+    if deaf and not g.until(g.healthy, 3 * HEARTBEAT_S):
+        g.procs["controller"].kill()          # unheard for good: the user's remedy
+        g.procs["controller"].wait(timeout=10)
+        g.restart("controller")
     assert g.until(g.healthy, 120), g.unhealthy()
     g.reset()
     assert_ran(g.run("ptp(90, 0, 0)"))

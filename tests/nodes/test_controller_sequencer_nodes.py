@@ -260,6 +260,24 @@ def test_after_its_own_stall_the_controller_judges_on_a_fresh_state_not_a_queued
     assert (statuses(c)[-1].id, statuses(c)[-1].failure) == (4, "late")
 
 
+def test_after_its_own_stall_the_controller_waits_for_the_first_state_to_come(make):
+    """kill -STOP of 2.5 s in CI: on SIGCONT the cycles ran before DDS handed over any joint
+    state, and the stale rule judged the old one ("stale"). Cycles with nothing received since
+    the last one before the stall pass; the first state that comes is judged on ("late")."""
+    c = late_controller(make, 0.02)
+    before = len(statuses(c))
+    for t in (2.5, 2.5005, 2.501):                     # nothing has come yet
+        c.run_cycle(t)
+        assert len(statuses(c)) == before and c.runner.goal.id == 3
+    assert c.actuation.last is not None
+    c.joints.receive(joint_state([0.21, 0.0, 0.0], 2.4995))
+    c.run_cycle(2.5015)
+    end = statuses(c)[-1]
+    assert (end.id, end.state, end.failure) == (3, "failed", "late"), end
+    assert "did not run for 2.501 s" in end.message       # 0.001 to 2.5015
+    assert c.runner.goal.kind == "rest" and c.runner.goal.ref.q.tolist() == [0.21]
+
+
 def test_a_follow_goal_waits_for_its_trajectory_then_follows_and_rests(make):
     c = controller(make)
     c.joints.receive(joint_state([0.0, 0.0, 0.0], 0.0))

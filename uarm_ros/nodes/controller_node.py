@@ -96,7 +96,8 @@ class ControllerNode(UarmNode):
         self._t = 0.0
         self._last_cycle_ns = -1
         self._deferred = False                # real time: a stale judgement put off once
-        self._catch_up: tuple[int, int] | None = None   # real time, after its own stall
+        self._catch_up: tuple[int, int, int] | None = None   # real time, after its own stall
+        self._seen = 0                        # joint states received by the last cycle
         self._stamp_ran_ns = -1               # the stamp of the state the runner last ran on
         self._pending: list[tuple[Any, Any]] = []
         self._brakes_in: Any = None
@@ -242,21 +243,28 @@ class ControllerNode(UarmNode):
         watchdog keeps the arm safe) until one whose stamp has advanced by the stall, to
         within the stale limit, comes -- the encoder's own stamps, whatever clock they are
         on -- or ``max_gap_s`` more has gone by; then the runner judges (and fails the goal,
-        late) on it. When none arrive (the encoder or the plant died) nothing is waited for,
-        and the runner's stale rule judges at once: right after a kill -9 of the plant this
-        node's next cycle came 1.0 s late (seen twice; Fast DDS's shared-memory health check
-        of a dead peer's port can block a publisher, eProsima/Fast-DDS#6535), and the arm
-        was then held as stale, not late."""
+        late) on it. Cycles also pass while no state at all has come since the last cycle
+        before the stall: on SIGCONT the timers fire before DDS hands over what it holds
+        (CI: the stale rule judged the 2.5 s freeze on the old state, "stale", not "late");
+        if none comes within ``max_gap_s`` (the encoder or the plant died meanwhile) the
+        runner judges, its stale rule first. A gap shorter than ``max_gap_s`` is not waited
+        on: right after a kill -9 of the plant this node's next cycle came 1.0 s late (seen
+        twice; Fast DDS's shared-memory health check of a dead peer's port can block a
+        publisher, eProsima/Fast-DDS#6535), and the arm was held as stale at once."""
+        before, self._seen = self._seen, self.joints.received
         if gap > self.runner.max_gap and self._catch_up is None and self._stamp_ran_ns >= 0:
             self._catch_up = (self._stamp_ran_ns + int((gap - self.runner.stale_after) * 1e9),
-                              tick.t_ns + int(self.runner.max_gap * 1e9))
+                              tick.t_ns + int(self.runner.max_gap * 1e9), before)
         if self._catch_up is None:
             return False
-        target, until = self._catch_up
-        arriving = (tick.t_ns - self.joints.time_ns) * 1e-9 <= self.runner.stale_after
-        if self.joints.stamp_ns < target and tick.t_ns < until and arriving:
-            return True
-        self._catch_up = None          # caught up, or nothing queued (the stale rule judges)
+        target, until, seen = self._catch_up
+        if tick.t_ns < until:
+            if self.joints.received == seen:
+                return True            # nothing has come since before the stall yet
+            arriving = (tick.t_ns - self.joints.time_ns) * 1e-9 <= self.runner.stale_after
+            if self.joints.stamp_ns < target and arriving:
+                return True
+        self._catch_up = None          # caught up, or nothing came (the runner judges)
         return False
 
     def on_stop(self) -> None:
