@@ -189,3 +189,31 @@ def test_bringup_refuses_a_bad_ros_arg_before_starting_anything(capsys):
 def test_bringup_refuses_a_duration_that_is_not_positive(capsys):
     assert bringup.main(["--duration", "-1e-3"]) == 2
     assert "bringup: --duration -0.001: must be > 0 s" in capsys.readouterr().err
+
+
+def test_a_child_that_does_not_stop_prints_its_stacks_before_it_is_killed(monkeypatch, capfd):
+    """bringup --processes: a child still running CHILD_STOP_TIMEOUT_S after SIGTERM (CI once
+    saw the encoder hang so, somewhere in its teardown) is sent SIGUSR1 first, which every
+    child registers with faulthandler: its threads' stacks say where it hung; then SIGKILL."""
+    import subprocess
+    import sys
+
+    from uarm_ros.nodes import bringup
+
+    monkeypatch.setattr(bringup, "CHILD_STOP_TIMEOUT_S", 0.5)
+    hang = ("import faulthandler, signal, time\n"
+            "faulthandler.register(signal.SIGUSR1, all_threads=True)\n"
+            "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+            "print('ready', flush=True)\n"
+            "def stuck_in_teardown():\n"
+            "    time.sleep(60)\n"
+            "stuck_in_teardown()\n")
+    child = subprocess.Popen([sys.executable, "-c", hang], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, start_new_session=True)
+    assert child.stdout is not None and child.stdout.readline() == b"ready\n"
+    codes = bringup._stop_children({"encoder": child})
+    assert codes == {"encoder": -9}
+    err = child.stderr.read().decode() if child.stderr else ""
+    assert "stuck_in_teardown" in err and "most recent call first" in err, err
+    said = capfd.readouterr().err
+    assert "bringup: encoder (pid" in said and "did not stop within 0.5 s of SIGTERM" in said

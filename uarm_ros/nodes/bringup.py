@@ -16,7 +16,8 @@
   same options, each in its own process group; what a child would refuse at its start (its
   parameters from the config, its arm file) is checked once before any starts (exit 2, one
   line); SIGINT/SIGTERM stop every child (SIGTERM: one still starting up stops at once),
-  which stops cleanly; children that do not exit within 10 s are killed; a child exiting
+  which stops cleanly; a child that has not exited within 10 s first prints every thread's
+  stack (SIGUSR1, :mod:`faulthandler`: where it hangs), then is killed; a child exiting
   ends the graph (exit 2 if it refused its configuration, else 1).
 - ``--lockstep``: the plant owns ``/clock`` and waits, before tick 0, for every other node
   started (its ``lockstep_expect``); :mod:`uarm_ros.lockstep` is the protocol.
@@ -34,6 +35,7 @@
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import os
 import signal
 import subprocess
@@ -60,6 +62,8 @@ from uarm_ros.nodes.run import spin_until as _spin_until
 
 BRINGUP_KEYS = ("nodes", "node_classes")
 CHILD_STOP_TIMEOUT_S = 10.0
+STACK_DUMP_S = 1.0
+"""How long a child that did not stop has to print its stacks before SIGKILL."""
 
 
 def bringup_section(sections: Mapping[str, Mapping[str, Any]], source: str
@@ -342,6 +346,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if args.processes and not args.only:
         return _run_processes(args, names, ros_args, classes)
+    if args.only:                     # a child: SIGUSR1 prints its threads' stacks
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     expect = ([n for n in args.expect.split(",") if n] if args.expect is not None
               else lockstep_members(names, classes))
     return _run_in_process(args, only, expect, overrides)
@@ -463,6 +469,14 @@ def _stop_children(children: Mapping[str, subprocess.Popen[bytes]]) -> dict[str,
         try:
             codes[name] = p.wait(timeout=max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
+            _say(f"bringup: {name} (pid {p.pid}) did not stop within {CHILD_STOP_TIMEOUT_S:g} s "
+                 "of SIGTERM: its threads' stacks follow on its stderr; killing it")
+            try:
+                os.kill(p.pid, signal.SIGUSR1)
+                p.wait(timeout=STACK_DUMP_S)
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                pass
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
             codes[name] = p.wait()
     return codes
