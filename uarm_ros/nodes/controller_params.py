@@ -104,8 +104,10 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
               "(the uarm preset's FB-22: 5.65 N m); 0: no limit", lo=0.0, hi=1.0),
     ParamSpec("stale_cycles", 25, "the joint state is stale when older than this many "
               "control periods (25 ms at 1 kHz, half the actuator's watchdog; one process "
-              "per node on a loaded machine delivers states 6-7 ms late now and then; keep "
-              "it above the encoder's period over the controller's)", lo=2),
+              "per node on a loaded machine delivers states 6-7 ms late now and then, and a "
+              "process joining the graph can stall a node about 333 ms (README, 'A process "
+              "joining or leaving': raise it to 500 there); keep it above the encoder's "
+              "period over the controller's)", lo=2),
     ParamSpec("max_gap_s", 2.0, "a cycle that comes more than this after the previous one "
               "(the controller itself stood still: a frozen process, a stalled host; the "
               "actuator's watchdog braked the arm meanwhile, and the sequencer may have "
